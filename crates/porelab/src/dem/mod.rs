@@ -1,0 +1,15 @@
+//! Sphere discrete element method: storage, contact laws, neighbour search,
+//! walls, time step and the stepping pipeline.
+
+pub mod contact;
+pub mod neighbors;
+pub mod particles;
+pub mod restitution;
+pub mod timestep;
+pub mod walls;
+pub mod world;
+
+pub use contact::ContactModel;
+pub use particles::Particles;
+pub use walls::{MouldMotion, Plate, Walls};
+pub use world::{Stepper, TimeStepLimits, World, WorldParams, STANDARD_GRAVITY};

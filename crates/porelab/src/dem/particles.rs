@@ -1,0 +1,92 @@
+//! Sphere storage, structure of arrays: one vector per field, indexed by particle.
+
+use glam::DVec3;
+use std::f64::consts::PI;
+
+/// The spheres of a DEM world.
+#[derive(Clone, Debug, Default)]
+pub struct Particles {
+    /// Centre position (m).
+    pub pos: Vec<DVec3>,
+    /// Velocity (m/s).
+    pub vel: Vec<DVec3>,
+    /// Angular velocity (rad/s).
+    pub omega: Vec<DVec3>,
+    /// Total force of the last force evaluation (N).
+    pub force: Vec<DVec3>,
+    /// Total torque of the last force evaluation (N m).
+    pub torque: Vec<DVec3>,
+    /// Radius (m).
+    pub radius: Vec<f64>,
+    /// Mass (kg).
+    pub mass: Vec<f64>,
+    /// 1 / mass (1/kg).
+    pub inv_mass: Vec<f64>,
+    /// 1 / moment of inertia, I = 2/5 m r² (1/(kg m²)).
+    pub inv_inertia: Vec<f64>,
+    /// Index of the solid material in the world's material table.
+    pub material: Vec<u16>,
+    /// Deposition layer index (0 for particles not placed by a layer).
+    pub layer: Vec<u32>,
+}
+
+impl Particles {
+    /// Number of spheres.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when there are no spheres.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Adds a sphere at rest and returns its index.
+    pub fn push(
+        &mut self,
+        pos: DVec3,
+        radius: f64,
+        density: f64,
+        material: u16,
+        layer: u32,
+    ) -> usize {
+        let mass = density * 4.0 / 3.0 * PI * radius.powi(3);
+        self.pos.push(pos);
+        self.vel.push(DVec3::ZERO);
+        self.omega.push(DVec3::ZERO);
+        self.force.push(DVec3::ZERO);
+        self.torque.push(DVec3::ZERO);
+        self.radius.push(radius);
+        self.mass.push(mass);
+        self.inv_mass.push(1.0 / mass);
+        self.inv_inertia.push(1.0 / (0.4 * mass * radius * radius));
+        self.material.push(material);
+        self.layer.push(layer);
+        self.len() - 1
+    }
+
+    /// Total translational + rotational kinetic energy (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                0.5 * self.mass[i] * self.vel[i].length_squared()
+                    + 0.5 / self.inv_inertia[i] * self.omega[i].length_squared()
+            })
+            .sum()
+    }
+
+    /// Total linear momentum (kg m/s).
+    pub fn momentum(&self) -> DVec3 {
+        (0..self.len()).map(|i| self.mass[i] * self.vel[i]).sum()
+    }
+
+    /// Largest speed (m/s).
+    pub fn max_speed(&self) -> f64 {
+        self.vel.iter().map(|v| v.length()).fold(0.0, f64::max)
+    }
+
+    /// Total solid volume (m³).
+    pub fn solid_volume(&self) -> f64 {
+        self.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum()
+    }
+}

@@ -1,0 +1,552 @@
+//! The DEM world (state) and the [`Stepper`] that advances it (scratch only).
+//!
+//! Integration is velocity Verlet (kick–drift–kick) for translation and
+//! rotation; spheres have isotropic inertia I = 2/5 m r², so no orientation is
+//! needed. Tangential springs advance with the mid-step velocity; viscous
+//! forces, which belong to the end of the step, use the predicted end-of-step
+//! velocity v(t+Δt) ≈ v(t+Δt/2) + ½Δt a(t), which keeps the damped rebound
+//! second-order accurate (with the half-step velocity alone a restitution of
+//! 0.2 comes out 3 % low at 50 steps per contact). Each step:
+//!
+//! 1. v += ½Δt F/m, ω += ½Δt T/I, x += Δt v (and the same for the plate);
+//!    the end-of-step velocity is predicted;
+//! 2. the Verlet list is rebuilt if a sphere moved more than skin/2;
+//! 3. pair forces, in parallel over fixed chunks of pairs, one evaluation per
+//!    pair, written to a per-pair buffer;
+//! 4. the buffer is summed into the spheres in pair order (deterministic, and
+//!    F_ij = −F_ji exactly, so momentum is conserved to round-off);
+//! 5. gravity, wall contacts and the second half-kick, in parallel per sphere.
+
+use super::contact::{
+    contact_force, ContactKinematics, ContactModel, Hertz, Law, Linear, PairConstants,
+};
+use super::neighbors::{CellGrid, PairList, PairState, CHUNK};
+use super::particles::Particles;
+use super::timestep;
+use super::walls::{
+    contact_sphere_ceiling, contact_sphere_cylinder, contact_sphere_floor, WallContact, Walls,
+    WALL_SLOTS,
+};
+use crate::error::{Error, Result};
+use crate::material::Solid;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Standard gravity (m/s²).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Construction parameters of a [`World`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldParams {
+    /// Particle materials; a sphere's `material` indexes this list.
+    pub solids: Vec<Solid>,
+    /// Material of the mould and plate (sphere–wall friction and restitution).
+    pub wall_solid: Solid,
+    /// Contact model.
+    pub model: ContactModel,
+    /// Gravity (m/s²).
+    pub gravity: DVec3,
+    /// Verlet skin as a fraction of the smallest radius added (default 0.4: a list
+    /// survives a displacement of 0.2 r_min, tens to thousands of steps).
+    pub skin_fraction: f64,
+}
+
+impl WorldParams {
+    /// One particle solid, one wall solid, Hertz–Mindlin, standard gravity.
+    pub fn new(solid: Solid, wall_solid: Solid) -> Self {
+        WorldParams {
+            solids: vec![solid],
+            wall_solid,
+            model: ContactModel::HertzMindlin,
+            gravity: DVec3::new(0.0, 0.0, -STANDARD_GRAVITY),
+            skin_fraction: 0.4,
+        }
+    }
+}
+
+/// Time-step limits of a world (s).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TimeStepLimits {
+    /// Rayleigh time of the smallest sphere (Hertz model only; infinite otherwise).
+    pub rayleigh_s: f64,
+    /// Shortest contact duration at the reference impact speed.
+    pub contact_s: f64,
+    /// The automatic step.
+    pub auto_s: f64,
+    /// The largest step accepted.
+    pub max_s: f64,
+}
+
+/// Particles, walls, contact history and time of a DEM simulation.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// The spheres.
+    pub particles: Particles,
+    /// Mould and plate.
+    pub walls: Walls,
+    /// Gravity (m/s²).
+    pub gravity: DVec3,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Time step (s).
+    pub dt: f64,
+    params: WorldParams,
+    skin: f64,
+    pair_table: Vec<PairConstants>,
+    wall_table: Vec<PairConstants>,
+    pairs: PairList,
+    wall_state: Vec<[PairState; WALL_SLOTS]>,
+    ref_pos: Vec<DVec3>,
+    list_valid: bool,
+}
+
+impl World {
+    /// An empty world; validates the materials.
+    pub fn new(params: WorldParams) -> Result<Self> {
+        if params.solids.is_empty() {
+            return Err(Error::invalid(
+                "solids",
+                "[]",
+                "at least one particle material is needed",
+            ));
+        }
+        for (k, s) in params.solids.iter().enumerate() {
+            s.validate(
+                if params.solids.len() == 1 {
+                    "particles".into()
+                } else {
+                    format!("particles[{k}]")
+                }
+                .as_str(),
+            )?;
+        }
+        params.wall_solid.validate("wall")?;
+        if let ContactModel::LinearSpringDashpot {
+            normal_stiffness_n_m,
+            tangential_stiffness_n_m,
+        } = params.model
+        {
+            crate::error::require_positive("contact.normal_stiffness_n_m", normal_stiffness_n_m)?;
+            crate::error::require_positive(
+                "contact.tangential_stiffness_n_m",
+                tangential_stiffness_n_m,
+            )?;
+        }
+        crate::error::require_range("skin_fraction", params.skin_fraction, 0.01, 2.0)?;
+        let m = params.solids.len();
+        let mut pair_table = Vec::with_capacity(m * m);
+        for a in &params.solids {
+            for b in &params.solids {
+                pair_table.push(PairConstants::particle_particle(a, b, &params.model));
+            }
+        }
+        let wall_table = params
+            .solids
+            .iter()
+            .map(|s| PairConstants::particle_wall(s, &params.wall_solid, &params.model))
+            .collect();
+        Ok(World {
+            particles: Particles::default(),
+            walls: Walls::default(),
+            gravity: params.gravity,
+            time: 0.0,
+            dt: 0.0,
+            skin: f64::INFINITY,
+            params,
+            pair_table,
+            wall_table,
+            pairs: PairList::default(),
+            wall_state: Vec::new(),
+            ref_pos: Vec::new(),
+            list_valid: false,
+        })
+    }
+
+    /// The parameters the world was built with.
+    pub fn params(&self) -> &WorldParams {
+        &self.params
+    }
+
+    /// Adds a sphere at rest; returns its index.
+    pub fn add_sphere(&mut self, pos: DVec3, radius: f64, material: u16, layer: u32) -> usize {
+        let rho = self.params.solids[material as usize].density_kg_m3;
+        self.wall_state.push([PairState::default(); WALL_SLOTS]);
+        self.skin = self.skin.min(self.params.skin_fraction * radius);
+        self.list_valid = false;
+        self.particles.push(pos, radius, rho, material, layer)
+    }
+
+    /// Forces a rebuild of the neighbour list at the next step (after moving spheres by hand).
+    pub fn invalidate_neighbors(&mut self) {
+        self.list_valid = false;
+    }
+
+    /// Time-step limits for spheres of radius ≥ `r_min` (m) impacting at ≤ `v_ref` (m/s).
+    pub fn time_step_limits(&self, r_min: f64, v_ref: f64) -> TimeStepLimits {
+        let mut rayleigh = f64::INFINITY;
+        let mut contact = f64::INFINITY;
+        for (k, s) in self.params.solids.iter().enumerate() {
+            let m = s.density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
+            let e_star_pp = self.pair_table[k * self.params.solids.len() + k].e_star;
+            let e_star_w = self.wall_table[k].e_star;
+            match self.params.model {
+                ContactModel::HertzMindlin => {
+                    rayleigh = rayleigh.min(timestep::rayleigh_time(r_min, s));
+                    contact = contact
+                        .min(timestep::hertz_contact_time(
+                            e_star_pp,
+                            0.5 * r_min,
+                            0.5 * m,
+                            v_ref,
+                        ))
+                        .min(timestep::hertz_contact_time(e_star_w, r_min, m, v_ref));
+                }
+                ContactModel::LinearSpringDashpot {
+                    normal_stiffness_n_m,
+                    ..
+                } => {
+                    contact =
+                        contact.min(timestep::linear_contact_time(normal_stiffness_n_m, 0.5 * m));
+                }
+            }
+        }
+        let steps = match self.params.model {
+            ContactModel::HertzMindlin => timestep::STEPS_PER_CONTACT,
+            ContactModel::LinearSpringDashpot { .. } => timestep::STEPS_PER_CONTACT_LINEAR,
+        };
+        TimeStepLimits {
+            rayleigh_s: rayleigh,
+            contact_s: contact,
+            auto_s: (timestep::SAFETY_RAYLEIGH * rayleigh).min(contact / steps),
+            max_s: rayleigh.min(contact / timestep::MIN_STEPS_PER_CONTACT),
+        }
+    }
+
+    /// Sets the time step: `requested` if given and stable, else the automatic one.
+    pub fn set_time_step(
+        &mut self,
+        requested: Option<f64>,
+        limits: &TimeStepLimits,
+    ) -> Result<f64> {
+        self.dt = match requested {
+            None => limits.auto_s,
+            Some(dt) => {
+                crate::error::require_positive("time_step_s", dt)?;
+                if dt > limits.max_s {
+                    let reason = if limits.max_s == limits.rayleigh_s {
+                        "the Rayleigh time of the smallest sphere".to_string()
+                    } else {
+                        format!(
+                            "1/{} of the shortest contact duration",
+                            timestep::MIN_STEPS_PER_CONTACT
+                        )
+                    };
+                    return Err(Error::UnstableTimeStep {
+                        dt_s: dt,
+                        limit_s: limits.max_s,
+                        reason,
+                    });
+                }
+                dt
+            }
+        };
+        Ok(self.dt)
+    }
+
+    /// Number of sphere–sphere contacts (overlapping pairs) in the current list.
+    pub fn contact_count(&self) -> usize {
+        let p = &self.particles;
+        self.pairs
+            .ij
+            .iter()
+            .filter(|[i, j]| {
+                let (i, j) = (*i as usize, *j as usize);
+                let s = p.radius[i] + p.radius[j];
+                p.pos[i].distance_squared(p.pos[j]) < s * s
+            })
+            .count()
+    }
+
+    /// Number of pairs in the Verlet list.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.ij.len()
+    }
+}
+
+/// Advances a [`World`]; holds only scratch memory and can be recreated at any time.
+#[derive(Debug, Default)]
+pub struct Stepper {
+    grid: CellGrid,
+    vel_end: Vec<DVec3>,
+    omega_end: Vec<DVec3>,
+    pair_out: Vec<[DVec3; 3]>,
+    plate_fz: Vec<f64>,
+    /// Number of neighbour-list builds so far (for diagnostics).
+    pub rebuilds: u64,
+}
+
+impl Stepper {
+    /// A stepper with empty scratch memory.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Advances `w` by `n` steps.
+    pub fn run(&mut self, w: &mut World, n: u64) {
+        for _ in 0..n {
+            self.step(w);
+        }
+    }
+
+    /// Advances `w` by one time step.
+    pub fn step(&mut self, w: &mut World) {
+        assert!(
+            w.dt > 0.0,
+            "World::set_time_step must be called before stepping"
+        );
+        let max_disp2 = self.kick_drift(w);
+        w.time += w.dt;
+        let half_skin = 0.5 * w.skin;
+        if !w.list_valid || max_disp2 > half_skin * half_skin {
+            self.grid
+                .rebuild(&w.particles.pos, &w.particles.radius, w.skin, &mut w.pairs);
+            w.ref_pos.clone_from(&w.particles.pos);
+            w.list_valid = true;
+            self.rebuilds += 1;
+        }
+        match w.params.model {
+            ContactModel::HertzMindlin => self.forces_and_kick(w, Hertz),
+            ContactModel::LinearSpringDashpot {
+                normal_stiffness_n_m,
+                tangential_stiffness_n_m,
+            } => self.forces_and_kick(
+                w,
+                Linear {
+                    kn: normal_stiffness_n_m,
+                    kt: tangential_stiffness_n_m,
+                },
+            ),
+        }
+    }
+
+    /// Steps 3–5 with the law as a type parameter (monomorphised hot loops).
+    fn forces_and_kick<L: Law>(&mut self, w: &mut World, law: L) {
+        self.pair_forces(w, law);
+        self.scatter_pair_forces(w);
+        self.walls_and_kick(w, law);
+    }
+
+    /// First half-kick and drift; returns the largest squared displacement since the
+    /// last neighbour-list build.
+    fn kick_drift(&mut self, w: &mut World) -> f64 {
+        let dt = w.dt;
+        let h = 0.5 * dt;
+        let p = &mut w.particles;
+        let (force, torque, inv_mass, inv_inertia) =
+            (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
+        let ref_pos = &w.ref_pos;
+        let valid = w.list_valid && ref_pos.len() == p.pos.len();
+        self.vel_end.resize(p.len(), DVec3::ZERO);
+        self.omega_end.resize(p.len(), DVec3::ZERO);
+        let max_disp2 = p
+            .pos
+            .par_chunks_mut(CHUNK)
+            .zip(p.vel.par_chunks_mut(CHUNK))
+            .zip(p.omega.par_chunks_mut(CHUNK))
+            .zip(self.vel_end.par_chunks_mut(CHUNK))
+            .zip(self.omega_end.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((((pos, vel), omega), vel_end), omega_end))| {
+                let mut m = 0.0f64;
+                for k in 0..pos.len() {
+                    let i = c * CHUNK + k;
+                    let dv = h * inv_mass[i] * force[i];
+                    let dw = h * inv_inertia[i] * torque[i];
+                    vel[k] += dv;
+                    omega[k] += dw;
+                    vel_end[k] = vel[k] + dv;
+                    omega_end[k] = omega[k] + dw;
+                    pos[k] += dt * vel[k];
+                    if valid {
+                        m = m.max(pos[k].distance_squared(ref_pos[i]));
+                    }
+                }
+                m
+            })
+            .reduce(|| 0.0, f64::max);
+        if let Some(pl) = w.walls.plate.as_mut() {
+            pl.vz += h * plate_acceleration(pl, w.gravity.z);
+            pl.z += dt * pl.vz;
+        }
+        max_disp2
+    }
+
+    fn pair_forces<L: Law>(&mut self, w: &mut World, law: L) {
+        let n_pairs = w.pairs.ij.len();
+        self.pair_out.resize(n_pairs, [DVec3::ZERO; 3]);
+        let p = &w.particles;
+        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
+        let table = &w.pair_table;
+        let n_mat = w.params.solids.len();
+        let dt = w.dt;
+        w.pairs
+            .ij
+            .par_chunks(CHUNK)
+            .zip(w.pairs.state.par_chunks_mut(CHUNK))
+            .zip(self.pair_out.par_chunks_mut(CHUNK))
+            .for_each(|((ij, state), out)| {
+                for ((&[i, j], st), o) in ij.iter().zip(state.iter_mut()).zip(out.iter_mut()) {
+                    let (i, j) = (i as usize, j as usize);
+                    let d = p.pos[j] - p.pos[i];
+                    let (ri, rj) = (p.radius[i], p.radius[j]);
+                    let rsum = ri + rj;
+                    let dist2 = d.length_squared();
+                    if dist2 >= rsum * rsum {
+                        *st = PairState::default();
+                        *o = [DVec3::ZERO; 3];
+                        continue;
+                    }
+                    let dist = dist2.sqrt();
+                    let n = d / dist;
+                    let (mi, mj) = (p.mass[i], p.mass[j]);
+                    let k = ContactKinematics {
+                        n,
+                        delta: rsum - dist,
+                        r_eff: ri * rj / rsum,
+                        m_eff: mi * mj / (mi + mj),
+                        v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
+                        v_rel_end: vel_end[i] - vel_end[j]
+                            + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
+                        w_rel: p.omega[i] - p.omega[j],
+                    };
+                    let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
+                    let cf = contact_force(law, pc, &k, dt, &mut st.shear, &mut st.roll);
+                    let arm_t = n.cross(cf.tangential);
+                    *o = [
+                        cf.force,
+                        ri * arm_t + cf.rolling_torque,
+                        rj * arm_t - cf.rolling_torque,
+                    ];
+                }
+            });
+    }
+
+    fn scatter_pair_forces(&mut self, w: &mut World) {
+        let p = &mut w.particles;
+        for (f, t) in p.force.iter_mut().zip(p.torque.iter_mut()) {
+            *f = DVec3::ZERO;
+            *t = DVec3::ZERO;
+        }
+        for (&[i, j], o) in w.pairs.ij.iter().zip(&self.pair_out) {
+            let (i, j) = (i as usize, j as usize);
+            p.force[i] += o[0];
+            p.force[j] -= o[0];
+            p.torque[i] += o[1];
+            p.torque[j] += o[2];
+        }
+    }
+
+    fn walls_and_kick<L: Law>(&mut self, w: &mut World, law: L) {
+        let n = w.particles.len();
+        self.plate_fz.clear();
+        self.plate_fz.resize(n, 0.0);
+        let (u, u_dot) = w.walls.motion.at(w.time);
+        let base = w.walls.base_z.map(|z| z + u);
+        let cyl = w.walls.cylinder_radius;
+        let plate = w.walls.plate;
+        let dt = w.dt;
+        let h = 0.5 * dt;
+        let g = w.gravity;
+        let table = &w.wall_table;
+        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
+        let p = &mut w.particles;
+        let (pos, radius, mass, inv_mass, inv_inertia, material) = (
+            &p.pos,
+            &p.radius,
+            &p.mass,
+            &p.inv_mass,
+            &p.inv_inertia,
+            &p.material,
+        );
+        p.vel
+            .par_chunks_mut(CHUNK)
+            .zip(p.omega.par_chunks_mut(CHUNK))
+            .zip(p.force.par_chunks_mut(CHUNK))
+            .zip(p.torque.par_chunks_mut(CHUNK))
+            .zip(w.wall_state.par_chunks_mut(CHUNK))
+            .zip(self.plate_fz.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(
+                |(c, (((((vel, omega), force), torque), wall_state), plate_fz))| {
+                    for k in 0..vel.len() {
+                        let i = c * CHUNK + k;
+                        let (x, r, m) = (pos[i], radius[i], mass[i]);
+                        let pc = &table[material[i] as usize];
+                        let mut f = force[k] + m * g;
+                        let mut t = torque[k];
+                        let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
+                            base.and_then(|z| contact_sphere_floor(x, r, z, u_dot))
+                                .map(|c| (c, m)),
+                            cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot))
+                                .map(|c| (c, m)),
+                            plate.and_then(|pl| {
+                                contact_sphere_ceiling(x, r, pl.z, pl.vz)
+                                    .map(|c| (c, m * pl.mass / (m + pl.mass)))
+                            }),
+                        ];
+                        for (slot, contact) in walls.iter().enumerate() {
+                            let st = &mut wall_state[k][slot];
+                            match contact {
+                                None => *st = PairState::default(),
+                                Some((wc, m_eff)) => {
+                                    let kin = ContactKinematics {
+                                        n: wc.n,
+                                        delta: wc.delta,
+                                        r_eff: r,
+                                        m_eff: *m_eff,
+                                        v_rel: vel[k] + (r * omega[k]).cross(wc.n)
+                                            - wc.wall_velocity,
+                                        v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n)
+                                            - wc.wall_velocity,
+                                        w_rel: omega[k],
+                                    };
+                                    let cf = contact_force(
+                                        law,
+                                        pc,
+                                        &kin,
+                                        dt,
+                                        &mut st.shear,
+                                        &mut st.roll,
+                                    );
+                                    f += cf.force;
+                                    t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
+                                    if slot == 2 {
+                                        plate_fz[k] = -cf.force.z;
+                                    }
+                                }
+                            }
+                        }
+                        force[k] = f;
+                        torque[k] = t;
+                        vel[k] += h * inv_mass[i] * f;
+                        omega[k] += h * inv_inertia[i] * t;
+                    }
+                },
+            );
+        if let Some(pl) = w.walls.plate.as_mut() {
+            let partial: Vec<f64> = self
+                .plate_fz
+                .par_chunks(CHUNK)
+                .map(|c| c.iter().sum())
+                .collect();
+            pl.contact_force_n = partial.iter().sum();
+            pl.vz += h * plate_acceleration(pl, g.z);
+        }
+    }
+}
+
+/// Vertical acceleration of the plate (m/s²) under its weight, the applied load and
+/// the spheres' force.
+fn plate_acceleration(pl: &super::walls::Plate, gz: f64) -> f64 {
+    (pl.contact_force_n - pl.applied_force_n) / pl.mass + gz
+}

@@ -1,0 +1,194 @@
+//! Collision outcomes that have closed forms:
+//!
+//! * normal restitution: the rebound-to-impact speed ratio equals the input e
+//!   (issue #2: within 2 % for e = 0.2 … 1.0) — for sphere–sphere and
+//!   sphere–wall, at the automatic time step a user gets;
+//! * oblique impact on a plane in gross sliding (e.g. Foerster et al. 1994,
+//!   Thornton 1997): the tangential impulse is μ(1+e) m v_n, so the rebound
+//!   spin is ω' = 5/2 μ (1+e) v_n / r and the tangential restitution of the
+//!   centre velocity is 1 − μ(1+e) v_n / v_t, within 2 %;
+//! * a frictionless, undamped head-on collision conserves kinetic energy
+//!   (to 1e-6) and every collision conserves momentum to round-off.
+
+use glam::DVec3;
+use porelab::dem::{ContactModel, Stepper, World, WorldParams};
+use porelab::material::Solid;
+
+fn solid(e: f64, mu: f64) -> Solid {
+    Solid {
+        youngs_modulus_pa: 1e7,
+        poisson_ratio: 0.25,
+        density_kg_m3: 2500.0,
+        friction: mu,
+        rolling_friction: 0.0,
+        restitution: e,
+    }
+}
+
+fn world(s: Solid, model: ContactModel) -> World {
+    let mut p = WorldParams::new(s, s);
+    p.gravity = DVec3::ZERO;
+    p.model = model;
+    World::new(p).unwrap()
+}
+
+fn set_auto_step(w: &mut World, r: f64, v: f64) {
+    let lim = w.time_step_limits(r, v);
+    w.set_time_step(None, &lim).unwrap();
+}
+
+/// Runs until the two spheres (or the sphere and the floor) have separated.
+fn collide(w: &mut World, separated: impl Fn(&World) -> bool) {
+    let mut st = Stepper::new();
+    let mut touched = false;
+    for _ in 0..10_000_000 {
+        st.step(w);
+        let sep = separated(w);
+        touched |= !sep;
+        if touched && sep {
+            return;
+        }
+    }
+    panic!("no collision completed");
+}
+
+fn models() -> Vec<ContactModel> {
+    vec![
+        ContactModel::HertzMindlin,
+        ContactModel::LinearSpringDashpot {
+            normal_stiffness_n_m: 1e4,
+            tangential_stiffness_n_m: 0.8e4,
+        },
+    ]
+}
+
+#[test]
+fn normal_restitution_equals_input_sphere_sphere() {
+    let (r, v) = (1e-3, 0.5);
+    for model in models() {
+        for e in [0.2, 0.4, 0.6, 0.8, 1.0] {
+            let mut w = world(solid(e, 0.5), model);
+            w.add_sphere(DVec3::new(-r - 1e-6, 0.0, 0.0), r, 0, 0);
+            w.add_sphere(DVec3::new(r + 1e-6, 0.0, 0.0), r, 0, 0);
+            w.particles.vel[0].x = 0.5 * v;
+            w.particles.vel[1].x = -0.5 * v;
+            set_auto_step(&mut w, r, v);
+            collide(&mut w, |w| {
+                w.particles.pos[0].distance(w.particles.pos[1]) >= 2.0 * r
+            });
+            let out = w.particles.vel[1].x - w.particles.vel[0].x;
+            let got = out / v;
+            assert!((got / e - 1.0).abs() < 0.02, "{model:?} e = {e}: got {got}");
+        }
+    }
+}
+
+#[test]
+fn normal_restitution_equals_input_sphere_wall() {
+    let (r, v) = (1e-3, 0.5);
+    for model in models() {
+        for e in [0.2, 0.5, 0.9, 1.0] {
+            let mut w = world(solid(e, 0.5), model);
+            w.walls.base_z = Some(0.0);
+            w.add_sphere(DVec3::new(0.0, 0.0, r + 1e-6), r, 0, 0);
+            w.particles.vel[0].z = -v;
+            set_auto_step(&mut w, r, v);
+            collide(&mut w, |w| w.particles.pos[0].z >= r);
+            let got = w.particles.vel[0].z / v;
+            assert!((got / e - 1.0).abs() < 0.02, "{model:?} e = {e}: got {got}");
+        }
+    }
+}
+
+#[test]
+fn oblique_impact_in_gross_sliding() {
+    let (r, vn, vt, mu, e) = (1e-3, 0.2, 1.0, 0.3, 0.7);
+    // Gross sliding throughout needs v_t / v_n > 7/2 μ (1+e) = 1.79: here 5.
+    for model in models() {
+        let mut w = world(solid(e, mu), model);
+        w.walls.base_z = Some(0.0);
+        w.add_sphere(DVec3::new(0.0, 0.0, r + 1e-7), r, 0, 0);
+        w.particles.vel[0] = DVec3::new(vt, 0.0, -vn);
+        set_auto_step(&mut w, r, vt);
+        collide(&mut w, |w| w.particles.pos[0].z >= r);
+        let spin_want = 2.5 * mu * (1.0 + e) * vn / r;
+        // Sliding in +x on a floor below: friction −x at the bottom point spins the
+        // sphere about +y (rolling forward).
+        let spin = w.particles.omega[0].y;
+        assert!(
+            (spin / spin_want - 1.0).abs() < 0.02,
+            "{model:?}: ω' = {spin}, want {spin_want}"
+        );
+        let et_want = 1.0 - mu * (1.0 + e) * vn / vt;
+        let et = w.particles.vel[0].x / vt;
+        assert!(
+            (et / et_want - 1.0).abs() < 0.02,
+            "{model:?}: e_t = {et}, want {et_want}"
+        );
+    }
+}
+
+/// Velocity Verlet is second order: the energy error of an undamped collision
+/// falls as Δt². For Hertz at 50 steps per contact (the automatic step at this
+/// speed) it is a few 1e-5; at 500 steps it must be below 1e-6, and the ratio of
+/// the two errors must show the second order (≥ 10²/2 for a 10× smaller step).
+/// The linear law's force has a kink at δ = 0 that enlarges the constant (1.4e-6
+/// at 500 steps), so it is checked at 1000 steps per contact.
+#[test]
+fn frictionless_undamped_collision_conserves_energy() {
+    let r = 1e-3;
+    for model in models() {
+        let energy_error = |steps_per_contact: f64| {
+            let mut w = world(solid(1.0, 0.0), model);
+            w.add_sphere(DVec3::new(-r - 1e-6, 0.0, 0.0), r, 0, 0);
+            w.add_sphere(DVec3::new(r + 1e-6, 0.0, 0.0), 0.7 * r, 0, 0);
+            w.particles.vel[0].x = 0.3;
+            w.particles.vel[1].x = -0.2;
+            let lim = w.time_step_limits(0.7 * r, 0.5);
+            w.dt = lim.contact_s / steps_per_contact;
+            let ke0 = w.particles.kinetic_energy();
+            collide(&mut w, |w| {
+                w.particles.pos[0].distance(w.particles.pos[1]) >= 1.7 * r
+            });
+            (w.particles.kinetic_energy() / ke0 - 1.0).abs()
+        };
+        let fine_steps = match model {
+            ContactModel::HertzMindlin => 500.0,
+            _ => 1000.0,
+        };
+        let (coarse, fine) = (energy_error(fine_steps / 10.0), energy_error(fine_steps));
+        assert!(
+            fine < 1e-6,
+            "{model:?}: |ΔE/E| = {fine:e} at {fine_steps} steps per contact"
+        );
+        assert!(
+            coarse / fine > 50.0,
+            "{model:?}: not second order: {coarse:e} → {fine:e}"
+        );
+    }
+}
+
+#[test]
+fn every_collision_conserves_momentum_to_round_off() {
+    let r = 1e-3;
+    for model in models() {
+        let mut w = world(solid(0.5, 0.5), model);
+        w.add_sphere(DVec3::new(-r, 0.0, 0.0), r, 0, 0);
+        w.add_sphere(DVec3::new(r, 0.3 * r, 0.2 * r), 0.6 * r, 0, 0);
+        w.particles.vel[0] = DVec3::new(0.3, 0.05, -0.02);
+        w.particles.vel[1] = DVec3::new(-0.2, 0.0, 0.04);
+        w.particles.omega[0] = DVec3::new(0.0, 40.0, 10.0);
+        let p0 = w.particles.momentum();
+        set_auto_step(&mut w, 0.6 * r, 0.5);
+        collide(&mut w, |w| {
+            w.particles.pos[0].distance(w.particles.pos[1]) >= 1.6 * r
+        });
+        let p1 = w.particles.momentum();
+        let scale = w.particles.mass[0] * 0.3;
+        assert!(
+            (p1 - p0).length() < 1e-13 * scale,
+            "{model:?}: Δp = {:?}",
+            p1 - p0
+        );
+    }
+}
