@@ -1,1 +1,88 @@
-fn main() {}
+//! `porelab` — the command-line virtual soil laboratory.
+
+mod bench;
+mod config;
+mod pack;
+mod plot;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "porelab", version, about = "A virtual soil laboratory: DEM sample preparation and pore-scale measurements")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Prepare a granular sample: layer-by-layer deposition (e_max) and vibratory densification (e_min).
+    #[command(long_about = PACK_HELP)]
+    Pack(pack::PackArgs),
+    /// Benchmarks that print throughput.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+    /// Print the built-in default experiment (examples/quick.toml) to stdout.
+    Config,
+}
+
+const PACK_HELP: &str = "Prepare a granular sample the way a laboratory does.
+
+The spheres are drawn from a mass-based sieve curve, deposited layer by layer into a
+cylindrical mould under gravity (loosest state, e_max), then densified on a vibrating
+table under a surcharge plate (ASTM D4253: 60 Hz, 0.33 mm double amplitude, 14 kPa;
+densest state, e_min).
+
+Without CONFIG the built-in quick experiment runs (see `porelab config`). The TOML keys
+carry their units (diameter_mm, surcharge_kpa, frequency_hz, ...); unknown keys are
+errors. Sections: [mould] diameter_mm; [sample] height_mm; [psd] diameters_mm,
+percent_passing; [particles] and [wall] youngs_modulus_pa, poisson_ratio, density_kg_m3,
+friction, rolling_friction, restitution; [contact] model = \"hertz_mindlin\" |
+\"linear_spring_dashpot\" (+ normal_stiffness_n_m, tangential_stiffness_n_m); [time]
+time_step_s; [deposition] layer_thickness_mm, placement_solid_fraction, drop_gap_mm,
+steady_speed_m_s, check_interval_s, max_layer_time_s; [vibration] frequency_hz,
+double_amplitude_mm, surcharge_kpa, plate_mass_kg, duration_s, settle_after_s,
+record_interval_s, preload_max_time_s; [output] slice_thickness_mm, radial_bins;
+and seed at the top level.
+
+Writes under --out: packing_loose.csv/.vtp, packing_dense.csv/.vtp, vibration.csv/.png,
+void_ratio_profile.csv/.png, radial_porosity.csv/.png, psd.csv/.png, summary.json.
+Each file is written whole or not at all, as soon as its stage ends, so an interrupted
+run keeps every finished stage.";
+
+fn main() {
+    let cli = Cli::parse();
+    let result: Result<()> = match cli.command {
+        Command::Pack(args) => pack::run(args),
+        Command::Bench(cmd) => bench::run(cmd),
+        Command::Config => {
+            print!("{}", config::QUICK_TOML);
+            Ok(())
+        }
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+/// Builds the rayon pool for `--threads` (0 = all cores).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| anyhow::anyhow!("cannot start {threads} threads: {e}"))
+}
+
+/// Creates the output folder and checks it is writable, before any work starts.
+pub fn prepare_out_dir(out: &PathBuf) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("cannot create the output folder {}: {e}", out.display()))?;
+    let probe = out.join(".porelab-write-test");
+    std::fs::write(&probe, b"")
+        .map_err(|e| anyhow::anyhow!("the output folder {} is not writable: {e}", out.display()))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}

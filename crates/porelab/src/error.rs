@@ -40,6 +40,14 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
     /// A procedure could not reach its goal.
     #[error("{0}")]
     Procedure(String),

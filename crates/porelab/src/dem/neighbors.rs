@@ -12,7 +12,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// History of one contact pair.
+/// History of one contact.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairState {
     /// Tangential spring displacement (m).
@@ -21,17 +21,113 @@ pub struct PairState {
     pub roll: DVec3,
 }
 
-/// The Verlet list: candidate pairs and their contact history.
+/// The Verlet list: candidate pairs and their contact history, with the
+/// adjacency that lets each sphere gather its pair forces in parallel.
+/// History is stored as seen from the first sphere of the pair.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
     /// Pairs (i, j), i < j, sorted.
     pub ij: Vec<[u32; 2]>,
-    /// History, one entry per pair.
-    pub state: Vec<PairState>,
+    /// Tangential spring of each pair (m).
+    pub shear: Vec<DVec3>,
+    /// Rolling torque of each pair (N m); empty when no pair has rolling friction,
+    /// so that the force loop does not stream it.
+    pub roll: Vec<DVec3>,
+    /// Pairs whose first sphere is i: `first_start[i]..first_start[i + 1]`.
+    pub first_start: Vec<u32>,
+    /// Pairs whose second sphere is i: `second[second_start[i]..second_start[i + 1]]`,
+    /// in increasing pair order.
+    pub second_start: Vec<u32>,
+    /// Pair indices grouped by their second sphere.
+    pub second: Vec<u32>,
+}
+
+impl PairList {
+    /// Rebuilds the adjacency of `ij` for `n` spheres (counting sorts, O(N + pairs)).
+    fn index(&mut self, n: usize) {
+        self.first_start.clear();
+        self.first_start.resize(n + 1, 0);
+        self.second_start.clear();
+        self.second_start.resize(n + 1, 0);
+        for &[i, j] in &self.ij {
+            self.first_start[i as usize + 1] += 1;
+            self.second_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.first_start[k + 1] += self.first_start[k];
+            self.second_start[k + 1] += self.second_start[k];
+        }
+        self.second.clear();
+        self.second.resize(self.ij.len(), 0);
+        let mut fill = self.second_start.clone();
+        for (k, &[_, j]) in self.ij.iter().enumerate() {
+            self.second[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+    }
 }
 
 /// Work items of the parallel loops: fixed, independent of the thread count.
 pub const CHUNK: usize = 512;
+
+/// Geometry of a uniform cell grid over the bounding box of the spheres.
+#[derive(Clone, Copy, Debug)]
+struct Grid {
+    lo: DVec3,
+    inv_h: f64,
+    dims: [usize; 3],
+}
+
+impl Grid {
+    /// Cell edge 2 r_max + skin, coarsened until there are at most 4 cells per
+    /// sphere (a sparse cloud falling in a tall column would otherwise need many
+    /// empty cells).
+    fn new(pos: &[DVec3], radius: &[f64], skin: f64) -> Self {
+        let n = pos.len();
+        let r_max = radius.iter().cloned().fold(0.0, f64::max);
+        let (lo, hi) = pos.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let extent = (hi - lo).max(DVec3::splat(1e-12));
+        let mut h = 2.0 * r_max + skin;
+        let cells_for = |h: f64| {
+            let d = (extent / h).floor() + DVec3::ONE;
+            d.x * d.y * d.z
+        };
+        while cells_for(h) > (4 * n + 64) as f64 {
+            h *= 1.25;
+        }
+        Grid {
+            lo,
+            inv_h: 1.0 / h,
+            dims: [
+                (extent.x / h) as usize + 1,
+                (extent.y / h) as usize + 1,
+                (extent.z / h) as usize + 1,
+            ],
+        }
+    }
+
+    #[inline]
+    fn coord(&self, p: DVec3) -> [usize; 3] {
+        let c = (p - self.lo) * self.inv_h;
+        [
+            (c.x as usize).min(self.dims[0] - 1),
+            (c.y as usize).min(self.dims[1] - 1),
+            (c.z as usize).min(self.dims[2] - 1),
+        ]
+    }
+
+    #[inline]
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    fn n_cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+}
 
 /// Scratch memory of the cell grid.
 #[derive(Clone, Debug, Default)]
@@ -42,59 +138,17 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// Builds the candidate pair list for spheres at `pos` with radii `radius` and
-    /// the given skin (m), replacing `pairs` and carrying over its history.
-    pub fn rebuild(&mut self, pos: &[DVec3], radius: &[f64], skin: f64, pairs: &mut PairList) {
+    /// Counting sort of the spheres by cell (z slowest, x fastest).
+    fn bin(&mut self, pos: &[DVec3], g: &Grid) {
         let n = pos.len();
-        if n == 0 {
-            pairs.ij.clear();
-            pairs.state.clear();
-            return;
-        }
-        let r_max = radius.iter().cloned().fold(0.0, f64::max);
-        let (lo, hi) = pos.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
-        let extent = (hi - lo).max(DVec3::splat(1e-12));
-        let mut h = 2.0 * r_max + skin;
-        // A sparse cloud (spheres falling in a tall column) would need many empty
-        // cells: coarsen the grid until it has at most 4 cells per sphere.
-        let cells_for = |h: f64| {
-            let d = (extent / h).floor() + DVec3::ONE;
-            d.x * d.y * d.z
-        };
-        while cells_for(h) > (4 * n + 64) as f64 {
-            h *= 1.25;
-        }
-        let dims = [
-            (extent.x / h) as usize + 1,
-            (extent.y / h) as usize + 1,
-            (extent.z / h) as usize + 1,
-        ];
-        let inv_h = 1.0 / h;
-        let coord = |p: DVec3| -> [usize; 3] {
-            let c = (p - lo) * inv_h;
-            [
-                (c.x as usize).min(dims[0] - 1),
-                (c.y as usize).min(dims[1] - 1),
-                (c.z as usize).min(dims[2] - 1),
-            ]
-        };
-        let n_cells = dims[0] * dims[1] * dims[2];
-
-        // Counting sort of the spheres by cell.
         self.cell_of.clear();
-        self.cell_of.extend(pos.iter().map(|&p| {
-            let c = coord(p);
-            (c[0] + dims[0] * (c[1] + dims[1] * c[2])) as u32
-        }));
+        self.cell_of.extend(pos.iter().map(|&p| g.linear(g.coord(p)) as u32));
         self.cell_start.clear();
-        self.cell_start.resize(n_cells + 1, 0);
+        self.cell_start.resize(g.n_cells() + 1, 0);
         for &c in &self.cell_of {
             self.cell_start[c as usize + 1] += 1;
         }
-        for c in 0..n_cells {
+        for c in 0..g.n_cells() {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         self.sorted.clear();
@@ -104,8 +158,34 @@ impl CellGrid {
             self.sorted[fill[c as usize] as usize] = i as u32;
             fill[c as usize] += 1;
         }
+    }
 
-        let (cell_start, sorted) = (&self.cell_start, &self.sorted);
+    /// The spheres in cell order: a permutation `perm` with sphere k of the new
+    /// order being sphere `perm[k]` of the old one. Neighbours in space become
+    /// neighbours in memory, which is what keeps the force loops in cache.
+    pub fn cell_order(&mut self, pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<u32> {
+        if pos.is_empty() {
+            return Vec::new();
+        }
+        let g = Grid::new(pos, radius, skin);
+        self.bin(pos, &g);
+        self.sorted.clone()
+    }
+
+    /// Builds the candidate pair list for spheres at `pos` with radii `radius` and
+    /// the given skin (m), replacing `pairs` and carrying over its history.
+    pub fn rebuild(&mut self, pos: &[DVec3], radius: &[f64], skin: f64, pairs: &mut PairList) {
+        let n = pos.len();
+        if n == 0 {
+            pairs.ij.clear();
+            pairs.shear.clear();
+            pairs.roll.clear();
+            pairs.index(0);
+            return;
+        }
+        let g = Grid::new(pos, radius, skin);
+        self.bin(pos, &g);
+        let (cell_start, sorted, dims) = (&self.cell_start, &self.sorted, g.dims);
         let chunks: Vec<Vec<[u32; 2]>> = (0..n)
             .collect::<Vec<_>>()
             .par_chunks(CHUNK)
@@ -114,7 +194,7 @@ impl CellGrid {
                 let mut js: Vec<u32> = Vec::new();
                 for &i in ids {
                     let (pi, ri) = (pos[i], radius[i]);
-                    let c = coord(pi);
+                    let c = g.coord(pi);
                     js.clear();
                     for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1) {
                         for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1) {
@@ -139,29 +219,68 @@ impl CellGrid {
             })
             .collect();
         let new_ij: Vec<[u32; 2]> = chunks.concat();
-        pairs.state = carry_history(&pairs.ij, &pairs.state, &new_ij);
+        let from = match_pairs(&pairs.ij, &new_ij);
+        pairs.shear = carry(&pairs.shear, &from);
+        if !pairs.roll.is_empty() {
+            pairs.roll = carry(&pairs.roll, &from);
+        }
         pairs.ij = new_ij;
+        pairs.index(n);
     }
 }
 
-/// History for `new_ij` taken from the matching pairs of `old_ij` (both sorted);
-/// new pairs start with none.
-pub fn carry_history(
-    old_ij: &[[u32; 2]],
-    old_state: &[PairState],
-    new_ij: &[[u32; 2]],
-) -> Vec<PairState> {
-    let mut out = vec![PairState::default(); new_ij.len()];
-    let mut k = 0;
-    for (m, p) in new_ij.iter().enumerate() {
-        while k < old_ij.len() && old_ij[k] < *p {
-            k += 1;
-        }
-        if k < old_ij.len() && old_ij[k] == *p {
-            out[m] = old_state[k];
-        }
+/// Renames the spheres of a pair list after a reordering (`perm[k]` is the old
+/// index of new sphere k). A pair whose order flips has its history negated: the
+/// spring and the rolling torque are stored as seen from the first sphere.
+pub fn remap_pairs(pairs: &mut PairList, perm: &[u32]) {
+    let mut inv = vec![0u32; perm.len()];
+    for (k, &old) in perm.iter().enumerate() {
+        inv[old as usize] = k as u32;
     }
-    out
+    // (new pair, old index, flipped)
+    let mut v: Vec<([u32; 2], u32, bool)> = pairs
+        .ij
+        .iter()
+        .enumerate()
+        .map(|(k, &[i, j])| {
+            let (a, b) = (inv[i as usize], inv[j as usize]);
+            if a < b {
+                ([a, b], k as u32, false)
+            } else {
+                ([b, a], k as u32, true)
+            }
+        })
+        .collect();
+    v.sort_unstable_by_key(|p| p.0);
+    let take = |h: &[DVec3]| -> Vec<DVec3> {
+        v.iter()
+            .map(|&(_, k, flip)| if flip { -h[k as usize] } else { h[k as usize] })
+            .collect()
+    };
+    pairs.shear = take(&pairs.shear);
+    if !pairs.roll.is_empty() {
+        pairs.roll = take(&pairs.roll);
+    }
+    pairs.ij = v.iter().map(|p| p.0).collect();
+}
+
+/// For each pair of `new_ij`, the index of the same pair in `old_ij` (both sorted).
+pub fn match_pairs(old_ij: &[[u32; 2]], new_ij: &[[u32; 2]]) -> Vec<Option<u32>> {
+    let mut k = 0;
+    new_ij
+        .iter()
+        .map(|p| {
+            while k < old_ij.len() && old_ij[k] < *p {
+                k += 1;
+            }
+            (k < old_ij.len() && old_ij[k] == *p).then_some(k as u32)
+        })
+        .collect()
+}
+
+/// History carried to a new list: the old value of a matched pair, zero for new pairs.
+pub fn carry(old: &[DVec3], from: &[Option<u32>]) -> Vec<DVec3> {
+    from.iter().map(|f| f.map_or(DVec3::ZERO, |k| old[k as usize])).collect()
 }
 
 #[cfg(test)]
@@ -197,27 +316,20 @@ mod tests {
 
     #[test]
     fn history_follows_its_pair() {
-        let a = PairState {
-            shear: DVec3::X,
-            roll: DVec3::Y,
-        };
         let old = [[0, 1], [0, 3], [2, 5]];
-        let st = [a, PairState::default(), a * 2.0];
         let new = [[0, 1], [0, 2], [2, 5], [3, 4]];
-        let out = carry_history(&old, &st, &new);
-        assert_eq!(
-            out,
-            vec![a, PairState::default(), a * 2.0, PairState::default()]
-        );
+        let from = match_pairs(&old, &new);
+        assert_eq!(from, vec![Some(0), None, Some(2), None]);
+        let h = carry(&[DVec3::X, DVec3::Y, DVec3::Z], &from);
+        assert_eq!(h, vec![DVec3::X, DVec3::ZERO, DVec3::Z, DVec3::ZERO]);
     }
 
-    impl std::ops::Mul<f64> for PairState {
-        type Output = PairState;
-        fn mul(self, s: f64) -> PairState {
-            PairState {
-                shear: self.shear * s,
-                roll: self.roll * s,
-            }
-        }
+    #[test]
+    fn remapping_flips_history_with_the_pair() {
+        let mut p = PairList { ij: vec![[0, 1], [1, 2]], shear: vec![DVec3::X, DVec3::Y], ..Default::default() };
+        // New order: old 2, old 0, old 1  → old pair (0,1) = new (1,2); old (1,2) = new (2,0) → (0,2) flipped.
+        remap_pairs(&mut p, &[2, 0, 1]);
+        assert_eq!(p.ij, vec![[0, 2], [1, 2]]);
+        assert_eq!(p.shear, vec![-DVec3::Y, DVec3::X]);
     }
 }

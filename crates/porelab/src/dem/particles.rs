@@ -28,6 +28,9 @@ pub struct Particles {
     pub material: Vec<u16>,
     /// Deposition layer index (0 for particles not placed by a layer).
     pub layer: Vec<u32>,
+    /// Stable identity: the order in which the sphere was added. The world reorders
+    /// its spheres in space for cache locality; `id` recovers the input order.
+    pub id: Vec<u32>,
 }
 
 impl Particles {
@@ -62,7 +65,37 @@ impl Particles {
         self.inv_inertia.push(1.0 / (0.4 * mass * radius * radius));
         self.material.push(material);
         self.layer.push(layer);
+        self.id.push(self.id.len() as u32);
         self.len() - 1
+    }
+
+    /// Reorders every field: sphere `k` of the result is sphere `perm[k]` of `self`.
+    pub fn permute(&mut self, perm: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+            let old = std::mem::take(v);
+            v.extend(perm.iter().map(|&k| old[k as usize]));
+        }
+        apply(&mut self.pos, perm);
+        apply(&mut self.vel, perm);
+        apply(&mut self.omega, perm);
+        apply(&mut self.force, perm);
+        apply(&mut self.torque, perm);
+        apply(&mut self.radius, perm);
+        apply(&mut self.mass, perm);
+        apply(&mut self.inv_mass, perm);
+        apply(&mut self.inv_inertia, perm);
+        apply(&mut self.material, perm);
+        apply(&mut self.layer, perm);
+        apply(&mut self.id, perm);
+    }
+
+    /// A copy in input order (sorted by `id`), for output.
+    pub fn in_input_order(&self) -> Particles {
+        let mut perm: Vec<u32> = (0..self.len() as u32).collect();
+        perm.sort_by_key(|&k| self.id[k as usize]);
+        let mut p = self.clone();
+        p.permute(&perm);
+        p
     }
 
     /// Total translational + rotational kinetic energy (J).

@@ -12,15 +12,15 @@
 //!    the end-of-step velocity is predicted;
 //! 2. the Verlet list is rebuilt if a sphere moved more than skin/2;
 //! 3. pair forces, in parallel over fixed chunks of pairs, one evaluation per
-//!    pair, written to a per-pair buffer;
-//! 4. the buffer is summed into the spheres in pair order (deterministic, and
-//!    F_ij = −F_ji exactly, so momentum is conserved to round-off);
-//! 5. gravity, wall contacts and the second half-kick, in parallel per sphere.
+//!    pair, written to a per-pair buffer (F_ij = −F_ji exactly);
+//! 4. in parallel per sphere: gather of its pair forces in a fixed order (the
+//!    pair list's adjacency, so the sum does not depend on the thread count),
+//!    gravity, wall contacts and the second half-kick.
 
 use super::contact::{
     contact_force, ContactKinematics, ContactModel, Hertz, Law, Linear, PairConstants,
 };
-use super::neighbors::{CellGrid, PairList, PairState, CHUNK};
+use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
 use super::particles::Particles;
 use super::timestep;
 use super::walls::{
@@ -31,6 +31,10 @@ use crate::error::{Error, Result};
 use crate::material::Solid;
 use glam::DVec3;
 use rayon::prelude::*;
+
+/// Worlds with at least this many spheres are reordered into cell order at every
+/// neighbour-list build (below it everything fits in cache and indices stay put).
+pub const REORDER_MIN_SPHERES: usize = 1024;
 
 /// Standard gravity (m/s²).
 pub const STANDARD_GRAVITY: f64 = 9.80665;
@@ -96,6 +100,10 @@ pub struct World {
     wall_table: Vec<PairConstants>,
     pairs: PairList,
     wall_state: Vec<[PairState; WALL_SLOTS]>,
+    /// Bit s set when sphere i has history with wall slot s (the state is then
+    /// read and written; otherwise it is known to be zero and not touched).
+    wall_touch: Vec<u8>,
+    rolling: bool,
     ref_pos: Vec<DVec3>,
     list_valid: bool,
 }
@@ -140,11 +148,12 @@ impl World {
                 pair_table.push(PairConstants::particle_particle(a, b, &params.model));
             }
         }
-        let wall_table = params
+        let wall_table: Vec<PairConstants> = params
             .solids
             .iter()
             .map(|s| PairConstants::particle_wall(s, &params.wall_solid, &params.model))
             .collect();
+        let rolling = pair_table.iter().chain(&wall_table).any(|pc| pc.rolling_friction > 0.0);
         Ok(World {
             particles: Particles::default(),
             walls: Walls::default(),
@@ -159,6 +168,8 @@ impl World {
             wall_state: Vec::new(),
             ref_pos: Vec::new(),
             list_valid: false,
+            wall_touch: Vec::new(),
+            rolling,
         })
     }
 
@@ -171,6 +182,7 @@ impl World {
     pub fn add_sphere(&mut self, pos: DVec3, radius: f64, material: u16, layer: u32) -> usize {
         let rho = self.params.solids[material as usize].density_kg_m3;
         self.wall_state.push([PairState::default(); WALL_SLOTS]);
+        self.wall_touch.push(0);
         self.skin = self.skin.min(self.params.skin_fraction * radius);
         self.list_valid = false;
         self.particles.push(pos, radius, rho, material, layer)
@@ -279,10 +291,29 @@ pub struct Stepper {
     grid: CellGrid,
     vel_end: Vec<DVec3>,
     omega_end: Vec<DVec3>,
-    pair_out: Vec<[DVec3; 3]>,
+    /// Per pair: force on the first sphere and n × F_t (the torques are r_i and r_j
+    /// times it).
+    pair_out: Vec<[DVec3; 2]>,
+    /// Per pair, with rolling resistance only: rolling torque on the first sphere.
+    roll_out: Vec<DVec3>,
     plate_fz: Vec<f64>,
     /// Number of neighbour-list builds so far (for diagnostics).
     pub rebuilds: u64,
+    /// Wall-clock time spent in each stage of the step.
+    pub timings: StepTimings,
+}
+
+/// Wall-clock seconds spent per stage of [`Stepper::step`].
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StepTimings {
+    /// Half-kick and drift.
+    pub kick_drift_s: f64,
+    /// Neighbour-list builds (with reordering).
+    pub neighbors_s: f64,
+    /// Sphere–sphere contact forces.
+    pub pair_forces_s: f64,
+    /// Force gathering, walls, second half-kick.
+    pub gather_walls_kick_s: f64,
 }
 
 impl Stepper {
@@ -304,16 +335,31 @@ impl Stepper {
             w.dt > 0.0,
             "World::set_time_step must be called before stepping"
         );
+        let t0 = std::time::Instant::now();
         let max_disp2 = self.kick_drift(w);
         w.time += w.dt;
+        let t1 = std::time::Instant::now();
+        self.timings.kick_drift_s += (t1 - t0).as_secs_f64();
         let half_skin = 0.5 * w.skin;
         if !w.list_valid || max_disp2 > half_skin * half_skin {
-            self.grid
-                .rebuild(&w.particles.pos, &w.particles.radius, w.skin, &mut w.pairs);
+            if w.particles.len() >= REORDER_MIN_SPHERES {
+                let perm = self.grid.cell_order(&w.particles.pos, &w.particles.radius, w.skin);
+                w.particles.permute(&perm);
+                let old = std::mem::take(&mut w.wall_state);
+                w.wall_state.extend(perm.iter().map(|&k| old[k as usize]));
+                let old = std::mem::take(&mut w.wall_touch);
+                w.wall_touch.extend(perm.iter().map(|&k| old[k as usize]));
+                remap_pairs(&mut w.pairs, &perm);
+            }
+            if w.rolling && w.pairs.roll.len() != w.pairs.ij.len() {
+                w.pairs.roll.resize(w.pairs.ij.len(), DVec3::ZERO);
+            }
+            self.grid.rebuild(&w.particles.pos, &w.particles.radius, w.skin, &mut w.pairs);
             w.ref_pos.clone_from(&w.particles.pos);
             w.list_valid = true;
             self.rebuilds += 1;
         }
+        self.timings.neighbors_s += t1.elapsed().as_secs_f64();
         match w.params.model {
             ContactModel::HertzMindlin => self.forces_and_kick(w, Hertz),
             ContactModel::LinearSpringDashpot {
@@ -331,9 +377,12 @@ impl Stepper {
 
     /// Steps 3–5 with the law as a type parameter (monomorphised hot loops).
     fn forces_and_kick<L: Law>(&mut self, w: &mut World, law: L) {
+        let t0 = std::time::Instant::now();
         self.pair_forces(w, law);
-        self.scatter_pair_forces(w);
+        let t1 = std::time::Instant::now();
         self.walls_and_kick(w, law);
+        self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
+        self.timings.gather_walls_kick_s += t1.elapsed().as_secs_f64();
     }
 
     /// First half-kick and drift; returns the largest squared displacement since the
@@ -383,66 +432,76 @@ impl Stepper {
 
     fn pair_forces<L: Law>(&mut self, w: &mut World, law: L) {
         let n_pairs = w.pairs.ij.len();
-        self.pair_out.resize(n_pairs, [DVec3::ZERO; 3]);
+        self.pair_out.resize(n_pairs, [DVec3::ZERO; 2]);
         let p = &w.particles;
         let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
         let table = &w.pair_table;
         let n_mat = w.params.solids.len();
         let dt = w.dt;
-        w.pairs
-            .ij
-            .par_chunks(CHUNK)
-            .zip(w.pairs.state.par_chunks_mut(CHUNK))
-            .zip(self.pair_out.par_chunks_mut(CHUNK))
-            .for_each(|((ij, state), out)| {
-                for ((&[i, j], st), o) in ij.iter().zip(state.iter_mut()).zip(out.iter_mut()) {
-                    let (i, j) = (i as usize, j as usize);
-                    let d = p.pos[j] - p.pos[i];
-                    let (ri, rj) = (p.radius[i], p.radius[j]);
-                    let rsum = ri + rj;
-                    let dist2 = d.length_squared();
-                    if dist2 >= rsum * rsum {
-                        *st = PairState::default();
-                        *o = [DVec3::ZERO; 3];
-                        continue;
-                    }
-                    let dist = dist2.sqrt();
-                    let n = d / dist;
-                    let (mi, mj) = (p.mass[i], p.mass[j]);
-                    let k = ContactKinematics {
-                        n,
-                        delta: rsum - dist,
-                        r_eff: ri * rj / rsum,
-                        m_eff: mi * mj / (mi + mj),
-                        v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
-                        v_rel_end: vel_end[i] - vel_end[j]
-                            + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
-                        w_rel: p.omega[i] - p.omega[j],
-                    };
-                    let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
-                    let cf = contact_force(law, pc, &k, dt, &mut st.shear, &mut st.roll);
-                    let arm_t = n.cross(cf.tangential);
-                    *o = [
-                        cf.force,
-                        ri * arm_t + cf.rolling_torque,
-                        rj * arm_t - cf.rolling_torque,
-                    ];
-                }
-            });
-    }
-
-    fn scatter_pair_forces(&mut self, w: &mut World) {
-        let p = &mut w.particles;
-        for (f, t) in p.force.iter_mut().zip(p.torque.iter_mut()) {
-            *f = DVec3::ZERO;
-            *t = DVec3::ZERO;
-        }
-        for (&[i, j], o) in w.pairs.ij.iter().zip(&self.pair_out) {
+        let eval = |[i, j]: [u32; 2], shear: &mut DVec3, roll: &mut DVec3| -> Option<([DVec3; 2], DVec3)> {
             let (i, j) = (i as usize, j as usize);
-            p.force[i] += o[0];
-            p.force[j] -= o[0];
-            p.torque[i] += o[1];
-            p.torque[j] += o[2];
+            let d = p.pos[j] - p.pos[i];
+            let (ri, rj) = (p.radius[i], p.radius[j]);
+            let rsum = ri + rj;
+            let dist2 = d.length_squared();
+            if dist2 >= rsum * rsum {
+                return None;
+            }
+            let dist = dist2.sqrt();
+            let n = d / dist;
+            let (mi, mj) = (p.mass[i], p.mass[j]);
+            let k = ContactKinematics {
+                n,
+                delta: rsum - dist,
+                r_eff: ri * rj / rsum,
+                m_eff: mi * mj / (mi + mj),
+                v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
+                v_rel_end: vel_end[i] - vel_end[j] + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
+                w_rel: p.omega[i] - p.omega[j],
+            };
+            let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
+            let cf = contact_force(law, pc, &k, dt, shear, roll);
+            Some(([cf.force, n.cross(cf.tangential)], cf.rolling_torque))
+        };
+        let pairs = &mut w.pairs;
+        if w.rolling {
+            self.roll_out.resize(n_pairs, DVec3::ZERO);
+            pairs
+                .ij
+                .par_chunks(CHUNK)
+                .zip(pairs.shear.par_chunks_mut(CHUNK))
+                .zip(pairs.roll.par_chunks_mut(CHUNK))
+                .zip(self.pair_out.par_chunks_mut(CHUNK))
+                .zip(self.roll_out.par_chunks_mut(CHUNK))
+                .for_each(|((((ij, shear), roll), out), roll_out)| {
+                    for k in 0..ij.len() {
+                        match eval(ij[k], &mut shear[k], &mut roll[k]) {
+                            Some((o, m)) => (out[k], roll_out[k]) = (o, m),
+                            None => {
+                                (shear[k], roll[k]) = (DVec3::ZERO, DVec3::ZERO);
+                                (out[k], roll_out[k]) = ([DVec3::ZERO; 2], DVec3::ZERO);
+                            }
+                        }
+                    }
+                });
+        } else {
+            pairs
+                .ij
+                .par_chunks(CHUNK)
+                .zip(pairs.shear.par_chunks_mut(CHUNK))
+                .zip(self.pair_out.par_chunks_mut(CHUNK))
+                .for_each(|((ij, shear), out)| {
+                    let mut no_roll = DVec3::ZERO;
+                    for k in 0..ij.len() {
+                        match eval(ij[k], &mut shear[k], &mut no_roll) {
+                            Some((o, _)) => out[k] = o,
+                            None => {
+                                shear[k] = DVec3::ZERO;
+                                out[k] = [DVec3::ZERO; 2];
+                            }
+                        }
+                    }
+                });
         }
     }
 
@@ -459,86 +518,93 @@ impl Stepper {
         let g = w.gravity;
         let table = &w.wall_table;
         let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
+        let (pair_out, roll_out) = (&self.pair_out, &self.roll_out);
+        let rolling = w.rolling;
+        let pairs = &w.pairs;
         let p = &mut w.particles;
-        let (pos, radius, mass, inv_mass, inv_inertia, material) = (
-            &p.pos,
-            &p.radius,
-            &p.mass,
-            &p.inv_mass,
-            &p.inv_inertia,
-            &p.material,
-        );
+        let (pos, radius, mass, inv_mass, inv_inertia, material) =
+            (&p.pos, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.material);
         p.vel
             .par_chunks_mut(CHUNK)
             .zip(p.omega.par_chunks_mut(CHUNK))
             .zip(p.force.par_chunks_mut(CHUNK))
             .zip(p.torque.par_chunks_mut(CHUNK))
             .zip(w.wall_state.par_chunks_mut(CHUNK))
+            .zip(w.wall_touch.par_chunks_mut(CHUNK))
             .zip(self.plate_fz.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(
-                |(c, (((((vel, omega), force), torque), wall_state), plate_fz))| {
-                    for k in 0..vel.len() {
-                        let i = c * CHUNK + k;
-                        let (x, r, m) = (pos[i], radius[i], mass[i]);
-                        let pc = &table[material[i] as usize];
-                        let mut f = force[k] + m * g;
-                        let mut t = torque[k];
-                        let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
-                            base.and_then(|z| contact_sphere_floor(x, r, z, u_dot))
-                                .map(|c| (c, m)),
-                            cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot))
-                                .map(|c| (c, m)),
-                            plate.and_then(|pl| {
-                                contact_sphere_ceiling(x, r, pl.z, pl.vz)
-                                    .map(|c| (c, m * pl.mass / (m + pl.mass)))
-                            }),
-                        ];
-                        for (slot, contact) in walls.iter().enumerate() {
-                            let st = &mut wall_state[k][slot];
-                            match contact {
-                                None => *st = PairState::default(),
-                                Some((wc, m_eff)) => {
-                                    let kin = ContactKinematics {
-                                        n: wc.n,
-                                        delta: wc.delta,
-                                        r_eff: r,
-                                        m_eff: *m_eff,
-                                        v_rel: vel[k] + (r * omega[k]).cross(wc.n)
-                                            - wc.wall_velocity,
-                                        v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n)
-                                            - wc.wall_velocity,
-                                        w_rel: omega[k],
-                                    };
-                                    let cf = contact_force(
-                                        law,
-                                        pc,
-                                        &kin,
-                                        dt,
-                                        &mut st.shear,
-                                        &mut st.roll,
-                                    );
-                                    f += cf.force;
-                                    t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
-                                    if slot == 2 {
-                                        plate_fz[k] = -cf.force.z;
-                                    }
+            .for_each(|(c, ((((((vel, omega), force), torque), wall_state), wall_touch), plate_fz))| {
+                for k in 0..vel.len() {
+                    let i = c * CHUNK + k;
+                    let (x, r, m) = (pos[i], radius[i], mass[i]);
+                    // Gather the pair forces in a fixed order: pairs where i is first,
+                    // then pairs where i is second (force and rolling torque reversed).
+                    let mut f = m * g;
+                    let mut t = DVec3::ZERO;
+                    let first = pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize;
+                    for q in first {
+                        let o = &pair_out[q];
+                        f += o[0];
+                        t += r * o[1];
+                        if rolling {
+                            t += roll_out[q];
+                        }
+                    }
+                    let second = pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize;
+                    for &q in &pairs.second[second] {
+                        let o = &pair_out[q as usize];
+                        f -= o[0];
+                        t += r * o[1];
+                        if rolling {
+                            t -= roll_out[q as usize];
+                        }
+                    }
+                    let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
+                        base.and_then(|z| contact_sphere_floor(x, r, z, u_dot)).map(|c| (c, m)),
+                        cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot)).map(|c| (c, m)),
+                        plate.and_then(|pl| {
+                            contact_sphere_ceiling(x, r, pl.z, pl.vz).map(|c| (c, m * pl.mass / (m + pl.mass)))
+                        }),
+                    ];
+                    let pc = &table[material[i] as usize];
+                    for (slot, contact) in walls.iter().enumerate() {
+                        let bit = 1u8 << slot;
+                        match contact {
+                            None => {
+                                if wall_touch[k] & bit != 0 {
+                                    wall_state[k][slot] = PairState::default();
+                                    wall_touch[k] &= !bit;
+                                }
+                            }
+                            Some((wc, m_eff)) => {
+                                let st = &mut wall_state[k][slot];
+                                wall_touch[k] |= bit;
+                                let kin = ContactKinematics {
+                                    n: wc.n,
+                                    delta: wc.delta,
+                                    r_eff: r,
+                                    m_eff: *m_eff,
+                                    v_rel: vel[k] + (r * omega[k]).cross(wc.n) - wc.wall_velocity,
+                                    v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n) - wc.wall_velocity,
+                                    w_rel: omega[k],
+                                };
+                                let cf = contact_force(law, pc, &kin, dt, &mut st.shear, &mut st.roll);
+                                f += cf.force;
+                                t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
+                                if slot == 2 {
+                                    plate_fz[k] = -cf.force.z;
                                 }
                             }
                         }
-                        force[k] = f;
-                        torque[k] = t;
-                        vel[k] += h * inv_mass[i] * f;
-                        omega[k] += h * inv_inertia[i] * t;
                     }
-                },
-            );
+                    force[k] = f;
+                    torque[k] = t;
+                    vel[k] += h * inv_mass[i] * f;
+                    omega[k] += h * inv_inertia[i] * t;
+                }
+            });
         if let Some(pl) = w.walls.plate.as_mut() {
-            let partial: Vec<f64> = self
-                .plate_fz
-                .par_chunks(CHUNK)
-                .map(|c| c.iter().sum())
-                .collect();
+            let partial: Vec<f64> = self.plate_fz.par_chunks(CHUNK).map(|c| c.iter().sum()).collect();
             pl.contact_force_n = partial.iter().sum();
             pl.vz += h * plate_acceleration(pl, g.z);
         }

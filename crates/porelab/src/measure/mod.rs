@@ -1,1 +1,6 @@
-//! Measurements.
+//! Measurements on packings: exact sphere volumes and void ratios.
+
+pub mod void_ratio;
+pub mod volume;
+
+pub use void_ratio::{free_surface_height, MouldSample, Shell, Slice};

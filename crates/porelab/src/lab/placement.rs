@@ -1,0 +1,126 @@
+//! Random non-overlapping placement of spheres in a cylindrical slab
+//! (random sequential addition, largest sphere first), the starting
+//! arrangement of a deposition layer or of a poured bed.
+
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use glam::DVec3;
+
+/// Attempts per sphere before the slab is declared too full.
+const ATTEMPTS: usize = 2000;
+
+/// Places spheres of radii `radii` (m) at random inside the cylinder of radius
+/// `cylinder_radius` about the z axis, between heights `z0` and `z0 + height`,
+/// keeping a clearance `gap` (m) between spheres and from the wall. Returns the
+/// centres in the order of `radii`, or an error if the slab is too small.
+pub fn place_in_cylinder_slab(
+    radii: &[f64],
+    cylinder_radius: f64,
+    z0: f64,
+    height: f64,
+    gap: f64,
+    rng: &mut Rng,
+) -> Result<Vec<DVec3>> {
+    let r_max = radii.iter().cloned().fold(0.0, f64::max);
+    let cell = 2.0 * r_max + gap;
+    let nxy = ((2.0 * cylinder_radius) / cell).ceil() as usize + 1;
+    let nz = (height / cell).ceil() as usize + 1;
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nxy * nxy * nz];
+    let key = |p: DVec3| -> [usize; 3] {
+        [
+            (((p.x + cylinder_radius) / cell) as usize).min(nxy - 1),
+            (((p.y + cylinder_radius) / cell) as usize).min(nxy - 1),
+            (((p.z - z0) / cell).max(0.0) as usize).min(nz - 1),
+        ]
+    };
+    let mut order: Vec<usize> = (0..radii.len()).collect();
+    order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
+    let mut pos = vec![DVec3::ZERO; radii.len()];
+    for &k in &order {
+        let r = radii[k];
+        let reach = cylinder_radius - r - gap;
+        if reach <= 0.0 || height < 2.0 * r + 2.0 * gap {
+            return Err(Error::invalid(
+                "mould",
+                format!("radius {cylinder_radius} m, slab height {height} m"),
+                &format!("too small for a sphere of radius {r} m"),
+            ));
+        }
+        let mut placed = false;
+        for _ in 0..ATTEMPTS {
+            // Uniform in the disc of radius `reach`.
+            let rho = reach * rng.uniform().sqrt();
+            let phi = std::f64::consts::TAU * rng.uniform();
+            let z = rng.range(z0 + r + gap, z0 + height - r - gap);
+            let p = DVec3::new(rho * phi.cos(), rho * phi.sin(), z);
+            let c = key(p);
+            let mut free = true;
+            'search: for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(nz - 1) {
+                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(nxy - 1) {
+                    for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(nxy - 1) {
+                        for &o in &grid[cx + nxy * (cy + nxy * cz)] {
+                            let o = o as usize;
+                            let min = r + radii[o] + gap;
+                            if p.distance_squared(pos[o]) < min * min {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                pos[k] = p;
+                grid[c[0] + nxy * (c[1] + nxy * c[2])].push(k as u32);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(Error::Procedure(format!(
+                "could not place {} spheres in a slab {height} m high: it is too full",
+                radii.len()
+            )));
+        }
+    }
+    Ok(pos)
+}
+
+/// Places the spheres, growing the slab by 25 % until they fit.
+pub fn place_growing(
+    radii: &[f64],
+    cylinder_radius: f64,
+    z0: f64,
+    height: f64,
+    gap: f64,
+    rng: &mut Rng,
+) -> Result<(Vec<DVec3>, f64)> {
+    let mut h = height;
+    for _ in 0..40 {
+        match place_in_cylinder_slab(radii, cylinder_radius, z0, h, gap, rng) {
+            Ok(p) => return Ok((p, h)),
+            Err(Error::Procedure(_)) => h *= 1.25,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(Error::Procedure("random placement failed: the slab never became large enough".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placed_spheres_do_not_overlap_and_stay_inside() {
+        let mut rng = Rng::new(4, 0);
+        let radii: Vec<f64> = (0..800).map(|_| rng.range(0.3, 1.0)).collect();
+        let (p, h) = place_growing(&radii, 12.0, 5.0, 10.0, 0.01, &mut rng).unwrap();
+        for i in 0..p.len() {
+            assert!((p[i].x.hypot(p[i].y)) + radii[i] <= 12.0);
+            assert!(p[i].z - radii[i] >= 5.0 && p[i].z + radii[i] <= 5.0 + h);
+            for j in 0..i {
+                assert!(p[i].distance(p[j]) >= radii[i] + radii[j]);
+            }
+        }
+    }
+}

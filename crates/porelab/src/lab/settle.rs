@@ -1,0 +1,77 @@
+//! Running a world until it is at rest.
+//!
+//! Steady-state criterion, checked every `check_interval_s`: the RMS speed of the
+//! watched spheres is below `speed_tolerance_m_s` *and* no sphere moves faster
+//! than ten times that, after at least `min_time_s`. The default tolerance used
+//! by the procedures is 0.005 √(g d₅₀): a kinetic energy of about 1e-5 of the
+//! potential energy of lifting a sphere by one diameter.
+
+use crate::dem::{Stepper, World};
+use rayon::prelude::*;
+
+/// How to decide that a world is at rest.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SteadyCriterion {
+    /// RMS speed below which the watched spheres are at rest (m/s).
+    pub speed_tolerance_m_s: f64,
+    /// Interval between checks (s).
+    pub check_interval_s: f64,
+    /// Give up after this long (s).
+    pub max_time_s: f64,
+}
+
+/// Outcome of [`settle`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct SettleInfo {
+    /// Simulated time spent (s).
+    pub time_s: f64,
+    /// Whether the criterion was met before `max_time_s`.
+    pub steady: bool,
+    /// RMS speed of the watched spheres at the end (m/s).
+    pub rms_speed_m_s: f64,
+    /// Largest speed at the end (m/s).
+    pub max_speed_m_s: f64,
+}
+
+/// RMS speed of spheres `from..` and the largest speed of all (m/s).
+pub fn speeds(w: &World, from: usize) -> (f64, f64) {
+    let v = &w.particles.vel;
+    let max2 = v.par_iter().map(|v| v.length_squared()).reduce(|| 0.0, f64::max);
+    let watched = &v[from.min(v.len())..];
+    let sum2: f64 = watched
+        .par_chunks(crate::dem::neighbors::CHUNK)
+        .map(|c| c.iter().map(|v| v.length_squared()).sum::<f64>())
+        .collect::<Vec<_>>()
+        .iter()
+        .sum();
+    ((sum2 / watched.len().max(1) as f64).sqrt(), max2.sqrt())
+}
+
+/// Steps `w` until spheres `from..` are at rest (and nothing moves fast), after at
+/// least `min_time_s`. `each_check` is called after every check with the time spent.
+pub fn settle(
+    w: &mut World,
+    stepper: &mut Stepper,
+    from: usize,
+    min_time_s: f64,
+    c: &SteadyCriterion,
+    each_check: &mut dyn FnMut(&World, f64),
+) -> SettleInfo {
+    let steps = ((c.check_interval_s / w.dt).round() as u64).max(1);
+    let t0 = w.time;
+    loop {
+        stepper.run(w, steps);
+        let spent = w.time - t0;
+        let (rms, max) = speeds(w, from);
+        each_check(w, spent);
+        let steady = spent >= min_time_s && rms < c.speed_tolerance_m_s && max < 10.0 * c.speed_tolerance_m_s;
+        if steady || spent >= c.max_time_s {
+            return SettleInfo {
+                time_s: spent,
+                steady,
+                rms_speed_m_s: rms,
+                max_speed_m_s: max,
+            };
+        }
+    }
+}

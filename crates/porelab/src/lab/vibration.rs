@@ -1,0 +1,207 @@
+//! Vibratory densification under a surcharge: the densest state, e_min
+//! (ASTM D4253 method 1A as used by SIMSOLS §2.2: 60 Hz, 0.33 mm double
+//! amplitude, 14 kPa surcharge).
+//!
+//! A rigid plate of mass m_p is laid on the highest sphere; it carries the
+//! surcharge p as its weight plus an applied force p A − m_p g (by default m_p
+//! = p A / g: a dead weight, as in the standard). The sample first settles
+//! under the load; then the mould (base and wall together) moves as
+//! u(t) = A sin 2πft for a whole number of cycles, stops at rest position, and
+//! the sample settles again. The sample height (plate underside above the
+//! moving base) is recorded throughout.
+
+use super::settle::{settle, SettleInfo, SteadyCriterion};
+use crate::dem::{MouldMotion, Plate, Stepper, World};
+use crate::error::{require_positive, require_range, Error, Result};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Parameters of the vibration stage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VibrationParams {
+    /// Frequency of the table (Hz).
+    pub frequency_hz: f64,
+    /// Peak-to-peak displacement of the table (m).
+    pub double_amplitude_m: f64,
+    /// Surcharge stress under the plate at rest (Pa).
+    pub surcharge_pa: f64,
+    /// Plate mass (kg); `None` for a dead weight of mass p A / g.
+    pub plate_mass_kg: Option<f64>,
+    /// Duration of vibration (s), rounded to whole cycles.
+    pub duration_s: f64,
+    /// Settling after the table stops (s), a fixed time so that the height record
+    /// shows the post-vibration drop.
+    pub settle_after_s: f64,
+    /// Sampling interval of the height record (s).
+    pub record_interval_s: f64,
+    /// When the sample is at rest under the plate before vibration.
+    pub preload: SteadyCriterion,
+}
+
+impl VibrationParams {
+    /// Checks the parameters.
+    pub fn validate(&self) -> Result<()> {
+        require_range("frequency_hz", self.frequency_hz, 1e-3, 1e4)?;
+        require_range("double_amplitude_m", self.double_amplitude_m, 0.0, 0.1)?;
+        require_range("surcharge_pa", self.surcharge_pa, 0.0, 1e8)?;
+        if let Some(m) = self.plate_mass_kg {
+            require_positive("plate_mass_kg", m)?;
+        }
+        require_range("duration_s", self.duration_s, 0.0, 1e5)?;
+        require_range("settle_after_s", self.settle_after_s, 0.0, 1e4)?;
+        require_positive("record_interval_s", self.record_interval_s)?;
+        Ok(())
+    }
+
+    /// Peak table speed A ω (m/s).
+    pub fn peak_table_speed_m_s(&self) -> f64 {
+        0.5 * self.double_amplitude_m * 2.0 * PI * self.frequency_hz
+    }
+}
+
+/// One sample of the height record.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct HeightRecord {
+    /// Time since the plate was laid (s).
+    pub time_s: f64,
+    /// Plate underside above the (moving) base (m).
+    pub sample_height_m: f64,
+    /// Plate underside, absolute (m).
+    pub plate_z_m: f64,
+    /// Table displacement u(t) (m).
+    pub table_displacement_m: f64,
+}
+
+/// Phase of the vibration stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Settling under the plate before vibration.
+    Preload,
+    /// Table vibrating.
+    Vibration,
+    /// Settling after the table stopped.
+    SettleAfter,
+}
+
+/// Result of the vibration stage.
+#[derive(Clone, Debug, Serialize)]
+pub struct VibrationReport {
+    /// The height record.
+    pub record: Vec<HeightRecord>,
+    /// Plate mass used (kg).
+    pub plate_mass_kg: f64,
+    /// Number of cycles.
+    pub cycles: u64,
+    /// Preload settling.
+    pub preload: SettleInfo,
+    /// Sample height at rest under the plate before vibration (m).
+    pub height_before_m: f64,
+    /// Sample height when the table stops (m).
+    pub height_end_of_vibration_m: f64,
+    /// Final sample height (m).
+    pub height_final_m: f64,
+}
+
+/// Lays the plate on the sample in `w` (mould radius `radius`, base at rest at z = 0)
+/// and runs the vibration stage. `on_record` sees every record with its phase.
+pub fn vibrate(
+    w: &mut World,
+    stepper: &mut Stepper,
+    radius: f64,
+    p: &VibrationParams,
+    on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+) -> Result<VibrationReport> {
+    p.validate()?;
+    let g = w.gravity.length();
+    let area = PI * radius * radius;
+    let load = p.surcharge_pa * area;
+    let mass = p.plate_mass_kg.unwrap_or(if load > 0.0 { load / g } else { 1e-3 });
+    if mass * g > load * (1.0 + 1e-12) && p.surcharge_pa > 0.0 {
+        return Err(Error::invalid(
+            "plate_mass_kg",
+            mass,
+            &format!(
+                "the plate's weight alone gives {:.3} kPa, more than the surcharge of {:.3} kPa; use a lighter plate or a larger surcharge",
+                mass * g / area * 1e-3,
+                p.surcharge_pa * 1e-3
+            ),
+        ));
+    }
+    let top = w
+        .particles
+        .pos
+        .iter()
+        .zip(&w.particles.radius)
+        .map(|(q, r)| q.z + r)
+        .fold(0.0, f64::max);
+    w.walls.plate = Some(Plate {
+        z: top,
+        vz: 0.0,
+        mass,
+        applied_force_n: (load - mass * g).max(0.0),
+        contact_force_n: 0.0,
+    });
+    let t0 = w.time;
+    let mut record = Vec::new();
+    let mut next_record = t0;
+    let mut sample = |w: &World, phase: Phase, record: &mut Vec<HeightRecord>, next: &mut f64| {
+        if w.time + 1e-12 >= *next {
+            let (u, _) = w.walls.motion.at(w.time);
+            let pl = w.walls.plate.unwrap();
+            let r = HeightRecord {
+                time_s: w.time - t0,
+                sample_height_m: pl.z - u,
+                plate_z_m: pl.z,
+                table_displacement_m: u,
+            };
+            on_record(w, phase, &r);
+            record.push(r);
+            *next += p.record_interval_s;
+        }
+    };
+
+    // Preload: settle under the plate, with the plate watched through its speed too.
+    let interval_steps = ((p.record_interval_s / w.dt).round() as u64).max(1);
+    let preload = {
+        let c = SteadyCriterion { check_interval_s: p.record_interval_s, ..p.preload };
+        let min_time = 10.0 * p.record_interval_s;
+        let mut local = Vec::new();
+        let mut next = next_record;
+        let info = settle(w, stepper, 0, min_time, &c, &mut |w, _| sample(w, Phase::Preload, &mut local, &mut next));
+        record.extend(local);
+        next_record = next;
+        info
+    };
+    let height_before = w.walls.plate.unwrap().z;
+
+    let cycles = (p.duration_s * p.frequency_hz).round() as u64;
+    w.walls.motion = MouldMotion::Sinusoid {
+        amplitude_m: 0.5 * p.double_amplitude_m,
+        frequency_hz: p.frequency_hz,
+        start_s: w.time,
+        cycles,
+    };
+    let t_end = w.time + cycles as f64 / p.frequency_hz;
+    while w.time < t_end - 0.5 * w.dt {
+        let n = interval_steps.min(((t_end - w.time) / w.dt).round().max(1.0) as u64);
+        stepper.run(w, n);
+        sample(w, Phase::Vibration, &mut record, &mut next_record);
+    }
+    let height_end = w.walls.plate.unwrap().z - w.walls.motion.at(w.time).0;
+    w.walls.motion = MouldMotion::Static;
+    let t_settle = w.time + p.settle_after_s;
+    while w.time < t_settle - 0.5 * w.dt {
+        stepper.run(w, interval_steps);
+        sample(w, Phase::SettleAfter, &mut record, &mut next_record);
+    }
+    Ok(VibrationReport {
+        record,
+        plate_mass_kg: mass,
+        cycles,
+        preload,
+        height_before_m: height_before,
+        height_end_of_vibration_m: height_end,
+        height_final_m: w.walls.plate.unwrap().z,
+    })
+}
