@@ -63,7 +63,10 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
 
 fn dem(a: DemArgs) -> Result<()> {
     if !(a.container_diameter.is_finite() && a.container_diameter > 0.0) {
-        return Err(anyhow!("--container-diameter {}: must be > 0 (m)", a.container_diameter));
+        return Err(anyhow!(
+            "--container-diameter {}: must be > 0 (m)",
+            a.container_diameter
+        ));
     }
     let pool = crate::thread_pool(a.threads)?;
     pool.install(|| -> Result<()> {

@@ -225,7 +225,10 @@ pub struct Output {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { slice_thickness_mm: 2.0, radial_bins: 12 }
+        Output {
+            slice_thickness_mm: 2.0,
+            radial_bins: 12,
+        }
     }
 }
 
@@ -246,13 +249,21 @@ const KEYS: &[(&str, &str, f64)] = &[
     ("mould_diameter_m", "[mould] diameter_mm", 1e-3),
     ("target_height_m", "[sample] height_mm", 1e-3),
     ("layer_thickness_m", "[deposition] layer_thickness_mm", 1e-3),
-    ("placement_solid_fraction", "[deposition] placement_solid_fraction", 1.0),
+    (
+        "placement_solid_fraction",
+        "[deposition] placement_solid_fraction",
+        1.0,
+    ),
     ("drop_gap_m", "[deposition] drop_gap_mm", 1e-3),
     ("steady_speed_m_s", "[deposition] steady_speed_m_s", 1.0),
     ("check_interval_s", "[deposition] check_interval_s", 1.0),
     ("max_layer_time_s", "[deposition] max_layer_time_s", 1.0),
     ("frequency_hz", "[vibration] frequency_hz", 1.0),
-    ("double_amplitude_m", "[vibration] double_amplitude_mm", 1e-3),
+    (
+        "double_amplitude_m",
+        "[vibration] double_amplitude_mm",
+        1e-3,
+    ),
     ("surcharge_pa", "[vibration] surcharge_kpa", 1e3),
     ("plate_mass_kg", "[vibration] plate_mass_kg", 1.0),
     ("duration_s", "[vibration] duration_s", 1.0),
@@ -263,9 +274,17 @@ const KEYS: &[(&str, &str, f64)] = &[
 
 /// Rewrites a library error in terms of the config file and key.
 pub fn explain(e: porelab::Error, file: &str) -> anyhow::Error {
-    if let porelab::Error::Invalid { name, value, allowed } = &e {
+    if let porelab::Error::Invalid {
+        name,
+        value,
+        allowed,
+    } = &e
+    {
         if let Some((_, key, f)) = KEYS.iter().find(|(n, _, _)| n == name) {
-            let shown = value.parse::<f64>().map(|v| (v / f).to_string()).unwrap_or(value.clone());
+            let shown = value
+                .parse::<f64>()
+                .map(|v| (v / f).to_string())
+                .unwrap_or(value.clone());
             return anyhow!("{file}: {key} = {shown}: {allowed}");
         }
         let key = match name.split_once('.') {
@@ -285,20 +304,30 @@ impl PackConfig {
 
     /// Reads a config file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         Self::parse(&text, &path.display().to_string())
     }
 
     /// Validates and converts to SI.
     pub fn resolve(&self, file: &str) -> Result<Resolved> {
-        let psd_mm = SieveCurve::new(self.psd.diameters_mm.clone(), self.psd.percent_passing.clone())
-            .map_err(|e| match e {
-                porelab::Error::Invalid { name, value, allowed } => {
-                    let key = name.replace("psd.diameters", "[psd] diameters_mm").replace("psd.percent_passing", "[psd] percent_passing");
-                    anyhow!("{file}: {key} = {value} (mm for diameters): {allowed}")
-                }
-                other => anyhow!("{file}: {other}"),
-            })?;
+        let psd_mm = SieveCurve::new(
+            self.psd.diameters_mm.clone(),
+            self.psd.percent_passing.clone(),
+        )
+        .map_err(|e| match e {
+            porelab::Error::Invalid {
+                name,
+                value,
+                allowed,
+            } => {
+                let key = name
+                    .replace("psd.diameters", "[psd] diameters_mm")
+                    .replace("psd.percent_passing", "[psd] percent_passing");
+                anyhow!("{file}: {key} = {value} (mm for diameters): {allowed}")
+            }
+            other => anyhow!("{file}: {other}"),
+        })?;
         let psd = SieveCurve::new(
             psd_mm.diameters_m().iter().map(|d| d * 1e-3).collect(),
             psd_mm.percent_passing().to_vec(),
@@ -329,19 +358,33 @@ impl PackConfig {
         };
         let mut world = WorldParams::new(self.particles.solid(), self.wall.solid());
         world.model = model;
-        self.particles.solid().validate("particles").map_err(|e| explain(e, file))?;
-        self.wall.solid().validate("wall").map_err(|e| explain(e, file))?;
+        self.particles
+            .solid()
+            .validate("particles")
+            .map_err(|e| explain(e, file))?;
+        self.wall
+            .solid()
+            .validate("wall")
+            .map_err(|e| explain(e, file))?;
 
         let g = porelab::dem::STANDARD_GRAVITY;
         let d = &self.deposition;
         let deposition = DepositionParams {
             mould_diameter_m: self.mould.diameter_mm * 1e-3,
             target_height_m: self.sample.height_mm * 1e-3,
-            layer_thickness_m: d.layer_thickness_mm.map(|t| t * 1e-3).unwrap_or(1.5 * psd.d_max()),
+            layer_thickness_m: d
+                .layer_thickness_mm
+                .map(|t| t * 1e-3)
+                .unwrap_or(1.5 * psd.d_max()),
             placement_solid_fraction: d.placement_solid_fraction,
-            drop_gap_m: d.drop_gap_mm.map(|t| t * 1e-3).unwrap_or(0.25 * psd.d_min()),
+            drop_gap_m: d
+                .drop_gap_mm
+                .map(|t| t * 1e-3)
+                .unwrap_or(0.25 * psd.d_min()),
             steady: SteadyCriterion {
-                speed_tolerance_m_s: d.steady_speed_m_s.unwrap_or(0.005 * (g * psd.diameter_at(50.0)).sqrt()),
+                speed_tolerance_m_s: d
+                    .steady_speed_m_s
+                    .unwrap_or(0.005 * (g * psd.diameter_at(50.0)).sqrt()),
                 check_interval_s: d.check_interval_s,
                 max_time_s: d.max_layer_time_s,
             },
@@ -356,8 +399,13 @@ impl PackConfig {
             plate_mass_kg: v.plate_mass_kg,
             duration_s: v.duration_s,
             settle_after_s: v.settle_after_s,
-            record_interval_s: v.record_interval_s.unwrap_or(1.0 / (20.0 * v.frequency_hz.max(1e-3))),
-            preload: SteadyCriterion { max_time_s: v.preload_max_time_s, ..deposition.steady },
+            record_interval_s: v
+                .record_interval_s
+                .unwrap_or(1.0 / (20.0 * v.frequency_hz.max(1e-3))),
+            preload: SteadyCriterion {
+                max_time_s: v.preload_max_time_s,
+                ..deposition.steady
+            },
         };
         vibration.validate().map_err(|e| explain(e, file))?;
         if !(self.output.slice_thickness_mm.is_finite() && self.output.slice_thickness_mm > 0.0) {
@@ -367,7 +415,10 @@ impl PackConfig {
             ));
         }
         if !(1..=1000).contains(&self.output.radial_bins) {
-            return Err(anyhow!("{file}: [output] radial_bins = {}: must lie in 1..=1000", self.output.radial_bins));
+            return Err(anyhow!(
+                "{file}: [output] radial_bins = {}: must lie in 1..=1000",
+                self.output.radial_bins
+            ));
         }
         Ok(Resolved {
             psd,

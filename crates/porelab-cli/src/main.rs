@@ -10,7 +10,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "porelab", version, about = "A virtual soil laboratory: DEM sample preparation and pore-scale measurements")]
+#[command(
+    name = "porelab",
+    version,
+    about = "A virtual soil laboratory: DEM sample preparation and pore-scale measurements"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

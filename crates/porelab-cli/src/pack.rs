@@ -41,7 +41,11 @@ fn bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let b = ProgressBar::new(len);
-    b.set_style(ProgressStyle::with_template(template).unwrap().progress_chars("=> "));
+    b.set_style(
+        ProgressStyle::with_template(template)
+            .unwrap()
+            .progress_chars("=> "),
+    );
     b
 }
 
@@ -67,7 +71,10 @@ impl State {
 pub fn run(args: PackArgs) -> Result<()> {
     let (cfg, file) = match &args.config {
         Some(p) => (PackConfig::load(p)?, p.display().to_string()),
-        None => (PackConfig::parse(QUICK_TOML, "built-in quick.toml")?, "built-in quick.toml".to_string()),
+        None => (
+            PackConfig::parse(QUICK_TOML, "built-in quick.toml")?,
+            "built-in quick.toml".to_string(),
+        ),
     };
     let mut cfg = cfg;
     if let Some(t) = args.vibration_s {
@@ -92,8 +99,11 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
         .max(2.0 * r.vibration.peak_table_speed_m_s())
         .max(0.1);
     let limits = world.time_step_limits(0.5 * r.psd.d_min(), v_ref);
-    let dt = world.set_time_step(r.time_step_s, &limits).map_err(|e| explain(e, file))?;
-    let n_est = (std::f64::consts::PI * radius * radius * r.deposition.target_height_m * 0.6 / r.psd.mean_particle_volume()) as u64;
+    let dt = world
+        .set_time_step(r.time_step_s, &limits)
+        .map_err(|e| explain(e, file))?;
+    let n_est = (std::f64::consts::PI * radius * radius * r.deposition.target_height_m * 0.6
+        / r.psd.mean_particle_volume()) as u64;
     if !args.quiet {
         eprintln!(
             "porelab pack: {file} → {}\n  mould {} mm, sample {} mm, ≈{n_est} spheres, time step {dt:.3e} s (Rayleigh time {:.3e} s), {} threads",
@@ -113,23 +123,39 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
         (r.deposition.target_height_m * 1e6) as u64,
         "  deposition [{bar:40}] {pos}/{len} µm  {msg}  ({elapsed})",
     );
-    let dep = lab::deposit(&mut world, &mut stepper, &r.psd, &r.deposition, &mut |w, l| {
-        pb.set_position((l.surface_height_m * 1e6) as u64);
-        pb.set_message(format!(
-            "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
-            l.layer,
-            w.particles.len(),
-            l.void_ratio,
-            w.time,
-            if l.settle.steady { "" } else { " (not steady)" }
-        ));
-    })
+    let dep = lab::deposit(
+        &mut world,
+        &mut stepper,
+        &r.psd,
+        &r.deposition,
+        &mut |w, l| {
+            pb.set_position((l.surface_height_m * 1e6) as u64);
+            pb.set_message(format!(
+                "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
+                l.layer,
+                w.particles.len(),
+                l.void_ratio,
+                w.time,
+                if l.settle.steady { "" } else { " (not steady)" }
+            ));
+        },
+    )
     .map_err(|e| explain(e, file))?;
     pb.finish();
     let deposition_wall_s = t_dep.elapsed().as_secs_f64();
     let deposition_time_s = world.time;
-    let loose = State { name: "loose", z_top: dep.surface_height_m, world: world.clone() };
-    let diameters: Vec<f64> = loose.world.particles.radius.iter().map(|r| 2.0 * r).collect();
+    let loose = State {
+        name: "loose",
+        z_top: dep.surface_height_m,
+        world: world.clone(),
+    };
+    let diameters: Vec<f64> = loose
+        .world
+        .particles
+        .radius
+        .iter()
+        .map(|r| 2.0 * r)
+        .collect();
     write_packing(out, &loose)?;
     write_psd(out, r, &diameters)?;
     let mut summary = summary_json(cfg, r, &dep, None, &loose, None, &diameters, dt, &limits);
@@ -140,7 +166,12 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
     if args.loose_only {
         write_profiles(out, r, &[&loose])?;
         if !args.quiet {
-            eprintln!("  loose: e = {:.4}, height {:.3} mm ({:.1} s)", loose.sample(radius).void_ratio(), loose.z_top * 1e3, deposition_wall_s);
+            eprintln!(
+                "  loose: e = {:.4}, height {:.3} mm ({:.1} s)",
+                loose.sample(radius).void_ratio(),
+                loose.z_top * 1e3,
+                deposition_wall_s
+            );
         }
         return Ok(());
     }
@@ -148,35 +179,60 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
     // Vibration.
     let t_vib = Instant::now();
     let total = r.vibration.duration_s + r.vibration.settle_after_s;
-    let pb = bar(args.quiet, (total * 1e3).ceil() as u64, "  vibration  [{bar:40}] {pos}/{len} ms  {msg}  ({elapsed}, eta {eta})");
+    let pb = bar(
+        args.quiet,
+        (total * 1e3).ceil() as u64,
+        "  vibration  [{bar:40}] {pos}/{len} ms  {msg}  ({elapsed}, eta {eta})",
+    );
     let t0 = world.time;
     let mut vib_start: Option<f64> = None;
-    let vib = lab::vibrate(&mut world, &mut stepper, radius, &r.vibration, &mut |w, phase, rec| {
-        if phase != Phase::Preload && vib_start.is_none() {
-            vib_start = Some(w.time);
-        }
-        let done = vib_start.map(|s| w.time - s).unwrap_or(0.0);
-        pb.set_position((done * 1e3) as u64);
-        pb.set_message(format!(
-            "{:?} · height {:.4} mm · t = {:.3} s",
-            phase,
-            rec.sample_height_m * 1e3,
-            w.time - t0
-        ));
-    })
+    let vib = lab::vibrate(
+        &mut world,
+        &mut stepper,
+        radius,
+        &r.vibration,
+        &mut |w, phase, rec| {
+            if phase != Phase::Preload && vib_start.is_none() {
+                vib_start = Some(w.time);
+            }
+            let done = vib_start.map(|s| w.time - s).unwrap_or(0.0);
+            pb.set_position((done * 1e3) as u64);
+            pb.set_message(format!(
+                "{:?} · height {:.4} mm · t = {:.3} s",
+                phase,
+                rec.sample_height_m * 1e3,
+                w.time - t0
+            ));
+        },
+    )
     .map_err(|e| explain(e, file))?;
     pb.finish();
     let vibration_wall_s = t_vib.elapsed().as_secs_f64();
-    let dense = State { name: "dense", z_top: vib.height_final_m, world };
+    let dense = State {
+        name: "dense",
+        z_top: vib.height_final_m,
+        world,
+    };
     write_packing(out, &dense)?;
-    write_vibration(out, &vib)?;
+    write_vibration(out, &vib, r.vibration.frequency_hz)?;
     write_profiles(out, r, &[&loose, &dense])?;
-    let mut summary = summary_json(cfg, r, &dep, Some(&vib), &loose, Some(&dense), &diameters, dt, &limits);
+    let mut summary = summary_json(
+        cfg,
+        r,
+        &dep,
+        Some(&vib),
+        &loose,
+        Some(&dense),
+        &diameters,
+        dt,
+        &limits,
+    );
     summary["stages_completed"] = json!(["deposition", "vibration"]);
     summary["simulated_time_s"] = json!(dense.world.time);
     summary["deposition_simulated_time_s"] = json!(deposition_time_s);
     summary["wall_time_s"] = json!(t_start.elapsed().as_secs_f64());
-    summary["stage_wall_time_s"] = json!({ "deposition": deposition_wall_s, "vibration": vibration_wall_s });
+    summary["stage_wall_time_s"] =
+        json!({ "deposition": deposition_wall_s, "vibration": vibration_wall_s });
     write_json(out, &summary)?;
     if !args.quiet {
         eprintln!(
@@ -197,12 +253,18 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 }
 
 fn write_json(out: &Path, v: &serde_json::Value) -> Result<()> {
-    write_text(&out.join("summary.json"), &(serde_json::to_string_pretty(v)? + "\n"))
+    write_text(
+        &out.join("summary.json"),
+        &(serde_json::to_string_pretty(v)? + "\n"),
+    )
 }
 
 fn write_packing(out: &Path, s: &State) -> Result<()> {
     let p = &s.world.particles;
-    write_text(&out.join(format!("packing_{}.csv", s.name)), &packing_csv(&p.pos, &p.radius, &p.layer))?;
+    write_text(
+        &out.join(format!("packing_{}.csv", s.name)),
+        &packing_csv(&p.pos, &p.radius, &p.layer),
+    )?;
     let vtp = vtk::polydata_points(
         &p.pos,
         &[
@@ -216,13 +278,21 @@ fn write_packing(out: &Path, s: &State) -> Result<()> {
 
 fn write_psd(out: &Path, r: &Resolved, diameters: &[f64]) -> Result<()> {
     let (d0, d1) = (r.psd.d_min(), r.psd.d_max());
-    let mut sizes: Vec<f64> = (0..=60).map(|k| d0 * (d1 / d0).powf(k as f64 / 60.0)).collect();
+    let mut sizes: Vec<f64> = (0..=60)
+        .map(|k| d0 * (d1 / d0).powf(k as f64 / 60.0))
+        .collect();
     sizes.extend_from_slice(r.psd.diameters_m());
     sizes.sort_by(f64::total_cmp);
     sizes.dedup();
     let mut csv = String::from("diameter_m,percent_passing_requested,percent_passing_sampled\n");
     for &d in &sizes {
-        writeln!(csv, "{d},{},{}", r.psd.passing_at(d), sampled_passing_at(diameters, d)).unwrap();
+        writeln!(
+            csv,
+            "{d},{},{}",
+            r.psd.passing_at(d),
+            sampled_passing_at(diameters, d)
+        )
+        .unwrap();
     }
     write_text(&out.join("psd.csv"), &csv)?;
     draw(
@@ -235,12 +305,21 @@ fn write_psd(out: &Path, r: &Resolved, diameters: &[f64]) -> Result<()> {
             series: vec![
                 Series {
                     label: "requested sieve curve".into(),
-                    points: r.psd.diameters_m().iter().zip(r.psd.percent_passing()).map(|(d, p)| (d * 1e3, *p)).collect(),
+                    points: r
+                        .psd
+                        .diameters_m()
+                        .iter()
+                        .zip(r.psd.percent_passing())
+                        .map(|(d, p)| (d * 1e3, *p))
+                        .collect(),
                     style: Style::LinePoints,
                 },
                 Series {
                     label: format!("sampled ({} spheres)", diameters.len()),
-                    points: sizes.iter().map(|&d| (d * 1e3, sampled_passing_at(diameters, d))).collect(),
+                    points: sizes
+                        .iter()
+                        .map(|&d| (d * 1e3, sampled_passing_at(diameters, d)))
+                        .collect(),
                     style: Style::Line,
                 },
             ],
@@ -248,10 +327,33 @@ fn write_psd(out: &Path, r: &Resolved, diameters: &[f64]) -> Result<()> {
     )
 }
 
-fn write_vibration(out: &Path, vib: &lab::VibrationReport) -> Result<()> {
+/// Mean sample height (mm) over consecutive windows of `window_s`, at the window centres.
+fn windowed_mean(record: &[lab::HeightRecord], window_s: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let (mut sum, mut n, mut start) = (0.0, 0usize, 0.0);
+    for h in record {
+        if h.time_s >= start + window_s && n > 0 {
+            out.push((start + 0.5 * window_s, 1e3 * sum / n as f64));
+            (sum, n) = (0.0, 0);
+            start += window_s * ((h.time_s - start) / window_s).floor();
+        }
+        sum += h.sample_height_m;
+        n += 1;
+    }
+    out
+}
+
+fn write_vibration(out: &Path, vib: &lab::VibrationReport, frequency_hz: f64) -> Result<()> {
+    // Windows of five table cycles average out the plate's bouncing orbit.
+    let window_s = 5.0 / frequency_hz;
     let mut csv = String::from("time_s,sample_height_m,plate_z_m,table_displacement_m\n");
     for h in &vib.record {
-        writeln!(csv, "{},{},{},{}", h.time_s, h.sample_height_m, h.plate_z_m, h.table_displacement_m).unwrap();
+        writeln!(
+            csv,
+            "{},{},{},{}",
+            h.time_s, h.sample_height_m, h.plate_z_m, h.table_displacement_m
+        )
+        .unwrap();
     }
     write_text(&out.join("vibration.csv"), &csv)?;
     draw(
@@ -261,11 +363,22 @@ fn write_vibration(out: &Path, vib: &lab::VibrationReport) -> Result<()> {
             x_label: "time since the plate was laid (s)".into(),
             y_label: "sample height (mm)".into(),
             log_x: false,
-            series: vec![Series {
-                label: "plate underside above the base".into(),
-                points: vib.record.iter().map(|h| (h.time_s, h.sample_height_m * 1e3)).collect(),
-                style: Style::Line,
-            }],
+            series: vec![
+                Series {
+                    label: "plate underside above the base".into(),
+                    points: vib
+                        .record
+                        .iter()
+                        .map(|h| (h.time_s, h.sample_height_m * 1e3))
+                        .collect(),
+                    style: Style::Line,
+                },
+                Series {
+                    label: format!("mean over {} s windows", window_s),
+                    points: windowed_mean(&vib.record, window_s),
+                    style: Style::Line,
+                },
+            ],
         },
     )
 }
@@ -280,20 +393,36 @@ fn write_profiles(out: &Path, r: &Resolved, states: &[&State]) -> Result<()> {
         let sample = s.sample(radius);
         let prof = sample.slice_profile(r.slice_thickness_m);
         for sl in &prof {
-            writeln!(slices, "{},{},{},{},{}", s.name, sl.z_lo_m, sl.z_hi_m, sl.solid_fraction, sl.void_ratio).unwrap();
+            writeln!(
+                slices,
+                "{},{},{},{},{}",
+                s.name, sl.z_lo_m, sl.z_hi_m, sl.solid_fraction, sl.void_ratio
+            )
+            .unwrap();
         }
         slice_series.push(Series {
             label: format!("{} (e = {:.3})", s.name, sample.void_ratio()),
-            points: prof.iter().map(|sl| (sl.void_ratio, 0.5e3 * (sl.z_lo_m + sl.z_hi_m))).collect(),
+            points: prof
+                .iter()
+                .map(|sl| (sl.void_ratio, 0.5e3 * (sl.z_lo_m + sl.z_hi_m)))
+                .collect(),
             style: Style::LinePoints,
         });
         let rad = sample.radial_profile(r.radial_bins);
         for sh in &rad {
-            writeln!(shells, "{},{},{},{}", s.name, sh.r_lo_m, sh.r_hi_m, sh.porosity).unwrap();
+            writeln!(
+                shells,
+                "{},{},{},{}",
+                s.name, sh.r_lo_m, sh.r_hi_m, sh.porosity
+            )
+            .unwrap();
         }
         shell_series.push(Series {
             label: s.name.to_string(),
-            points: rad.iter().map(|sh| (0.5e3 * (sh.r_lo_m + sh.r_hi_m), sh.porosity)).collect(),
+            points: rad
+                .iter()
+                .map(|sh| (0.5e3 * (sh.r_lo_m + sh.r_hi_m), sh.porosity))
+                .collect(),
             style: Style::LinePoints,
         });
     }
@@ -321,12 +450,12 @@ fn write_profiles(out: &Path, r: &Resolved, states: &[&State]) -> Result<()> {
     )
 }
 
-/// Void ratio between 2 d_max above the base and 2 d_max below the top, the
-/// sample without its boundary layers (SIMSOLS §2.4 reports both); `None` for
-/// samples thinner than 6 d_max.
+/// Void ratio between d_max above the base and d_max below the top, the sample
+/// without its boundary layers (SIMSOLS §2.4 reports both); `None` for samples
+/// thinner than 4 d_max.
 fn interior_void_ratio(s: &MouldSample, d_max: f64) -> Option<f64> {
-    let (a, b) = (s.z_base + 2.0 * d_max, s.z_top - 2.0 * d_max);
-    (s.z_top - s.z_base > 6.0 * d_max).then(|| {
+    let (a, b) = (s.z_base + d_max, s.z_top - d_max);
+    (s.z_top - s.z_base > 4.0 * d_max).then(|| {
         let vs = s.solid_volume_between(a, b);
         let vt = std::f64::consts::PI * s.radius * s.radius * (b - a);
         (vt - vs) / vs
@@ -350,7 +479,8 @@ fn summary_json(
     let requested = SizeStatistics::of_curve(&r.psd);
     let ls = loose.sample(radius);
     let e_loose = ls.void_ratio();
-    let coordination = |s: &State| 2.0 * s.world.contact_count() as f64 / s.world.particles.len() as f64;
+    let coordination =
+        |s: &State| 2.0 * s.world.contact_count() as f64 / s.world.particles.len() as f64;
     let mut v = json!({
         "n_particles": diameters.len(),
         "void_ratio_loose": e_loose,
@@ -374,7 +504,8 @@ fn summary_json(
             "void_ratio": "V_voids / V_solids of the mould volume between the base and the sample top; spheres counted exactly by their part inside",
             "height_loose_m": "mean free-surface height seen from above on a grid of d50/4 spacing",
             "height_dense_m": "underside of the surcharge plate after vibration and settling",
-            "void_ratio_*_interior": "between 2 d_max above the base and 2 d_max below the top",
+            "void_ratio_*_interior": "between d_max above the base and d_max below the top",
+            "void_ratio_under_surcharge_before_vibration": "below the plate after it settled under the surcharge, before vibration: the loose state with the dense state's top convention",
             "coordination_number": "2 × sphere–sphere contacts / spheres (wall contacts excluded)",
             "d10_m, d50_m, d60_m": "of the sampled spheres, by mass"
         },
@@ -390,10 +521,16 @@ fn summary_json(
         v["height_dense_m"] = json!(dense.z_top);
         v["coordination_number_dense"] = json!(coordination(dense));
         v["relative_density_change"] = json!((e_loose - e) / e_loose);
+        let before = MouldSample {
+            z_top: vib.height_before_m,
+            ..ls
+        };
+        v["void_ratio_under_surcharge_before_vibration"] = json!(before.void_ratio());
         v["vibration"] = json!({
             "cycles": vib.cycles,
             "plate_mass_kg": vib.plate_mass_kg,
             "preload": vib.preload,
+            "settle_after": vib.settle_after,
             "height_before_m": vib.height_before_m,
             "height_end_of_vibration_m": vib.height_end_of_vibration_m,
             "height_final_m": vib.height_final_m,

@@ -49,11 +49,19 @@ pub struct Chart {
 }
 
 fn bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = v.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.05 * hi.abs().max(1e-12) };
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.05 * hi.abs().max(1e-12)
+    };
     (lo - pad, hi + pad)
 }
 
@@ -61,8 +69,18 @@ fn bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
 pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
     register_font();
     let tx = |x: f64| if chart.log_x { x.log10() } else { x };
-    let (x0, x1) = bounds(chart.series.iter().flat_map(|s| s.points.iter().map(|p| tx(p.0))));
-    let (y0, y1) = bounds(chart.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+    let (x0, x1) = bounds(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| tx(p.0))),
+    );
+    let (y0, y1) = bounds(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1)),
+    );
     let tmp = path.with_extension("partial.png");
     {
         let root = BitMapBackend::new(&tmp, (900, 600)).into_drawing_area();
@@ -90,19 +108,28 @@ pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
             .map_err(|e| anyhow!("plot: {e}"))?;
         for (k, s) in chart.series.iter().enumerate() {
             let color = PALETTE[k % PALETTE.len()];
-            let pts: Vec<(f64, f64)> = s.points.iter().map(|p| (tx(p.0), p.1)).filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .map(|p| (tx(p.0), p.1))
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
             if matches!(s.style, Style::Line | Style::LinePoints) {
                 c.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
                     .map_err(|e| anyhow!("plot: {e}"))?
                     .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
             if matches!(s.style, Style::Points | Style::LinePoints) {
                 let series = c
                     .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
                     .map_err(|e| anyhow!("plot: {e}"))?;
                 if s.style == Style::Points {
-                    series.label(s.label.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+                    series
+                        .label(s.label.clone())
+                        .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
                 }
             }
         }
@@ -112,7 +139,8 @@ pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
             .label_font(("sans-serif", 16))
             .draw()
             .map_err(|e| anyhow!("plot: {e}"))?;
-        root.present().map_err(|e| anyhow!("plot {}: {e}", path.display()))?;
+        root.present()
+            .map_err(|e| anyhow!("plot {}: {e}", path.display()))?;
     }
     std::fs::rename(&tmp, path).map_err(|e| anyhow!("{}: {e}", path.display()))
 }

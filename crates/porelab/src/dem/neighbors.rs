@@ -142,7 +142,8 @@ impl CellGrid {
     fn bin(&mut self, pos: &[DVec3], g: &Grid) {
         let n = pos.len();
         self.cell_of.clear();
-        self.cell_of.extend(pos.iter().map(|&p| g.linear(g.coord(p)) as u32));
+        self.cell_of
+            .extend(pos.iter().map(|&p| g.linear(g.coord(p)) as u32));
         self.cell_start.clear();
         self.cell_start.resize(g.n_cells() + 1, 0);
         for &c in &self.cell_of {
@@ -280,7 +281,9 @@ pub fn match_pairs(old_ij: &[[u32; 2]], new_ij: &[[u32; 2]]) -> Vec<Option<u32>>
 
 /// History carried to a new list: the old value of a matched pair, zero for new pairs.
 pub fn carry(old: &[DVec3], from: &[Option<u32>]) -> Vec<DVec3> {
-    from.iter().map(|f| f.map_or(DVec3::ZERO, |k| old[k as usize])).collect()
+    from.iter()
+        .map(|f| f.map_or(DVec3::ZERO, |k| old[k as usize]))
+        .collect()
 }
 
 #[cfg(test)]
@@ -326,7 +329,11 @@ mod tests {
 
     #[test]
     fn remapping_flips_history_with_the_pair() {
-        let mut p = PairList { ij: vec![[0, 1], [1, 2]], shear: vec![DVec3::X, DVec3::Y], ..Default::default() };
+        let mut p = PairList {
+            ij: vec![[0, 1], [1, 2]],
+            shear: vec![DVec3::X, DVec3::Y],
+            ..Default::default()
+        };
         // New order: old 2, old 0, old 1  → old pair (0,1) = new (1,2); old (1,2) = new (2,0) → (0,2) flipped.
         remap_pairs(&mut p, &[2, 0, 1]);
         assert_eq!(p.ij, vec![[0, 2], [1, 2]]);

@@ -9,7 +9,7 @@
 //!
 //! The automatic step is `SAFETY_RAYLEIGH` t_R (0.2, the customary choice in
 //! EDEM and LIGGGHTS practice that keeps several tens of steps per contact)
-//! and never more than 1/50 of the contact duration at the reference speed
+//! and never more than 1/20 of the contact duration at the reference speed
 //! (1/100 for the linear law). A
 //! user step above t_R or above 1/10 of the contact duration is rejected as
 //! unstable: beyond those limits contacts are resolved by too few steps and
@@ -20,8 +20,10 @@ use std::f64::consts::PI;
 
 /// Fraction of the Rayleigh time used by the automatic step.
 pub const SAFETY_RAYLEIGH: f64 = 0.2;
-/// Steps per contact duration of the automatic step (Hertz).
-pub const STEPS_PER_CONTACT: f64 = 50.0;
+/// Steps per contact duration of the automatic step (Hertz): with the predicted
+/// end-of-step velocity in the damping, 20 steps keep the restitution within
+/// about 1 % down to e = 0.2.
+pub const STEPS_PER_CONTACT: f64 = 20.0;
 /// Steps per contact duration of the automatic step (linear spring–dashpot). The
 /// linear law's viscous force jumps to c v at first touch; that discontinuity makes
 /// the rebound speed first-order in Δt with a sign set by where in a step the touch

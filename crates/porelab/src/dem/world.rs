@@ -153,7 +153,10 @@ impl World {
             .iter()
             .map(|s| PairConstants::particle_wall(s, &params.wall_solid, &params.model))
             .collect();
-        let rolling = pair_table.iter().chain(&wall_table).any(|pc| pc.rolling_friction > 0.0);
+        let rolling = pair_table
+            .iter()
+            .chain(&wall_table)
+            .any(|pc| pc.rolling_friction > 0.0);
         Ok(World {
             particles: Particles::default(),
             walls: Walls::default(),
@@ -343,7 +346,9 @@ impl Stepper {
         let half_skin = 0.5 * w.skin;
         if !w.list_valid || max_disp2 > half_skin * half_skin {
             if w.particles.len() >= REORDER_MIN_SPHERES {
-                let perm = self.grid.cell_order(&w.particles.pos, &w.particles.radius, w.skin);
+                let perm = self
+                    .grid
+                    .cell_order(&w.particles.pos, &w.particles.radius, w.skin);
                 w.particles.permute(&perm);
                 let old = std::mem::take(&mut w.wall_state);
                 w.wall_state.extend(perm.iter().map(|&k| old[k as usize]));
@@ -354,7 +359,8 @@ impl Stepper {
             if w.rolling && w.pairs.roll.len() != w.pairs.ij.len() {
                 w.pairs.roll.resize(w.pairs.ij.len(), DVec3::ZERO);
             }
-            self.grid.rebuild(&w.particles.pos, &w.particles.radius, w.skin, &mut w.pairs);
+            self.grid
+                .rebuild(&w.particles.pos, &w.particles.radius, w.skin, &mut w.pairs);
             w.ref_pos.clone_from(&w.particles.pos);
             w.list_valid = true;
             self.rebuilds += 1;
@@ -438,7 +444,10 @@ impl Stepper {
         let table = &w.pair_table;
         let n_mat = w.params.solids.len();
         let dt = w.dt;
-        let eval = |[i, j]: [u32; 2], shear: &mut DVec3, roll: &mut DVec3| -> Option<([DVec3; 2], DVec3)> {
+        let eval = |[i, j]: [u32; 2],
+                    shear: &mut DVec3,
+                    roll: &mut DVec3|
+         -> Option<([DVec3; 2], DVec3)> {
             let (i, j) = (i as usize, j as usize);
             let d = p.pos[j] - p.pos[i];
             let (ri, rj) = (p.radius[i], p.radius[j]);
@@ -456,7 +465,8 @@ impl Stepper {
                 r_eff: ri * rj / rsum,
                 m_eff: mi * mj / (mi + mj),
                 v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
-                v_rel_end: vel_end[i] - vel_end[j] + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
+                v_rel_end: vel_end[i] - vel_end[j]
+                    + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
                 w_rel: p.omega[i] - p.omega[j],
             };
             let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
@@ -522,8 +532,14 @@ impl Stepper {
         let rolling = w.rolling;
         let pairs = &w.pairs;
         let p = &mut w.particles;
-        let (pos, radius, mass, inv_mass, inv_inertia, material) =
-            (&p.pos, &p.radius, &p.mass, &p.inv_mass, &p.inv_inertia, &p.material);
+        let (pos, radius, mass, inv_mass, inv_inertia, material) = (
+            &p.pos,
+            &p.radius,
+            &p.mass,
+            &p.inv_mass,
+            &p.inv_inertia,
+            &p.material,
+        );
         p.vel
             .par_chunks_mut(CHUNK)
             .zip(p.omega.par_chunks_mut(CHUNK))
@@ -533,78 +549,98 @@ impl Stepper {
             .zip(w.wall_touch.par_chunks_mut(CHUNK))
             .zip(self.plate_fz.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(c, ((((((vel, omega), force), torque), wall_state), wall_touch), plate_fz))| {
-                for k in 0..vel.len() {
-                    let i = c * CHUNK + k;
-                    let (x, r, m) = (pos[i], radius[i], mass[i]);
-                    // Gather the pair forces in a fixed order: pairs where i is first,
-                    // then pairs where i is second (force and rolling torque reversed).
-                    let mut f = m * g;
-                    let mut t = DVec3::ZERO;
-                    let first = pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize;
-                    for q in first {
-                        let o = &pair_out[q];
-                        f += o[0];
-                        t += r * o[1];
-                        if rolling {
-                            t += roll_out[q];
-                        }
-                    }
-                    let second = pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize;
-                    for &q in &pairs.second[second] {
-                        let o = &pair_out[q as usize];
-                        f -= o[0];
-                        t += r * o[1];
-                        if rolling {
-                            t -= roll_out[q as usize];
-                        }
-                    }
-                    let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
-                        base.and_then(|z| contact_sphere_floor(x, r, z, u_dot)).map(|c| (c, m)),
-                        cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot)).map(|c| (c, m)),
-                        plate.and_then(|pl| {
-                            contact_sphere_ceiling(x, r, pl.z, pl.vz).map(|c| (c, m * pl.mass / (m + pl.mass)))
-                        }),
-                    ];
-                    let pc = &table[material[i] as usize];
-                    for (slot, contact) in walls.iter().enumerate() {
-                        let bit = 1u8 << slot;
-                        match contact {
-                            None => {
-                                if wall_touch[k] & bit != 0 {
-                                    wall_state[k][slot] = PairState::default();
-                                    wall_touch[k] &= !bit;
-                                }
-                            }
-                            Some((wc, m_eff)) => {
-                                let st = &mut wall_state[k][slot];
-                                wall_touch[k] |= bit;
-                                let kin = ContactKinematics {
-                                    n: wc.n,
-                                    delta: wc.delta,
-                                    r_eff: r,
-                                    m_eff: *m_eff,
-                                    v_rel: vel[k] + (r * omega[k]).cross(wc.n) - wc.wall_velocity,
-                                    v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n) - wc.wall_velocity,
-                                    w_rel: omega[k],
-                                };
-                                let cf = contact_force(law, pc, &kin, dt, &mut st.shear, &mut st.roll);
-                                f += cf.force;
-                                t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
-                                if slot == 2 {
-                                    plate_fz[k] = -cf.force.z;
-                                }
+            .for_each(
+                |(c, ((((((vel, omega), force), torque), wall_state), wall_touch), plate_fz))| {
+                    for k in 0..vel.len() {
+                        let i = c * CHUNK + k;
+                        let (x, r, m) = (pos[i], radius[i], mass[i]);
+                        // Gather the pair forces in a fixed order: pairs where i is first,
+                        // then pairs where i is second (force and rolling torque reversed).
+                        let mut f = m * g;
+                        let mut t = DVec3::ZERO;
+                        let first =
+                            pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize;
+                        for q in first {
+                            let o = &pair_out[q];
+                            f += o[0];
+                            t += r * o[1];
+                            if rolling {
+                                t += roll_out[q];
                             }
                         }
+                        let second =
+                            pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize;
+                        for &q in &pairs.second[second] {
+                            let o = &pair_out[q as usize];
+                            f -= o[0];
+                            t += r * o[1];
+                            if rolling {
+                                t -= roll_out[q as usize];
+                            }
+                        }
+                        let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
+                            base.and_then(|z| contact_sphere_floor(x, r, z, u_dot))
+                                .map(|c| (c, m)),
+                            cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot))
+                                .map(|c| (c, m)),
+                            plate.and_then(|pl| {
+                                contact_sphere_ceiling(x, r, pl.z, pl.vz)
+                                    .map(|c| (c, m * pl.mass / (m + pl.mass)))
+                            }),
+                        ];
+                        let pc = &table[material[i] as usize];
+                        for (slot, contact) in walls.iter().enumerate() {
+                            let bit = 1u8 << slot;
+                            match contact {
+                                None => {
+                                    if wall_touch[k] & bit != 0 {
+                                        wall_state[k][slot] = PairState::default();
+                                        wall_touch[k] &= !bit;
+                                    }
+                                }
+                                Some((wc, m_eff)) => {
+                                    let st = &mut wall_state[k][slot];
+                                    wall_touch[k] |= bit;
+                                    let kin = ContactKinematics {
+                                        n: wc.n,
+                                        delta: wc.delta,
+                                        r_eff: r,
+                                        m_eff: *m_eff,
+                                        v_rel: vel[k] + (r * omega[k]).cross(wc.n)
+                                            - wc.wall_velocity,
+                                        v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n)
+                                            - wc.wall_velocity,
+                                        w_rel: omega[k],
+                                    };
+                                    let cf = contact_force(
+                                        law,
+                                        pc,
+                                        &kin,
+                                        dt,
+                                        &mut st.shear,
+                                        &mut st.roll,
+                                    );
+                                    f += cf.force;
+                                    t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
+                                    if slot == 2 {
+                                        plate_fz[k] = -cf.force.z;
+                                    }
+                                }
+                            }
+                        }
+                        force[k] = f;
+                        torque[k] = t;
+                        vel[k] += h * inv_mass[i] * f;
+                        omega[k] += h * inv_inertia[i] * t;
                     }
-                    force[k] = f;
-                    torque[k] = t;
-                    vel[k] += h * inv_mass[i] * f;
-                    omega[k] += h * inv_inertia[i] * t;
-                }
-            });
+                },
+            );
         if let Some(pl) = w.walls.plate.as_mut() {
-            let partial: Vec<f64> = self.plate_fz.par_chunks(CHUNK).map(|c| c.iter().sum()).collect();
+            let partial: Vec<f64> = self
+                .plate_fz
+                .par_chunks(CHUNK)
+                .map(|c| c.iter().sum())
+                .collect();
             pl.contact_force_n = partial.iter().sum();
             pl.vz += h * plate_acceleration(pl, g.z);
         }

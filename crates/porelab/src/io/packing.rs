@@ -68,7 +68,10 @@ pub fn parse_packing(text: &str, name: &str) -> Result<Vec<SphereRecord>> {
         }
         seen_data = true;
         if fields.len() < 4 {
-            return Err(err(k + 1, format!("expected x, y, z, radius; found {} field(s)", fields.len())));
+            return Err(err(
+                k + 1,
+                format!("expected x, y, z, radius; found {} field(s)", fields.len()),
+            ));
         }
         let mut v = [0.0; 4];
         for (c, slot) in v.iter_mut().enumerate() {
@@ -82,12 +85,19 @@ pub fn parse_packing(text: &str, name: &str) -> Result<Vec<SphereRecord>> {
             return Err(err(k + 1, format!("radius {} must be > 0", v[3])));
         }
         let layer = match layer_col {
-            Some(c) if c < fields.len() => fields[c]
-                .parse::<u32>()
-                .map_err(|_| err(k + 1, format!("layer `{}` is not a non-negative integer", fields[c])))?,
+            Some(c) if c < fields.len() => fields[c].parse::<u32>().map_err(|_| {
+                err(
+                    k + 1,
+                    format!("layer `{}` is not a non-negative integer", fields[c]),
+                )
+            })?,
             _ => 0,
         };
-        out.push(SphereRecord { pos: DVec3::new(v[0], v[1], v[2]), radius: v[3], layer });
+        out.push(SphereRecord {
+            pos: DVec3::new(v[0], v[1], v[2]),
+            radius: v[3],
+            layer,
+        });
     }
     if out.is_empty() {
         return Err(err(0, "no spheres in the file".into()));
@@ -110,7 +120,10 @@ mod tests {
 
     #[test]
     fn round_trip_is_exact() {
-        let pos = vec![DVec3::new(0.1, -2e-3, 1.0 / 3.0), DVec3::new(1e-9, 0.0, 5.5)];
+        let pos = vec![
+            DVec3::new(0.1, -2e-3, 1.0 / 3.0),
+            DVec3::new(1e-9, 0.0, 5.5),
+        ];
         let text = packing_csv(&pos, &[0.7e-3, 1.0 / 7.0], &[0, 3]);
         let back = parse_packing(&text, "t").unwrap();
         assert_eq!(back[0].pos, pos[0]);
@@ -125,7 +138,9 @@ mod tests {
         let e = parse_packing("x,y,z,radius\n0,0,0,-1\n", "f.csv").unwrap_err();
         assert_eq!(e.to_string(), "f.csv, line 2: radius -1 must be > 0");
         let e = parse_packing("a,b,c,d\n", "f.csv").unwrap_err();
-        assert!(e.to_string().contains("first columns must be x, y, z, radius"));
+        assert!(e
+            .to_string()
+            .contains("first columns must be x, y, z, radius"));
         let e = parse_packing("x,y,z,radius\n0,0,zz,1\n", "f.csv").unwrap_err();
         assert!(e.to_string().contains("`zz` is not a finite number"));
     }

@@ -32,7 +32,11 @@ pub fn polydata_points(points: &[glam::DVec3], arrays: &[PointArray]) -> String 
     for a in arrays {
         match a {
             PointArray::Scalar(name, v) => {
-                writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">").unwrap();
+                writeln!(
+                    s,
+                    "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
+                )
+                .unwrap();
                 for x in v.iter() {
                     writeln!(s, "{x}").unwrap();
                 }
@@ -44,7 +48,11 @@ pub fn polydata_points(points: &[glam::DVec3], arrays: &[PointArray]) -> String 
                 }
             }
             PointArray::Int(name, v) => {
-                writeln!(s, "<DataArray type=\"Int32\" Name=\"{name}\" format=\"ascii\">").unwrap();
+                writeln!(
+                    s,
+                    "<DataArray type=\"Int32\" Name=\"{name}\" format=\"ascii\">"
+                )
+                .unwrap();
                 for x in v.iter() {
                     writeln!(s, "{x}").unwrap();
                 }

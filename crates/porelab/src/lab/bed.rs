@@ -22,7 +22,10 @@ pub fn pour_bed(
 ) -> Result<SettleInfo> {
     let mut rng = Rng::new(seed, stream::BED << 32);
     let radii: Vec<f64> = (0..n).map(|_| rng.range(r_lo, r_hi)).collect();
-    let volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+    let volume: f64 = radii
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
     let height = volume / (std::f64::consts::PI * radius * radius * 0.25);
     let (pos, h) = place_growing(&radii, radius, 0.0, height, 0.01 * r_lo, &mut rng)?;
     for (p, r) in pos.iter().zip(&radii) {

@@ -8,8 +8,8 @@
 //! slab), the arrangement rotated by 90° about the mould axis from that of the
 //! previous layer, and released from rest. The next layer is added only when
 //! the bed is steady ([`settle`](super::settle)). Layers continue until the
-//! free surface reaches the target height; the last layer carries just the
-//! volume still missing.
+//! free surface is within d50/4 of the target height; the last layer carries
+//! just the volume still missing.
 
 use super::placement::place_growing;
 use super::settle::{settle, SettleInfo, SteadyCriterion};
@@ -90,11 +90,19 @@ impl DepositionParams {
             return Err(Error::invalid(
                 "target_height_m",
                 self.target_height_m,
-                &format!("must be at least the largest particle diameter ({} m)", psd.d_max()),
+                &format!(
+                    "must be at least the largest particle diameter ({} m)",
+                    psd.d_max()
+                ),
             ));
         }
         require_positive("layer_thickness_m", self.layer_thickness_m)?;
-        require_range("placement_solid_fraction", self.placement_solid_fraction, 0.01, 0.3)?;
+        require_range(
+            "placement_solid_fraction",
+            self.placement_solid_fraction,
+            0.01,
+            0.3,
+        )?;
         require_range("drop_gap_m", self.drop_gap_m, 0.0, 1.0)?;
         require_positive("steady_speed_m_s", self.steady.speed_tolerance_m_s)?;
         require_positive("check_interval_s", self.steady.check_interval_s)?;
@@ -151,18 +159,30 @@ pub fn deposit(
     let d50 = psd.diameter_at(50.0);
     // One stratified block holds the spheres of the whole sample at φ = 0.6, so the
     // sample as a whole follows the curve closely.
-    let block_len = ((area * p.target_height_m * 0.6 / psd.mean_particle_volume()).ceil() as usize).max(16);
-    let mut sizes = SizeStream { psd, seed: p.seed, block: 0, buffer: Vec::new(), next: 0, block_len };
+    let block_len =
+        ((area * p.target_height_m * 0.6 / psd.mean_particle_volume()).ceil() as usize).max(16);
+    let mut sizes = SizeStream {
+        psd,
+        seed: p.seed,
+        block: 0,
+        buffer: Vec::new(),
+        next: 0,
+        block_len,
+    };
     let mut layers: Vec<LayerReport> = Vec::new();
     let mut surface = 0.0;
     let mut solid_fraction = 0.6;
     for layer in 0u32.. {
         let missing = (p.target_height_m - surface) * area * solid_fraction;
-        if surface >= p.target_height_m || missing < 0.5 * psd.mean_particle_volume() {
+        // Stop within a quarter of d50 of the target: a last layer of a few spheres
+        // would only roughen the surface.
+        if surface >= p.target_height_m - 0.25 * d50 || missing < 0.5 * psd.mean_particle_volume() {
             break;
         }
         if layer > 100_000 {
-            return Err(Error::Procedure("deposition did not reach the target height".into()));
+            return Err(Error::Procedure(
+                "deposition did not reach the target height".into(),
+            ));
         }
         let volume = (p.layer_thickness_m * area * solid_fraction).min(missing);
         let mut radii = Vec::new();
@@ -180,9 +200,10 @@ pub fn deposit(
             .map(|(p, r)| p.z + r)
             .fold(0.0, f64::max);
         let z0 = z_top + p.drop_gap_m;
-        let height = v / (area * p.placement_solid_fraction);
-        let mut rng = Rng::new(p.seed, stream::LAYER << 32 | layer as u64);
         let gap = 0.01 * psd.d_min();
+        let r_big = radii.iter().cloned().fold(0.0, f64::max);
+        let height = (v / (area * p.placement_solid_fraction)).max(2.02 * (r_big + gap));
+        let mut rng = Rng::new(p.seed, stream::LAYER << 32 | layer as u64);
         let (pos, release_height) = place_growing(&radii, radius, z0, height, gap, &mut rng)?;
         // Quarter turn about the axis per layer: (x, y) → (−y, x), k times.
         let first = w.particles.len();
@@ -199,7 +220,13 @@ pub fn deposit(
         let info = settle(w, stepper, first, fall_time, &p.steady, &mut |_, _| {});
         let part = &w.particles;
         surface = free_surface_height(&part.pos, &part.radius, radius, 0.25 * d50, 0.0);
-        let sample = MouldSample { pos: &part.pos, radii: &part.radius, radius, z_base: 0.0, z_top: surface };
+        let sample = MouldSample {
+            pos: &part.pos,
+            radii: &part.radius,
+            radius,
+            z_base: 0.0,
+            z_top: surface,
+        };
         let e = sample.void_ratio();
         solid_fraction = 1.0 / (1.0 + e);
         let report = LayerReport {
@@ -214,5 +241,8 @@ pub fn deposit(
         on_layer(w, &report);
         layers.push(report);
     }
-    Ok(DepositionReport { layers, surface_height_m: surface })
+    Ok(DepositionReport {
+        layers,
+        surface_height_m: surface,
+    })
 }

@@ -103,7 +103,9 @@ pub fn place_growing(
             Err(e) => return Err(e),
         }
     }
-    Err(Error::Procedure("random placement failed: the slab never became large enough".into()))
+    Err(Error::Procedure(
+        "random placement failed: the slab never became large enough".into(),
+    ))
 }
 
 #[cfg(test)]

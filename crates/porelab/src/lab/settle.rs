@@ -1,8 +1,8 @@
 //! Running a world until it is at rest.
 //!
 //! Steady-state criterion, checked every `check_interval_s`: the RMS speed of the
-//! watched spheres is below `speed_tolerance_m_s` *and* no sphere moves faster
-//! than ten times that, after at least `min_time_s`. The default tolerance used
+//! watched spheres is below `speed_tolerance_m_s` *and* no sphere, nor the
+//! surcharge plate, moves faster than ten times that, after at least `min_time_s`. The default tolerance used
 //! by the procedures is 0.005 √(g d₅₀): a kinetic energy of about 1e-5 of the
 //! potential energy of lifting a sphere by one diameter.
 
@@ -33,10 +33,15 @@ pub struct SettleInfo {
     pub max_speed_m_s: f64,
 }
 
-/// RMS speed of spheres `from..` and the largest speed of all (m/s).
+/// RMS speed of spheres `from..` and the largest speed of all spheres and of the
+/// plate (m/s).
 pub fn speeds(w: &World, from: usize) -> (f64, f64) {
     let v = &w.particles.vel;
-    let max2 = v.par_iter().map(|v| v.length_squared()).reduce(|| 0.0, f64::max);
+    let plate2 = w.walls.plate.map_or(0.0, |p| p.vz * p.vz);
+    let max2 = v
+        .par_iter()
+        .map(|v| v.length_squared())
+        .reduce(|| plate2, f64::max);
     let watched = &v[from.min(v.len())..];
     let sum2: f64 = watched
         .par_chunks(crate::dem::neighbors::CHUNK)
@@ -64,7 +69,9 @@ pub fn settle(
         let spent = w.time - t0;
         let (rms, max) = speeds(w, from);
         each_check(w, spent);
-        let steady = spent >= min_time_s && rms < c.speed_tolerance_m_s && max < 10.0 * c.speed_tolerance_m_s;
+        let steady = spent >= min_time_s
+            && rms < c.speed_tolerance_m_s
+            && max < 10.0 * c.speed_tolerance_m_s;
         if steady || spent >= c.max_time_s {
             return SettleInfo {
                 time_s: spent,

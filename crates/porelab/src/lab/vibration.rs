@@ -29,8 +29,8 @@ pub struct VibrationParams {
     pub plate_mass_kg: Option<f64>,
     /// Duration of vibration (s), rounded to whole cycles.
     pub duration_s: f64,
-    /// Settling after the table stops (s), a fixed time so that the height record
-    /// shows the post-vibration drop.
+    /// Least settling time after the table stops (s); settling then continues until
+    /// the sample and the plate are at rest (the `preload` criterion).
     pub settle_after_s: f64,
     /// Sampling interval of the height record (s).
     pub record_interval_s: f64,
@@ -95,6 +95,8 @@ pub struct VibrationReport {
     pub cycles: u64,
     /// Preload settling.
     pub preload: SettleInfo,
+    /// Settling after the table stopped.
+    pub settle_after: SettleInfo,
     /// Sample height at rest under the plate before vibration (m).
     pub height_before_m: f64,
     /// Sample height when the table stops (m).
@@ -116,7 +118,9 @@ pub fn vibrate(
     let g = w.gravity.length();
     let area = PI * radius * radius;
     let load = p.surcharge_pa * area;
-    let mass = p.plate_mass_kg.unwrap_or(if load > 0.0 { load / g } else { 1e-3 });
+    let mass = p
+        .plate_mass_kg
+        .unwrap_or(if load > 0.0 { load / g } else { 1e-3 });
     if mass * g > load * (1.0 + 1e-12) && p.surcharge_pa > 0.0 {
         return Err(Error::invalid(
             "plate_mass_kg",
@@ -164,11 +168,16 @@ pub fn vibrate(
     // Preload: settle under the plate, with the plate watched through its speed too.
     let interval_steps = ((p.record_interval_s / w.dt).round() as u64).max(1);
     let preload = {
-        let c = SteadyCriterion { check_interval_s: p.record_interval_s, ..p.preload };
+        let c = SteadyCriterion {
+            check_interval_s: p.record_interval_s,
+            ..p.preload
+        };
         let min_time = 10.0 * p.record_interval_s;
         let mut local = Vec::new();
         let mut next = next_record;
-        let info = settle(w, stepper, 0, min_time, &c, &mut |w, _| sample(w, Phase::Preload, &mut local, &mut next));
+        let info = settle(w, stepper, 0, min_time, &c, &mut |w, _| {
+            sample(w, Phase::Preload, &mut local, &mut next)
+        });
         record.extend(local);
         next_record = next;
         info
@@ -190,16 +199,25 @@ pub fn vibrate(
     }
     let height_end = w.walls.plate.unwrap().z - w.walls.motion.at(w.time).0;
     w.walls.motion = MouldMotion::Static;
-    let t_settle = w.time + p.settle_after_s;
-    while w.time < t_settle - 0.5 * w.dt {
-        stepper.run(w, interval_steps);
-        sample(w, Phase::SettleAfter, &mut record, &mut next_record);
-    }
+    let after = {
+        let c = SteadyCriterion {
+            check_interval_s: p.record_interval_s,
+            ..p.preload
+        };
+        let mut local = Vec::new();
+        let mut next = next_record;
+        let info = settle(w, stepper, 0, p.settle_after_s, &c, &mut |w, _| {
+            sample(w, Phase::SettleAfter, &mut local, &mut next)
+        });
+        record.extend(local);
+        info
+    };
     Ok(VibrationReport {
         record,
         plate_mass_kg: mass,
         cycles,
         preload,
+        settle_after: after,
         height_before_m: height_before,
         height_end_of_vibration_m: height_end,
         height_final_m: w.walls.plate.unwrap().z,

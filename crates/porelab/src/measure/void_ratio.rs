@@ -75,17 +75,24 @@ impl MouldSample<'_> {
 
     /// Void ratio of the whole sample.
     pub fn void_ratio(&self) -> f64 {
-        void_ratio_of(self.solid_volume_between(self.z_base, self.z_top), self.total_volume())
+        void_ratio_of(
+            self.solid_volume_between(self.z_base, self.z_top),
+            self.total_volume(),
+        )
     }
 
-    /// Void ratio per slice of thickness `thickness` (m) from the base up; the last
-    /// slice ends at the top and may be thinner.
+    /// Void ratio per slice of thickness `thickness` (m) from the base up. The last
+    /// slice ends at the top: a remainder thinner than half a slice joins the slice
+    /// below (a sliver under the top would report the top's roughness, not the sample).
     pub fn slice_profile(&self, thickness: f64) -> Vec<Slice> {
         let area = PI * self.radius * self.radius;
         let mut out = Vec::new();
         let mut a = self.z_base;
         while a < self.z_top - 1e-12 * thickness {
-            let b = (a + thickness).min(self.z_top);
+            let mut b = (a + thickness).min(self.z_top);
+            if self.z_top - b < 0.5 * thickness {
+                b = self.z_top;
+            }
             let vs = self.solid_volume_between(a, b);
             let vt = area * (b - a);
             out.push(Slice {
@@ -149,7 +156,13 @@ impl MouldSample<'_> {
 /// (m) inside the mould, the height of the highest sphere surface above each
 /// point, z_c + √(r² − s²) for horizontal distance s < r; points where no sphere
 /// lies count with `z_base`.
-pub fn free_surface_height(pos: &[DVec3], radii: &[f64], radius: f64, spacing: f64, z_base: f64) -> f64 {
+pub fn free_surface_height(
+    pos: &[DVec3],
+    radii: &[f64],
+    radius: f64,
+    spacing: f64,
+    z_base: f64,
+) -> f64 {
     let n = (2.0 * radius / spacing).ceil() as usize;
     let origin = -radius;
     let mut top = vec![z_base; n * n];
@@ -208,7 +221,13 @@ mod tests {
             }
         }
         let radii = vec![r; pos.len()];
-        let s = MouldSample { pos: &pos, radii: &radii, radius: big_r, z_base: 0.0, z_top: 10.0 };
+        let s = MouldSample {
+            pos: &pos,
+            radii: &radii,
+            radius: big_r,
+            z_base: 0.0,
+            z_top: 10.0,
+        };
         let e = s.void_ratio();
         let want = 6.0 / std::f64::consts::PI - 1.0;
         assert!((e / want - 1.0).abs() < 0.01, "{e} vs {want}");
@@ -242,7 +261,8 @@ mod tests {
         let h = free_surface_height(&pos, &radii, 20.0, 0.05, 0.0);
         // Mean of √(r² − s²) over the unit square cell, covered fraction π/4, equals
         // (2π/3 r³) / 1 = 0.2618 for r = 0.5; uncovered points count 0.
-        let want = r + 2.0 * std::f64::consts::PI / 3.0 * r.powi(3) - (1.0 - std::f64::consts::PI / 4.0) * r;
+        let want = r + 2.0 * std::f64::consts::PI / 3.0 * r.powi(3)
+            - (1.0 - std::f64::consts::PI / 4.0) * r;
         assert!((h - want).abs() < 0.01, "{h} vs {want}");
     }
 }

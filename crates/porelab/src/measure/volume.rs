@@ -39,8 +39,12 @@ pub fn circle_disc_overlap_area(r: f64, d: f64, big_r: f64) -> f64 {
     if d >= r + big_r {
         return 0.0;
     }
-    let a1 = ((d * d + r * r - big_r * big_r) / (2.0 * d * r)).clamp(-1.0, 1.0).acos();
-    let a2 = ((d * d + big_r * big_r - r * r) / (2.0 * d * big_r)).clamp(-1.0, 1.0).acos();
+    let a1 = ((d * d + r * r - big_r * big_r) / (2.0 * d * r))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let a2 = ((d * d + big_r * big_r - r * r) / (2.0 * d * big_r))
+        .clamp(-1.0, 1.0)
+        .acos();
     let k = (-d + r + big_r) * (d + r - big_r) * (d - r + big_r) * (d + r + big_r);
     r * r * a1 + big_r * big_r * a2 - 0.5 * k.max(0.0).sqrt()
 }
