@@ -98,7 +98,8 @@ fn dem(a: DemArgs) -> Result<()> {
                 w.set_time_step(Some(a.dt), &lim)?;
                 let t = Instant::now();
                 let steady = SteadyCriterion { speed_tolerance_m_s: 2e-3, check_interval_s: 2e-3, max_time_s: 1.0 };
-                let info = lab::bed::pour_bed(&mut w, &mut stepper, a.particles, 0.6e-3, 1.0e-3, radius, 7, &steady)?;
+                let bed = lab::bed::BedSpec { spheres: a.particles, r_lo: 0.6e-3, r_hi: 1.0e-3, mould_radius: radius, seed: 7 };
+                let info = lab::bed::pour_bed(&mut w, &mut stepper, &bed, &steady)?;
                 eprintln!(
                     "poured and settled {} spheres in {:.3} s simulated ({:.1} s wall, rms speed {:.2e} m/s)",
                     a.particles,

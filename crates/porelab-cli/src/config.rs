@@ -293,6 +293,9 @@ pub fn explain(e: porelab::Error, file: &str) -> anyhow::Error {
         };
         return anyhow!("{file}: {key} = {value}: {allowed}");
     }
+    if let porelab::Error::UnstableTimeStep { .. } = e {
+        return anyhow!("{file}: [time] time_step_s: {e}");
+    }
     anyhow!("{file}: {e}")
 }
 

@@ -95,7 +95,7 @@ pub fn draw(path: &Path, chart: &Chart) -> Result<()> {
         let log_x = chart.log_x;
         let fmt_x = move |v: &f64| {
             let x = if log_x { 10f64.powf(*v) } else { *v };
-            format!("{}", float_label(x))
+            float_label(x)
         };
         c.configure_mesh()
             .x_desc(&chart.x_label)

@@ -207,7 +207,7 @@ impl SieveCurve {
 /// Log-linear interpolation of a cumulative curve, clamped to [0, 100].
 fn interpolate_log(d: &[f64], p: &[f64], x: f64) -> f64 {
     if x <= d[0] {
-        return p[0].min(0.0).max(0.0);
+        return 0.0;
     }
     if x >= d[d.len() - 1] {
         return 100.0;

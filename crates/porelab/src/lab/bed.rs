@@ -8,18 +8,35 @@ use crate::dem::{Stepper, World};
 use crate::error::Result;
 use crate::rng::{stream, Rng};
 
-/// Pours `n` spheres with radii uniform in [`r_lo`, `r_hi`] (m) into the mould of
-/// radius `radius` (m) of `w` (time step set) and settles them.
+/// A bed to pour.
+#[derive(Clone, Copy, Debug)]
+pub struct BedSpec {
+    /// Number of spheres.
+    pub spheres: usize,
+    /// Smallest radius (m); radii are uniform in [`r_lo`, `r_hi`].
+    pub r_lo: f64,
+    /// Largest radius (m).
+    pub r_hi: f64,
+    /// Mould radius (m).
+    pub mould_radius: f64,
+    /// Seed of the radii and start positions.
+    pub seed: u64,
+}
+
+/// Pours the bed into the mould of `w` (time step set) and settles it.
 pub fn pour_bed(
     w: &mut World,
     stepper: &mut Stepper,
-    n: usize,
-    r_lo: f64,
-    r_hi: f64,
-    radius: f64,
-    seed: u64,
+    bed: &BedSpec,
     steady: &SteadyCriterion,
 ) -> Result<SettleInfo> {
+    let BedSpec {
+        spheres: n,
+        r_lo,
+        r_hi,
+        mould_radius: radius,
+        seed,
+    } = *bed;
     let mut rng = Rng::new(seed, stream::BED << 32);
     let radii: Vec<f64> = (0..n).map(|_| rng.range(r_lo, r_hi)).collect();
     let volume: f64 = radii

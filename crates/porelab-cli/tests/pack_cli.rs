@@ -1,0 +1,250 @@
+//! The `porelab` binary end to end: the built-in quick experiment, its files
+//! (read back, VTK files through the VTK library), and clear errors for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn porelab() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_porelab"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("porelab-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `porelab pack` on a config text and returns (exit code, stderr).
+fn pack_with(config: &str, name: &str) -> (i32, String) {
+    let dir = scratch(name);
+    let cfg = dir.join("exp.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let out = porelab()
+        .args([
+            "pack",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+fn quick() -> String {
+    let out = porelab().arg("config").output().unwrap();
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn assert_refused(config: &str, name: &str, expect: &[&str]) {
+    let (code, err) = pack_with(config, name);
+    assert_eq!(code, 2, "{name}: exit code {code}, stderr: {err}");
+    for e in expect {
+        assert!(
+            err.contains(e),
+            "{name}: `{e}` missing from the message: {err}"
+        );
+    }
+    assert!(!err.contains("panicked"), "{name}: {err}");
+}
+
+#[test]
+fn bad_input_gets_a_clear_error() {
+    let q = quick();
+    // No sieve curve at all.
+    let start = q.find("[psd]").unwrap();
+    let end = q.find("[particles]").unwrap();
+    let no_psd = format!("{}{}", &q[..start], &q[end..]);
+    assert_refused(&no_psd, "no-psd", &["exp.toml", "missing field `psd`"]);
+    // Non-monotonic curve.
+    let bad = q.replace(
+        "percent_passing = [0.0, 30.0, 70.0, 100.0]",
+        "percent_passing = [0.0, 70.0, 30.0, 100.0]",
+    );
+    assert_refused(
+        &bad,
+        "non-monotonic",
+        &["exp.toml", "[psd] percent_passing[2]", "cannot decrease"],
+    );
+    // Negative diameter.
+    let bad = q.replace(
+        "diameters_mm    = [0.8, 1.0, 1.25, 1.6]",
+        "diameters_mm    = [-0.8, 1.0, 1.25, 1.6]",
+    );
+    assert_refused(&bad, "negative", &["[psd] diameters_mm[0]", "-0.8", "> 0"]);
+    // Mould smaller than the largest particle.
+    let bad = q.replace("diameter_mm = 12.0", "diameter_mm = 1.0");
+    assert_refused(
+        &bad,
+        "small-mould",
+        &[
+            "[mould] diameter_mm = 1",
+            "twice as wide as the largest particle",
+        ],
+    );
+    // Unknown key.
+    let bad = q.replace("[vibration]\n", "[vibration]\nfrequency_hertz = 50.0\n");
+    assert_refused(
+        &bad,
+        "unknown-key",
+        &["exp.toml", "unknown field `frequency_hertz`"],
+    );
+    // Unknown contact model.
+    let bad = q.replace("model = \"hertz_mindlin\"", "model = \"hooke\"");
+    assert_refused(
+        &bad,
+        "model",
+        &["[contact] model = \"hooke\"", "linear_spring_dashpot"],
+    );
+    // Unstable time step.
+    let bad = q.replace("# time_step_s = 2e-6", "time_step_s = 1e-3");
+    assert_refused(
+        &bad,
+        "dt",
+        &["[time] time_step_s", "unstable", "must not exceed"],
+    );
+}
+
+#[test]
+fn an_unwritable_output_folder_is_refused_before_any_work() {
+    let dir = scratch("unwritable");
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let out = porelab()
+        .args([
+            "pack",
+            "--out",
+            file.join("sub").to_str().unwrap(),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot create the output folder"), "{err}");
+}
+
+fn read_summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The built-in experiment runs, writes every file, and gives plausible numbers:
+/// glass beads poured and vibrated have 0.55 < e < 0.85 (ASTM D4253/4254 ranges for
+/// uniform beads: e_max ≈ 0.70–0.80, e_min ≈ 0.55–0.62), the dense state is denser by
+/// a few percent to tens of percent of e, and the VTK files open in VTK.
+#[test]
+fn quick_experiment_writes_a_consistent_report() {
+    let dir = scratch("quick");
+    let out = porelab()
+        .args([
+            "pack",
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "packing_loose.csv",
+        "packing_dense.csv",
+        "packing_loose.vtp",
+        "packing_dense.vtp",
+        "vibration.csv",
+        "vibration.png",
+        "void_ratio_profile.csv",
+        "void_ratio_profile.png",
+        "radial_porosity.csv",
+        "radial_porosity.png",
+        "psd.csv",
+        "psd.png",
+        "summary.json",
+    ] {
+        let m = std::fs::metadata(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(m.len() > 0, "{f} is empty");
+    }
+    let s = read_summary(&dir);
+    for k in [
+        "n_particles",
+        "void_ratio_loose",
+        "void_ratio_dense",
+        "height_loose_m",
+        "height_dense_m",
+        "container_diameter_m",
+        "d10_m",
+        "d50_m",
+        "d60_m",
+        "uniformity_coefficient",
+        "time_step_s",
+        "simulated_time_s",
+        "wall_time_s",
+        "config",
+    ] {
+        assert!(!s[k].is_null(), "summary.json lacks {k}");
+    }
+    let (e_loose, e_dense) = (
+        s["void_ratio_loose"].as_f64().unwrap(),
+        s["void_ratio_dense"].as_f64().unwrap(),
+    );
+    assert!((0.6..0.85).contains(&e_loose), "e_loose = {e_loose}");
+    assert!((0.55..0.8).contains(&e_dense), "e_dense = {e_dense}");
+    let (i_loose, i_dense) = (
+        s["void_ratio_loose_interior"].as_f64().unwrap(),
+        s["void_ratio_dense_interior"].as_f64().unwrap(),
+    );
+    let drop = (i_loose - i_dense) / i_loose;
+    assert!(
+        (0.02..0.3).contains(&drop),
+        "interior void ratio {i_loose} → {i_dense}"
+    );
+
+    // The packing files read back with the library's reader and agree with the summary.
+    let loose = porelab::io::packing::read_packing(&dir.join("packing_loose.csv")).unwrap();
+    assert_eq!(loose.len() as u64, s["n_particles"].as_u64().unwrap());
+    let r_min = loose.iter().map(|p| p.radius).fold(f64::INFINITY, f64::min);
+    let r_max = loose.iter().map(|p| p.radius).fold(0.0, f64::max);
+    assert!(r_min >= 0.4e-3 * (1.0 - 1e-9) && r_max <= 0.8e-3 * (1.0 + 1e-9));
+    assert!(loose
+        .iter()
+        .all(|p| p.pos.z > 0.0 && p.pos.x.hypot(p.pos.y) < 6e-3));
+
+    // VTK files through the VTK library (installed by .ci/run: pip install vtk).
+    if std::env::var_os("PORELAB_SKIP_VTK").is_some() {
+        eprintln!("PORELAB_SKIP_VTK set: VTK reader check skipped");
+        return;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/vtk_read.py");
+    let run = Command::new("python3")
+        .arg(&script)
+        .arg(dir.join("packing_loose.vtp"))
+        .arg(dir.join("packing_dense.vtp"))
+        .output()
+        .expect("python3 is needed for the VTK reader check");
+    let text = String::from_utf8_lossy(&run.stdout).to_string();
+    assert!(
+        run.status.success(),
+        "VTK reader failed (install it with `pip install vtk`, or set PORELAB_SKIP_VTK=1): {}{}",
+        text,
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let n = loose.len();
+    for line in text.lines() {
+        assert!(line.contains(&format!("points={n} verts={n}")), "{line}");
+        assert!(line.contains("arrays=radius,velocity,layer"), "{line}");
+        assert!(
+            line.contains(&format!("radius={r_min:?},{r_max:?}")) || line.contains("packing_dense"),
+            "{line}"
+        );
+    }
+}
