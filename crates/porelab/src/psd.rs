@@ -321,25 +321,27 @@ mod tests {
         .unwrap()
     }
 
-    /// The sampled mass curve must follow the requested one. With 20 000 stratified
-    /// draws the largest class holds ~200 spheres, so a 1.5 percentage-point band at
-    /// every sieve is several standard errors wide and still tight enough to catch a
-    /// number/mass conversion error (which shifts d50 by tens of percent).
+    /// The sampled mass curve must follow the requested one. Stratified draws (one
+    /// per 1/N of the number distribution) leave an error of order one sphere's mass
+    /// share at each sieve, here below 0.01 percentage points, so a 0.1-point band
+    /// catches any error of the number/mass conversion (which would shift d50 by tens
+    /// of percent) and any bias of the inverse CDF.
     #[test]
     fn sampled_curve_matches_requested_curve() {
         let c = beads();
         let d = c.sample(20_000, &mut Rng::new(11, 0));
         for (&size, &p) in c.diameters_m().iter().zip(c.percent_passing()) {
             let got = sampled_passing_at(&d, size);
+            eprintln!("sieve {size:e} m: requested {p} %, sampled {got:.3} %");
             assert!(
-                (got - p).abs() < 1.5,
+                (got - p).abs() < 0.1,
                 "at {size}: requested {p} %, sampled {got} %"
             );
         }
         // And between sieves, where the log-linear interpolation applies.
         for size in [0.7e-3, 0.9e-3, 1.1e-3, 1.4e-3, 1.8e-3] {
             let (got, want) = (sampled_passing_at(&d, size), c.passing_at(size));
-            assert!((got - want).abs() < 1.5, "at {size}: {want} vs {got}");
+            assert!((got - want).abs() < 0.1, "at {size}: {want} vs {got}");
         }
         let s = SizeStatistics::of_diameters(&d);
         let r = SizeStatistics::of_curve(&c);

@@ -62,6 +62,10 @@ fn run(mut w: World, dt: f64, overlap: impl Fn(&World) -> f64) -> Measured {
 
 fn check(label: &str, got: f64, want: f64, tol: f64) {
     let rel = (got / want - 1.0).abs();
+    eprintln!(
+        "{label}: got {got:e}, closed form {want:e}, error {:.4} %",
+        100.0 * rel
+    );
     assert!(
         rel < tol,
         "{label}: got {got:e}, want {want:e} (error {:.3} %)",

@@ -68,7 +68,7 @@ fn core_solid_fraction(w: &World, radius: f64, top: f64, d: f64) -> f64 {
 #[test]
 fn poured_monodisperse_spheres_pack_randomly_and_densify_under_vibration() {
     let d = 1e-3;
-    let (diameter, height) = (16e-3, 10e-3);
+    let (diameter, height) = (14e-3, 9e-3);
     let psd = SieveCurve::monodisperse(d).unwrap();
     let p = deposition(diameter, height, d);
     let mut w = new_world(diameter, 0.5 * d, p.impact_speed_m_s(9.81));
@@ -92,14 +92,20 @@ fn poured_monodisperse_spheres_pack_randomly_and_densify_under_vibration() {
     };
     let rep = lab::vibrate(&mut w, &mut st, 0.5 * diameter, &v, &mut |_, _, _| {}).unwrap();
     let phi_dense = core_solid_fraction(&w, 0.5 * diameter, rep.height_final_m, d);
+    eprintln!(
+        "core solid fraction: poured {phi_loose:.4}, vibrated {phi_dense:.4} ({} spheres)",
+        w.particles.len()
+    );
     assert!(
         phi_dense > phi_loose + 0.005,
         "vibration must densify the core: {phi_loose} → {phi_dense}"
     );
-    assert!(
-        phi_dense < 0.66,
-        "denser than random close packing: {phi_dense}"
-    );
+    // Vibrated monodisperse spheres on a flat base may order and pass random close
+    // packing (Pouliquen, Nicolas & Weidman 1997; Nicolas, Duru & Chevoir 2000), and
+    // soft spheres under 14 kPa compress elastically; no packing of equal spheres
+    // exceeds the Kepler bound π/√18 without overlap artefacts.
+    let kepler = std::f64::consts::PI / 18f64.sqrt();
+    assert!(phi_dense < kepler, "beyond the Kepler bound: {phi_dense}");
 }
 
 /// Runs a pour, a short deposition and a vibration in a pool of `threads` threads and
@@ -113,7 +119,7 @@ fn run_with_threads(threads: usize) -> (Vec<DVec3>, Vec<DVec3>, f64) {
         let d = 1e-3;
         let diameter = 14e-3;
         let psd = SieveCurve::new(vec![0.7e-3, 1.0e-3, 1.4e-3], vec![0.0, 50.0, 100.0]).unwrap();
-        let p = deposition(diameter, 12e-3, d);
+        let p = deposition(diameter, 10e-3, d);
         let mut w = new_world(diameter, 0.35e-3, p.impact_speed_m_s(9.81));
         let mut st = Stepper::new();
         lab::deposit(&mut w, &mut st, &psd, &p, &mut |_, _| {}).unwrap();

@@ -78,6 +78,10 @@ fn normal_restitution_equals_input_sphere_sphere() {
             });
             let out = w.particles.vel[1].x - w.particles.vel[0].x;
             let got = out / v;
+            eprintln!(
+                "sphere-sphere {model:?} e = {e}: got {got:.5} ({:+.3} %)",
+                100.0 * (got / e - 1.0)
+            );
             assert!((got / e - 1.0).abs() < 0.02, "{model:?} e = {e}: got {got}");
         }
     }
@@ -95,6 +99,10 @@ fn normal_restitution_equals_input_sphere_wall() {
             set_auto_step(&mut w, r, v);
             collide(&mut w, |w| w.particles.pos[0].z >= r);
             let got = w.particles.vel[0].z / v;
+            eprintln!(
+                "sphere-wall {model:?} e = {e}: got {got:.5} ({:+.3} %)",
+                100.0 * (got / e - 1.0)
+            );
             assert!((got / e - 1.0).abs() < 0.02, "{model:?} e = {e}: got {got}");
         }
     }
@@ -115,12 +123,20 @@ fn oblique_impact_in_gross_sliding() {
         // Sliding in +x on a floor below: friction −x at the bottom point spins the
         // sphere about +y (rolling forward).
         let spin = w.particles.omega[0].y;
+        eprintln!(
+            "oblique {model:?}: spin error {:+.3} %",
+            100.0 * (spin / spin_want - 1.0)
+        );
         assert!(
             (spin / spin_want - 1.0).abs() < 0.02,
             "{model:?}: ω' = {spin}, want {spin_want}"
         );
         let et_want = 1.0 - mu * (1.0 + e) * vn / vt;
         let et = w.particles.vel[0].x / vt;
+        eprintln!(
+            "oblique {model:?}: tangential restitution error {:+.3} %",
+            100.0 * (et / et_want - 1.0)
+        );
         assert!(
             (et / et_want - 1.0).abs() < 0.02,
             "{model:?}: e_t = {et}, want {et_want}"
@@ -157,6 +173,10 @@ fn frictionless_undamped_collision_conserves_energy() {
             _ => 1000.0,
         };
         let (coarse, fine) = (energy_error(fine_steps / 10.0), energy_error(fine_steps));
+        eprintln!(
+            "energy {model:?}: |ΔE/E| = {coarse:e} at {} steps/contact, {fine:e} at {fine_steps}",
+            fine_steps / 10.0
+        );
         assert!(
             fine < 1e-6,
             "{model:?}: |ΔE/E| = {fine:e} at {fine_steps} steps per contact"
@@ -185,6 +205,10 @@ fn every_collision_conserves_momentum_to_round_off() {
         });
         let p1 = w.particles.momentum();
         let scale = w.particles.mass[0] * 0.3;
+        eprintln!(
+            "momentum {model:?}: |Δp| / (m v) = {:e}",
+            (p1 - p0).length() / scale
+        );
         assert!(
             (p1 - p0).length() < 1e-13 * scale,
             "{model:?}: Δp = {:?}",
