@@ -163,8 +163,8 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
     summary["wall_time_s"] = json!(t_start.elapsed().as_secs_f64());
     summary["stage_wall_time_s"] = json!({ "deposition": deposition_wall_s });
     write_json(out, &summary)?;
+    write_profiles(out, r, &[&loose])?;
     if args.loose_only {
-        write_profiles(out, r, &[&loose])?;
         if !args.quiet {
             eprintln!(
                 "  loose: e = {:.4}, height {:.3} mm ({:.1} s)",
@@ -186,6 +186,11 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
     );
     let t0 = world.time;
     let mut vib_start: Option<f64> = None;
+    // The height record so far is rewritten every 30 s of wall time, so that a long
+    // run that is interrupted keeps it.
+    let mut partial: Vec<lab::HeightRecord> = Vec::new();
+    let mut last_write = Instant::now();
+    let mut write_error: Option<anyhow::Error> = None;
     let vib = lab::vibrate(
         &mut world,
         &mut stepper,
@@ -195,18 +200,29 @@ fn pack(args: &PackArgs, cfg: &PackConfig, r: &Resolved, file: &str) -> Result<(
             if phase != Phase::Preload && vib_start.is_none() {
                 vib_start = Some(w.time);
             }
-            let done = vib_start.map(|s| w.time - s).unwrap_or(0.0);
-            pb.set_position((done * 1e3) as u64);
+            let done = (vib_start.map(|s| w.time - s).unwrap_or(0.0) * 1e3) as u64;
+            // Settling lasts until the sample is at rest, possibly past the planned time.
+            pb.set_length(pb.length().unwrap_or(0).max(done));
+            pb.set_position(done);
             pb.set_message(format!(
                 "{:?} · height {:.4} mm · t = {:.3} s",
                 phase,
                 rec.sample_height_m * 1e3,
                 w.time - t0
             ));
+            partial.push(*rec);
+            if last_write.elapsed().as_secs() >= 30 && write_error.is_none() {
+                write_error =
+                    write_text(&out.join("vibration.csv"), &vibration_csv(&partial)).err();
+                last_write = Instant::now();
+            }
         },
     )
     .map_err(|e| explain(e, file))?;
     pb.finish();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
     let vibration_wall_s = t_vib.elapsed().as_secs_f64();
     let dense = State {
         name: "dense",
@@ -260,7 +276,7 @@ fn write_json(out: &Path, v: &serde_json::Value) -> Result<()> {
 }
 
 fn write_packing(out: &Path, s: &State) -> Result<()> {
-    let p = &s.world.particles;
+    let p = &s.world.particles.in_input_order();
     write_text(
         &out.join(format!("packing_{}.csv", s.name)),
         &packing_csv(&p.pos, &p.radius, &p.layer),
@@ -327,6 +343,20 @@ fn write_psd(out: &Path, r: &Resolved, diameters: &[f64]) -> Result<()> {
     )
 }
 
+/// The height record as CSV.
+fn vibration_csv(record: &[lab::HeightRecord]) -> String {
+    let mut csv = String::from("time_s,sample_height_m,plate_z_m,table_displacement_m\n");
+    for h in record {
+        writeln!(
+            csv,
+            "{},{},{},{}",
+            h.time_s, h.sample_height_m, h.plate_z_m, h.table_displacement_m
+        )
+        .unwrap();
+    }
+    csv
+}
+
 /// Mean sample height (mm) over consecutive windows of `window_s`, at the window centres.
 fn windowed_mean(record: &[lab::HeightRecord], window_s: f64) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
@@ -346,16 +376,7 @@ fn windowed_mean(record: &[lab::HeightRecord], window_s: f64) -> Vec<(f64, f64)>
 fn write_vibration(out: &Path, vib: &lab::VibrationReport, frequency_hz: f64) -> Result<()> {
     // Windows of five table cycles average out the plate's bouncing orbit.
     let window_s = 5.0 / frequency_hz;
-    let mut csv = String::from("time_s,sample_height_m,plate_z_m,table_displacement_m\n");
-    for h in &vib.record {
-        writeln!(
-            csv,
-            "{},{},{},{}",
-            h.time_s, h.sample_height_m, h.plate_z_m, h.table_displacement_m
-        )
-        .unwrap();
-    }
-    write_text(&out.join("vibration.csv"), &csv)?;
+    write_text(&out.join("vibration.csv"), &vibration_csv(&vib.record))?;
     draw(
         &out.join("vibration.png"),
         &Chart {

@@ -216,3 +216,40 @@ fn every_collision_conserves_momentum_to_round_off() {
         );
     }
 }
+
+/// Rolling resistance (EPSD2): a sphere rolling without slip on a plane, with the
+/// rolling torque at its limit M = μ_r r m g, decelerates at
+/// a = M r / (I + m r²) = 5/7 μ_r g (rigid-body dynamics of a rolling sphere).
+/// Measured from the velocity drop over 0.1 s once the rolling spring has reached
+/// its limit; 2 %.
+#[test]
+fn rolling_resistance_decelerates_a_rolling_sphere_at_five_sevenths_mu_r_g() {
+    let (r, v0, mu_r) = (1e-3, 0.3, 0.05);
+    let mut s = solid(0.5, 0.5);
+    s.rolling_friction = mu_r;
+    let mut p = WorldParams::new(s, s);
+    p.gravity = DVec3::new(0.0, 0.0, -9.81);
+    let mut w = World::new(p).unwrap();
+    w.walls.base_z = Some(0.0);
+    w.add_sphere(DVec3::new(0.0, 0.0, r), r, 0, 0);
+    w.particles.vel[0].x = v0;
+    w.particles.omega[0].y = v0 / r;
+    set_auto_step(&mut w, r, 0.5);
+    let mut st = Stepper::new();
+    // Let the sphere sink into its static overlap and the rolling spring load.
+    let settle = (0.02 / w.dt) as u64;
+    st.run(&mut w, settle);
+    let (t0, va) = (w.time, w.particles.vel[0].x);
+    let steps = (0.1 / w.dt) as u64;
+    st.run(&mut w, steps);
+    let a = (va - w.particles.vel[0].x) / (w.time - t0);
+    let want = 5.0 / 7.0 * mu_r * 9.81;
+    eprintln!("rolling resistance: deceleration {a:.5} m/s², 5/7 μ_r g = {want:.5}");
+    assert!(
+        (a / want - 1.0).abs() < 0.02,
+        "deceleration {a}, want {want}"
+    );
+    // Still rolling without slip.
+    let slip = w.particles.vel[0].x - w.particles.omega[0].y * r;
+    assert!(slip.abs() < 1e-3 * w.particles.vel[0].x, "slip {slip}");
+}
