@@ -118,6 +118,15 @@ impl Particles {
         self.vel.iter().map(|v| v.length()).fold(0.0, f64::max)
     }
 
+    /// Height of the highest sphere surface point, max(z + r) (m); −∞ when empty.
+    pub fn highest_point(&self) -> f64 {
+        self.pos
+            .iter()
+            .zip(&self.radius)
+            .map(|(p, r)| p.z + r)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
     /// Total solid volume (m³).
     pub fn solid_volume(&self) -> f64 {
         self.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum()

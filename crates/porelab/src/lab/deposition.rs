@@ -192,14 +192,7 @@ pub fn deposit(
             radii.push(0.5 * d);
             v += PI / 6.0 * d.powi(3);
         }
-        let z_top = w
-            .particles
-            .pos
-            .iter()
-            .zip(&w.particles.radius)
-            .map(|(p, r)| p.z + r)
-            .fold(0.0, f64::max);
-        let z0 = z_top + p.drop_gap_m;
+        let z0 = w.particles.highest_point().max(0.0) + p.drop_gap_m;
         let gap = 0.01 * psd.d_min();
         let r_big = radii.iter().cloned().fold(0.0, f64::max);
         let height = (v / (area * p.placement_solid_fraction)).max(2.02 * (r_big + gap));

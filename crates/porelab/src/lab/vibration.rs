@@ -132,13 +132,7 @@ pub fn vibrate(
             ),
         ));
     }
-    let top = w
-        .particles
-        .pos
-        .iter()
-        .zip(&w.particles.radius)
-        .map(|(q, r)| q.z + r)
-        .fold(0.0, f64::max);
+    let top = w.particles.highest_point().max(0.0);
     w.walls.plate = Some(Plate {
         z: top,
         vz: 0.0,
