@@ -357,25 +357,35 @@ fn vibration_csv(record: &[lab::HeightRecord]) -> String {
     csv
 }
 
-/// Mean sample height (mm) over consecutive windows of `window_s`, at the window centres.
-fn windowed_mean(record: &[lab::HeightRecord], window_s: f64) -> Vec<(f64, f64)> {
-    let mut out = Vec::new();
-    let (mut sum, mut n, mut start) = (0.0, 0usize, 0.0);
-    for h in record {
-        if h.time_s >= start + window_s && n > 0 {
-            out.push((start + 0.5 * window_s, 1e3 * sum / n as f64));
-            (sum, n) = (0.0, 0);
-            start += window_s * ((h.time_s - start) / window_s).floor();
+/// A curve of (x, y) points.
+type Curve = Vec<(f64, f64)>;
+
+/// Mean and lowest sample height (mm) over consecutive windows of `window_s`, at
+/// the window centres.
+fn windowed(record: &[lab::HeightRecord], window_s: f64) -> (Curve, Curve) {
+    let (mut mean, mut low) = (Vec::new(), Vec::new());
+    let mut k = 0;
+    while k < record.len() {
+        let w = (record[k].time_s / window_s).floor();
+        let start = k;
+        while k < record.len() && (record[k].time_s / window_s).floor() == w {
+            k += 1;
         }
-        sum += h.sample_height_m;
-        n += 1;
+        let h: Vec<f64> = record[start..k]
+            .iter()
+            .map(|r| 1e3 * r.sample_height_m)
+            .collect();
+        let t = (w + 0.5) * window_s;
+        mean.push((t, h.iter().sum::<f64>() / h.len() as f64));
+        low.push((t, h.iter().cloned().fold(f64::INFINITY, f64::min)));
     }
-    out
+    (mean, low)
 }
 
 fn write_vibration(out: &Path, vib: &lab::VibrationReport, frequency_hz: f64) -> Result<()> {
     // Windows of five table cycles average out the plate's bouncing orbit.
     let window_s = 5.0 / frequency_hz;
+    let (mean, low) = windowed(&vib.record, window_s);
     write_text(&out.join("vibration.csv"), &vibration_csv(&vib.record))?;
     draw(
         &out.join("vibration.png"),
@@ -395,8 +405,13 @@ fn write_vibration(out: &Path, vib: &lab::VibrationReport, frequency_hz: f64) ->
                     style: Style::Line,
                 },
                 Series {
-                    label: format!("mean over {} s windows", window_s),
-                    points: windowed_mean(&vib.record, window_s),
+                    label: "mean over 5 table cycles".into(),
+                    points: mean,
+                    style: Style::Line,
+                },
+                Series {
+                    label: "lowest over 5 table cycles".into(),
+                    points: low,
                     style: Style::Line,
                 },
             ],
