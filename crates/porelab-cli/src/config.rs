@@ -327,7 +327,7 @@ impl PackConfig {
                 let key = name
                     .replace("psd.diameters", "[psd] diameters_mm")
                     .replace("psd.percent_passing", "[psd] percent_passing");
-                anyhow!("{file}: {key} = {value} (mm for diameters): {allowed}")
+                anyhow!("{file}: {key} = {value}: {allowed}")
             }
             other => anyhow!("{file}: {other}"),
         })?;
