@@ -22,6 +22,7 @@
 
 pub mod dem;
 pub mod error;
+pub mod flow;
 pub mod io;
 pub mod lab;
 pub mod material;

@@ -1,0 +1,482 @@
+//! Geometric multigrid for the cell-centred Poisson equation −∇²p = f on a
+//! uniform grid, the pressure solver of the flow stage.
+//!
+//! Discretisation: the 7-point Laplacian, (Σ_nb p_nb − 6 p) / h² = −f. Each
+//! axis is periodic or closed (homogeneous Neumann, ∂p/∂n = 0, by mirror ghost
+//! cells). A fully periodic or fully closed problem is singular: the right-hand
+//! side is projected to zero mean and the solution returned with zero mean.
+//!
+//! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2), restriction by
+//! averaging the 8 children, trilinear (¾, ¼) prolongation, and coarsening while
+//! every dimension stays even and ≥ 4; the coarsest level is solved by many
+//! smoothing sweeps. The convergence factor per cycle is independent of the grid
+//! size (tested), so the work to a given tolerance is O(N). The coarsest level
+//! is solved by conjugate gradients to a 1e-3 relative residual (it holds the
+//! smooth error that Gauss–Seidel cannot remove); grids whose dimensions carry
+//! many factors of two coarsen deepest and solve fastest.
+//!
+//! Red–black sweeps update one colour in parallel over z-planes; within a colour
+//! the updates are independent, so the result does not depend on the thread count.
+
+use rayon::prelude::*;
+
+/// Boundary condition of one axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Boundary {
+    /// p(x + L) = p(x).
+    Periodic,
+    /// ∂p/∂n = 0 at both ends.
+    Closed,
+}
+
+/// Parameters of [`Multigrid::solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MgParams {
+    /// Stop when ‖r‖₂ ≤ rel_tolerance · ‖f‖₂.
+    pub rel_tolerance: f64,
+    /// Most V-cycles.
+    pub max_cycles: usize,
+}
+
+impl Default for MgParams {
+    /// 1e-10 relative residual, 100 cycles (a cycle reduces the residual ~10×).
+    fn default() -> Self {
+        MgParams {
+            rel_tolerance: 1e-10,
+            max_cycles: 100,
+        }
+    }
+}
+
+/// Outcome of a solve.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct MgInfo {
+    /// V-cycles done.
+    pub cycles: usize,
+    /// Final ‖r‖₂ / ‖f‖₂.
+    pub rel_residual: f64,
+    /// Residual reduction factor of the last cycle.
+    pub last_factor: f64,
+    /// Whether the tolerance was met.
+    pub converged: bool,
+}
+
+#[derive(Clone, Debug)]
+struct Level {
+    n: [usize; 3],
+    h2: f64,
+    p: Vec<f64>,
+    f: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// A multigrid hierarchy for one grid shape (scratch memory; reusable across solves).
+#[derive(Clone, Debug)]
+pub struct Multigrid {
+    levels: Vec<Level>,
+    bc: [Boundary; 3],
+}
+
+#[inline]
+fn idx(n: [usize; 3], i: usize, j: usize, k: usize) -> usize {
+    i + n[0] * (j + n[1] * k)
+}
+
+/// Neighbour index along one axis, or `None` at a closed boundary.
+#[inline]
+fn step(i: usize, n: usize, up: bool, bc: Boundary) -> Option<usize> {
+    match (up, bc) {
+        (true, _) if i + 1 < n => Some(i + 1),
+        (true, Boundary::Periodic) => Some(0),
+        (false, _) if i > 0 => Some(i - 1),
+        (false, Boundary::Periodic) => Some(n - 1),
+        _ => None,
+    }
+}
+
+impl Multigrid {
+    /// Builds the hierarchy for an `n` grid of spacing `h` (m) with the given boundaries.
+    pub fn new(n: [usize; 3], h: f64, bc: [Boundary; 3]) -> Self {
+        let mut levels = Vec::new();
+        let (mut n, mut h) = (n, h);
+        loop {
+            let len = n[0] * n[1] * n[2];
+            levels.push(Level {
+                n,
+                h2: h * h,
+                p: vec![0.0; len],
+                f: vec![0.0; len],
+                r: vec![0.0; len],
+            });
+            if n.iter().all(|&m| m.is_multiple_of(2) && m >= 8) {
+                n = [n[0] / 2, n[1] / 2, n[2] / 2];
+                h *= 2.0;
+            } else {
+                break;
+            }
+        }
+        Multigrid { levels, bc }
+    }
+
+    /// Number of levels.
+    pub fn depth(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Solves −∇²p = f; `p` holds the initial guess and receives the solution.
+    pub fn solve(&mut self, f: &[f64], p: &mut [f64], params: &MgParams) -> MgInfo {
+        // Periodic and closed boundaries only: the constant is free, so f must have
+        // zero mean (its mean is the part no p can produce).
+        let top = &mut self.levels[0];
+        top.f.copy_from_slice(f);
+        let mean = top.f.iter().sum::<f64>() / top.f.len() as f64;
+        top.f.iter_mut().for_each(|x| *x -= mean);
+        top.p.copy_from_slice(p);
+        let norm_f = top
+            .f
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt()
+            .max(f64::MIN_POSITIVE);
+        let mut info = MgInfo {
+            cycles: 0,
+            rel_residual: f64::INFINITY,
+            last_factor: f64::NAN,
+            converged: false,
+        };
+        let mut prev = residual(&mut self.levels[0], self.bc) / norm_f;
+        info.rel_residual = prev;
+        if prev <= params.rel_tolerance {
+            info.converged = true;
+        }
+        while !info.converged && info.cycles < params.max_cycles {
+            self.v_cycle(0);
+            info.cycles += 1;
+            let r = residual(&mut self.levels[0], self.bc) / norm_f;
+            info.last_factor = r / prev;
+            info.rel_residual = r;
+            prev = r;
+            info.converged = r <= params.rel_tolerance;
+        }
+        let top = &mut self.levels[0];
+        let mean = top.p.iter().sum::<f64>() / top.p.len() as f64;
+        for (o, x) in p.iter_mut().zip(&top.p) {
+            *o = x - mean;
+        }
+        info
+    }
+
+    fn v_cycle(&mut self, l: usize) {
+        let bc = self.bc;
+        if l + 1 == self.levels.len() {
+            coarse_solve(&mut self.levels[l], bc);
+            return;
+        }
+        for _ in 0..2 {
+            smooth(&mut self.levels[l], bc);
+        }
+        residual(&mut self.levels[l], bc);
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        let (fine, coarse) = (&fine[l], &mut coarse[0]);
+        restrict(fine, coarse);
+        coarse.p.iter_mut().for_each(|x| *x = 0.0);
+        self.v_cycle(l + 1);
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        prolong_add(&coarse[0], &mut fine[l], bc);
+        for _ in 0..2 {
+            smooth(&mut self.levels[l], bc);
+        }
+    }
+}
+
+/// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h (symmetric
+/// positive semi-definite; f has zero mean, so CG stays in the range of A).
+fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
+    let n = l.n;
+    let len = l.p.len();
+    let apply = |x: &[f64], out: &mut [f64]| {
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let (s, c) = neighbours(x, n, bc, i, j, k);
+                    let m = idx(n, i, j, k);
+                    out[m] = (c * x[m] - s) / l.h2;
+                }
+            }
+        }
+    };
+    let mean = l.f.iter().sum::<f64>() / len as f64;
+    let b: Vec<f64> = l.f.iter().map(|x| x - mean).collect();
+    let mut x = vec![0.0; len];
+    let mut r = b.clone();
+    let mut d = r.clone();
+    let mut ad = vec![0.0; len];
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut rr = dot(&r, &r);
+    let stop = 1e-6 * rr;
+    for _ in 0..(10 * (n[0] + n[1] + n[2])).max(50) {
+        if rr <= stop || rr == 0.0 {
+            break;
+        }
+        apply(&d, &mut ad);
+        let alpha = rr / dot(&d, &ad);
+        for m in 0..len {
+            x[m] += alpha * d[m];
+            r[m] -= alpha * ad[m];
+        }
+        let rr_new = dot(&r, &r);
+        let beta = rr_new / rr;
+        rr = rr_new;
+        for m in 0..len {
+            d[m] = r[m] + beta * d[m];
+        }
+    }
+    l.p.copy_from_slice(&x);
+}
+
+/// Sum of the neighbours of (i, j, k) and their count (mirror ghosts at closed walls
+/// contribute the cell itself, which cancels in the stencil: they are left out).
+#[inline]
+fn neighbours(
+    p: &[f64],
+    n: [usize; 3],
+    bc: [Boundary; 3],
+    i: usize,
+    j: usize,
+    k: usize,
+) -> (f64, f64) {
+    let mut s = 0.0;
+    let mut c = 0.0;
+    for (a, up) in [
+        (0, true),
+        (0, false),
+        (1, true),
+        (1, false),
+        (2, true),
+        (2, false),
+    ] {
+        let (ii, jj, kk) = match a {
+            0 => match step(i, n[0], up, bc[0]) {
+                Some(x) => (x, j, k),
+                None => continue,
+            },
+            1 => match step(j, n[1], up, bc[1]) {
+                Some(y) => (i, y, k),
+                None => continue,
+            },
+            _ => match step(k, n[2], up, bc[2]) {
+                Some(z) => (i, j, z),
+                None => continue,
+            },
+        };
+        s += p[idx(n, ii, jj, kk)];
+        c += 1.0;
+    }
+    (s, c)
+}
+
+/// One red–black Gauss–Seidel sweep.
+fn smooth(l: &mut Level, bc: [Boundary; 3]) {
+    let n = l.n;
+    let plane = n[0] * n[1];
+    for colour in 0..2 {
+        // Cells of one colour depend only on the other colour: update a copy-free
+        // snapshot per plane by reading the current array (other colour unchanged).
+        let p_ptr = SharedMut(l.p.as_mut_ptr());
+        let f = &l.f;
+        let h2 = l.h2;
+        (0..n[2]).into_par_iter().for_each(|k| {
+            let p_ptr = &p_ptr;
+            for j in 0..n[1] {
+                let i0 = (j + k + colour) % 2;
+                for i in (i0..n[0]).step_by(2) {
+                    // SAFETY: within one colour every write touches a distinct cell
+                    // and every read touches a cell of the other colour, which no
+                    // thread writes during this colour's sweep.
+                    let p = unsafe { std::slice::from_raw_parts(p_ptr.0, plane * n[2]) };
+                    let (s, c) = neighbours(p, n, bc, i, j, k);
+                    let m = idx(n, i, j, k);
+                    let v = (s + h2 * f[m]) / c;
+                    unsafe { *p_ptr.0.add(m) = v };
+                }
+            }
+        });
+    }
+}
+
+struct SharedMut(*mut f64);
+unsafe impl Sync for SharedMut {}
+unsafe impl Send for SharedMut {}
+
+/// r = f + ∇²p; returns ‖r‖₂.
+fn residual(l: &mut Level, bc: [Boundary; 3]) -> f64 {
+    let n = l.n;
+    let plane = n[0] * n[1];
+    let (p, f, h2) = (&l.p, &l.f, l.h2);
+    let sums: Vec<f64> =
+        l.r.par_chunks_mut(plane)
+            .enumerate()
+            .map(|(k, r)| {
+                let mut s2 = 0.0;
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let (s, c) = neighbours(p, n, bc, i, j, k);
+                        let m = idx(n, i, j, k);
+                        let v = f[m] + (s - c * p[m]) / h2;
+                        r[i + n[0] * j] = v;
+                        s2 += v * v;
+                    }
+                }
+                s2
+            })
+            .collect();
+    sums.iter().sum::<f64>().sqrt()
+}
+
+/// Coarse right-hand side = mean of the 8 fine residuals.
+fn restrict(fine: &Level, coarse: &mut Level) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let plane = nc[0] * nc[1];
+    coarse
+        .f
+        .par_chunks_mut(plane)
+        .enumerate()
+        .for_each(|(k, f)| {
+            for j in 0..nc[1] {
+                for i in 0..nc[0] {
+                    let mut s = 0.0;
+                    for (dk, dj, di) in (0..8).map(|q| (q >> 2, (q >> 1) & 1, q & 1)) {
+                        s += fine.r[idx(nf, 2 * i + di, 2 * j + dj, 2 * k + dk)];
+                    }
+                    f[i + nc[0] * j] = 0.125 * s;
+                }
+            }
+        });
+}
+
+/// Fine p += trilinear interpolation of the coarse correction (weights ¾ and ¼ per
+/// axis from the two nearest coarse cells; at a closed wall the nearer one is used).
+fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let plane = nf[0] * nf[1];
+    let cp = &coarse.p;
+    fine.p.par_chunks_mut(plane).enumerate().for_each(|(k, p)| {
+        let pair = |x: usize, n: usize, b: Boundary| -> (usize, usize) {
+            let c = x / 2;
+            let other = if x.is_multiple_of(2) {
+                step(c, n, false, b)
+            } else {
+                step(c, n, true, b)
+            };
+            (c, other.unwrap_or(c))
+        };
+        let (kc, ko) = pair(k, nc[2], bc[2]);
+        for j in 0..nf[1] {
+            let (jc, jo) = pair(j, nc[1], bc[1]);
+            for i in 0..nf[0] {
+                let (ic, io) = pair(i, nc[0], bc[0]);
+                let mut v = 0.0;
+                for (wk, kk) in [(0.75, kc), (0.25, ko)] {
+                    for (wj, jj) in [(0.75, jc), (0.25, jo)] {
+                        for (wi, ii) in [(0.75, ic), (0.25, io)] {
+                            v += wk * wj * wi * cp[idx(nc, ii, jj, kk)];
+                        }
+                    }
+                }
+                p[i + nf[0] * j] += v;
+            }
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// −∇²p = 3 (2π)² sin 2πx sin 2πy sin 2πz on the periodic unit cube has
+    /// p = sin 2πx sin 2πy sin 2πz. The 7-point scheme is second order: the error
+    /// falls 4× per refinement (±10 %). The multigrid must converge at a rate that
+    /// does not depend on the grid: cycles to 1e-10 differ by at most 1 between
+    /// 32³ and 64³, and each cycle reduces the residual at least 5×.
+    #[test]
+    fn periodic_manufactured_solution_converges_at_second_order_with_grid_independent_cycles() {
+        let mut errors = Vec::new();
+        let mut cycles = Vec::new();
+        for n in [32usize, 64] {
+            let h = 1.0 / n as f64;
+            let at = |i: usize| (i as f64 + 0.5) * h;
+            let mut f = vec![0.0; n * n * n];
+            let mut exact = vec![0.0; n * n * n];
+            for k in 0..n {
+                for j in 0..n {
+                    for i in 0..n {
+                        let s = (TAU * at(i)).sin() * (TAU * at(j)).sin() * (TAU * at(k)).sin();
+                        exact[idx([n; 3], i, j, k)] = s;
+                        f[idx([n; 3], i, j, k)] = 3.0 * TAU * TAU * s;
+                    }
+                }
+            }
+            let mut mg = Multigrid::new([n; 3], h, [Boundary::Periodic; 3]);
+            let mut p = vec![0.0; n * n * n];
+            let info = mg.solve(&f, &mut p, &MgParams::default());
+            assert!(info.converged, "{n}: {info:?}");
+            assert!(info.last_factor < 0.2, "{n}: {info:?}");
+            let err = p
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "multigrid {n}³: {} cycles, last factor {:.3}, max error {err:.3e}",
+                info.cycles, info.last_factor
+            );
+            errors.push(err);
+            cycles.push(info.cycles);
+        }
+        let ratio = errors[0] / errors[1];
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}");
+        assert!(cycles[1] <= cycles[0] + 1, "cycles {cycles:?}");
+    }
+
+    /// Closed (Neumann) walls in z, periodic in x and y: p = cos(πz) with
+    /// −∇²p = π² cos(πz) satisfies ∂p/∂z = 0 at z = 0 and 1; second order again.
+    #[test]
+    fn closed_walls_manufactured_solution() {
+        let mut errors = Vec::new();
+        for n in [32usize, 64] {
+            let h = 1.0 / n as f64;
+            let dims = [8, 8, n];
+            let len = 64 * n;
+            let mut f = vec![0.0; len];
+            let mut exact = vec![0.0; len];
+            for k in 0..n {
+                let z = (k as f64 + 0.5) * h;
+                for m in 0..64 {
+                    f[m + 64 * k] = std::f64::consts::PI.powi(2) * (std::f64::consts::PI * z).cos();
+                    exact[m + 64 * k] = (std::f64::consts::PI * z).cos();
+                }
+            }
+            let mut mg = Multigrid::new(
+                dims,
+                h,
+                [Boundary::Periodic, Boundary::Periodic, Boundary::Closed],
+            );
+            let mut p = vec![0.0; len];
+            let info = mg.solve(&f, &mut p, &MgParams::default());
+            assert!(info.converged, "{info:?}");
+            let err = p
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            errors.push(err);
+        }
+        let ratio = errors[0] / errors[1];
+        assert!(
+            (3.5..4.5).contains(&ratio),
+            "error ratio {ratio} ({errors:?})"
+        );
+    }
+}
