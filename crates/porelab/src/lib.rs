@@ -29,5 +29,6 @@ pub mod material;
 pub mod measure;
 pub mod psd;
 pub mod rng;
+pub mod voxel;
 
 pub use error::{Error, Result};
