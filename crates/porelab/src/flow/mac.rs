@@ -1,0 +1,158 @@
+//! The staggered Marker-and-Cell grid (Harlow & Welch 1965): pressure at cell
+//! centres, each velocity component at the centres of the cell faces normal to
+//! it. Component a of face i sits between cells i − e_a and i; on a closed axis
+//! face 0 is the wall (zero normal velocity) and the far wall is implicit.
+//!
+//! The discrete divergence D and gradient G are built so that D G equals the
+//! 7-point Laplacian of [`multigrid`](super::multigrid) with the same boundary
+//! conditions; the projection u ← u − G φ with ∇²φ = D u therefore leaves a
+//! velocity field whose discrete divergence is zero to the solver tolerance.
+
+use super::multigrid::{Boundary, MgInfo, MgParams, Multigrid};
+
+/// Face velocities on a MAC grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MacField {
+    /// Cells along x, y, z.
+    pub dims: [usize; 3],
+    /// Cell edge (m).
+    pub h: f64,
+    /// Boundary of each axis.
+    pub bc: [Boundary; 3],
+    /// u, v, w at the faces, indexed like the cell on the upper side of the face.
+    pub u: [Vec<f64>; 3],
+}
+
+impl MacField {
+    /// A field at rest.
+    pub fn zeros(dims: [usize; 3], h: f64, bc: [Boundary; 3]) -> Self {
+        let len = dims[0] * dims[1] * dims[2];
+        MacField {
+            dims,
+            h,
+            bc,
+            u: [vec![0.0; len], vec![0.0; len], vec![0.0; len]],
+        }
+    }
+
+    #[inline]
+    fn index(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Cell `c` moved by one along axis `a` upward, or `None` past a closed wall.
+    #[inline]
+    fn up(&self, c: [usize; 3], a: usize) -> Option<[usize; 3]> {
+        let mut d = c;
+        if c[a] + 1 < self.dims[a] {
+            d[a] += 1;
+            Some(d)
+        } else if self.bc[a] == Boundary::Periodic {
+            d[a] = 0;
+            Some(d)
+        } else {
+            None
+        }
+    }
+
+    /// Cell `c` moved by one along axis `a` downward, or `None` past a closed wall.
+    #[inline]
+    fn down(&self, c: [usize; 3], a: usize) -> Option<[usize; 3]> {
+        let mut d = c;
+        if c[a] > 0 {
+            d[a] -= 1;
+            Some(d)
+        } else if self.bc[a] == Boundary::Periodic {
+            d[a] = self.dims[a] - 1;
+            Some(d)
+        } else {
+            None
+        }
+    }
+
+    fn cells(&self) -> impl Iterator<Item = [usize; 3]> + '_ {
+        let n = self.dims;
+        (0..n[2]).flat_map(move |k| (0..n[1]).flat_map(move |j| (0..n[0]).map(move |i| [i, j, k])))
+    }
+
+    /// Discrete divergence D u per cell (1/s).
+    pub fn divergence(&self) -> Vec<f64> {
+        self.cells()
+            .map(|c| {
+                let m = self.index(c);
+                (0..3)
+                    .map(|a| {
+                        let lower = if c[a] == 0 && self.bc[a] == Boundary::Closed {
+                            0.0
+                        } else {
+                            self.u[a][m]
+                        };
+                        let upper = self.up(c, a).map_or(0.0, |d| self.u[a][self.index(d)]);
+                        (upper - lower) / self.h
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// u ← u − G p; wall faces stay at zero.
+    pub fn subtract_gradient(&mut self, p: &[f64]) {
+        let cells: Vec<[usize; 3]> = self.cells().collect();
+        for c in cells {
+            let m = self.index(c);
+            for a in 0..3 {
+                match self.down(c, a) {
+                    Some(d) => {
+                        let g = (p[m] - p[self.index(d)]) / self.h;
+                        self.u[a][m] -= g;
+                    }
+                    None => self.u[a][m] = 0.0,
+                }
+            }
+        }
+    }
+
+    /// Projects onto discretely divergence-free fields: solves −∇²φ = −D u with
+    /// `mg` (built for the same grid) and applies u ← u − G φ. Returns φ and the
+    /// solver's report.
+    pub fn project(&mut self, mg: &mut Multigrid, params: &MgParams) -> (Vec<f64>, MgInfo) {
+        let f: Vec<f64> = self.divergence().iter().map(|d| -d).collect();
+        let mut phi = vec![0.0; f.len()];
+        let info = mg.solve(&f, &mut phi, params);
+        self.subtract_gradient(&phi);
+        (phi, info)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// A random field on a grid periodic in x, y and closed in z, projected: the
+    /// divergence drops from O(1/h) to the multigrid tolerance (1e-10 relative), and
+    /// the wall faces carry no flow.
+    #[test]
+    fn projection_leaves_a_divergence_free_field() {
+        let dims = [16, 16, 32];
+        let bc = [Boundary::Periodic, Boundary::Periodic, Boundary::Closed];
+        let mut f = MacField::zeros(dims, 0.1, bc);
+        let mut rng = Rng::new(9, 0);
+        for a in 0..3 {
+            for x in f.u[a].iter_mut() {
+                *x = rng.range(-1.0, 1.0);
+            }
+        }
+        let before = f.divergence().iter().map(|d| d * d).sum::<f64>().sqrt();
+        let mut mg = Multigrid::new(dims, 0.1, bc);
+        let (_, info) = f.project(&mut mg, &MgParams::default());
+        assert!(info.converged, "{info:?}");
+        let after = f.divergence().iter().map(|d| d * d).sum::<f64>().sqrt();
+        assert!(after < 1e-9 * before, "‖D u‖ {before} → {after}");
+        for j in 0..16 {
+            for i in 0..16 {
+                assert_eq!(f.u[2][i + 16 * j], 0.0);
+            }
+        }
+    }
+}
