@@ -75,3 +75,33 @@ pub fn effective_shear_modulus(a: &Solid, b: &Solid) -> f64 {
     1.0 / (2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio) / a.youngs_modulus_pa
         + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus_pa)
 }
+
+/// A Newtonian pore fluid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Fluid {
+    /// Density ρ (kg/m³).
+    pub density_kg_m3: f64,
+    /// Dynamic viscosity μ (Pa s).
+    pub viscosity_pa_s: f64,
+}
+
+impl Fluid {
+    /// Water at 20 °C: ρ = 998.2 kg/m³, μ = 1.002e-3 Pa s (IAPWS).
+    pub fn water_20c() -> Self {
+        Fluid {
+            density_kg_m3: 998.2,
+            viscosity_pa_s: 1.002e-3,
+        }
+    }
+
+    /// Kinematic viscosity ν = μ/ρ (m²/s).
+    pub fn kinematic_viscosity_m2_s(&self) -> f64 {
+        self.viscosity_pa_s / self.density_kg_m3
+    }
+
+    /// Checks that density and viscosity are positive.
+    pub fn validate(&self) -> Result<()> {
+        require_positive("fluid.density_kg_m3", self.density_kg_m3)?;
+        require_positive("fluid.viscosity_pa_s", self.viscosity_pa_s)
+    }
+}

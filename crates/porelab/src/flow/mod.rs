@@ -3,3 +3,4 @@
 
 pub mod mac;
 pub mod multigrid;
+pub mod stokes;

@@ -30,7 +30,7 @@ pub enum Boundary {
 }
 
 /// Parameters of [`Multigrid::solve`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MgParams {
     /// Stop when ‖r‖₂ ≤ rel_tolerance · ‖f‖₂.
     pub rel_tolerance: f64,
