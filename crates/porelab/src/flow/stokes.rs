@@ -308,3 +308,61 @@ mod tests {
         assert!(err_mac.abs() < 1e-4, "{err_mac}");
     }
 }
+
+#[cfg(test)]
+mod duct_tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Mean velocity of a square duct of side a at Re → 0 (Shah & London 1978, series
+    /// solution): ū = 0.0351443 G a² / μ, G the pressure gradient (here the body
+    /// force). Issue #3: within 2 % at 16 cells across, and the error must fall at
+    /// second order: from 8 to 16 cells by a factor 4 (±25 %).
+    fn duct_error(nf: usize) -> f64 {
+        let n = nf + 2;
+        let h = 1e-5;
+        let mut g = VoxelGrid::new([4, n, n], h, DVec3::ZERO);
+        for k in 0..n {
+            for j in 0..n {
+                if j == 0 || k == 0 || j == n - 1 || k == n - 1 {
+                    for i in 0..4 {
+                        let m = g.index(i, j, k);
+                        g.solid[m] = 1.0;
+                    }
+                }
+            }
+        }
+        let fluid = Fluid::water_20c();
+        let force = 100.0;
+        let (_, info) = solve_periodic(
+            &g,
+            0,
+            &fluid,
+            force,
+            &StokesParams::default(),
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        assert!(info.converged);
+        let a = nf as f64 * h;
+        let u_duct = info.mean_velocity_m_s * (n * n) as f64 / (nf * nf) as f64;
+        let want = 0.0351443 * force * a * a / fluid.viscosity_pa_s;
+        let err = u_duct / want - 1.0;
+        eprintln!(
+            "square duct {nf} cells: ū/ū_exact − 1 = {err:+.4e} ({} iterations)",
+            info.iterations
+        );
+        err
+    }
+
+    #[test]
+    fn square_duct_mean_velocity_converges_at_second_order() {
+        let (e8, e16) = (duct_error(8), duct_error(16));
+        assert!(e16.abs() < 0.02, "{e16}");
+        let ratio = e8 / e16;
+        assert!(
+            (3.0..5.0).contains(&ratio),
+            "convergence ratio {ratio} ({e8}, {e16})"
+        );
+    }
+}
