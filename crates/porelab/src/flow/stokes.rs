@@ -185,9 +185,8 @@ pub fn solve_periodic(
     };
     let mut last_mean = 0.0;
     while info.iterations < params.max_iterations {
-        for a in 0..3 {
-            let (u, out, solid, wall) =
-                (&field.u[a], &mut next[a], &faces.solid[a], &faces.wall[a]);
+        for (a, out) in next.iter_mut().enumerate() {
+            let (u, solid, wall) = (&field.u[a], &faces.solid[a], &faces.wall[a]);
             for k in 0..n[2] {
                 let (kd, ku) = ((k + n[2] - 1) % n[2], (k + 1) % n[2]);
                 for j in 0..n[1] {
@@ -224,7 +223,7 @@ pub fn solve_periodic(
         std::mem::swap(&mut field.u, &mut next);
         field.project(&mut mg, &params.projection);
         info.iterations += 1;
-        if info.iterations % params.check_every == 0 {
+        if info.iterations.is_multiple_of(params.check_every) {
             // Superficial mean over fluid faces (solid faces carry no flow).
             let mean = field.u[axis]
                 .iter()
