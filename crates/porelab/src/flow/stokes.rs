@@ -12,6 +12,9 @@
 //!    h²/(6ν);
 //! 3. u ← u* − G φ with ∇²φ = D u* (multigrid), which makes u discretely
 //!    divergence free, the solid faces included (they are reset in step 1).
+//!    The projection is incremental: the accumulated potential q = Σφ (= Δτ p/ρ)
+//!    enters step 2 as −G q, so φ is only the change of one step and a 1e-3
+//!    multigrid solve suffices; the final field is projected exactly.
 //!
 //! **Walls from the solid fraction.** In ∇²u a neighbour face that is solid is
 //! replaced by a ghost value on the line through a wall at θ h from the fluid
@@ -41,7 +44,8 @@ pub struct StokesParams {
     pub max_iterations: usize,
     /// Fraction of the explicit viscous limit h²/(6ν) used as pseudo-time step.
     pub step_fraction: f64,
-    /// Pressure-solver tolerance per projection.
+    /// Pressure-solver tolerance per (incremental) projection; the final field is
+    /// projected with [`MgParams::default`].
     pub projection: MgParams,
 }
 
@@ -55,8 +59,8 @@ impl Default for StokesParams {
             max_iterations: 200_000,
             step_fraction: 0.9,
             projection: MgParams {
-                rel_tolerance: 1e-8,
-                max_cycles: 50,
+                rel_tolerance: 1e-3,
+                max_cycles: 10,
             },
         }
     }
@@ -172,6 +176,10 @@ pub fn solve_periodic(
     let dtau = params.step_fraction * h * h / (6.0 * nu);
     let accel = force_n_m3 / fluid.density_kg_m3;
     let mut field = MacField::zeros(n, h, bc);
+    // Accumulated projection potential q = Δτ p / ρ: the old pressure gradient enters
+    // the provisional step (incremental projection), so each projection only removes
+    // the divergence of one step's change and an inexact solve suffices.
+    let mut q = vec![0.0; grid.len()];
     let mut mg = Multigrid::new(n, h, bc);
     let mut next = field.u.clone();
     let idx = |i: usize, j: usize, k: usize| i + n[0] * (j + n[1] * k);
@@ -215,13 +223,18 @@ pub fn solve_periodic(
                         }
                         let lap = (s - count * u[m] + wall[m] * u[m]) / (h * h);
                         let f = if a == axis { accel } else { 0.0 };
-                        out[m] = u[m] + dtau * (nu * lap + f);
+                        let lower = [idx(id, j, k), idx(i, jd, k), idx(i, j, kd)][a];
+                        let grad_q = (q[m] - q[lower]) / h;
+                        out[m] = u[m] + dtau * (nu * lap + f) - grad_q;
                     }
                 }
             }
         }
         std::mem::swap(&mut field.u, &mut next);
-        field.project(&mut mg, &params.projection);
+        let (phi, _) = field.project(&mut mg, &params.projection);
+        for (q, p) in q.iter_mut().zip(&phi) {
+            *q += p;
+        }
         info.iterations += 1;
         if info.iterations.is_multiple_of(params.check_every) {
             // Superficial mean over fluid faces (solid faces carry no flow).
@@ -243,6 +256,8 @@ pub fn solve_periodic(
             }
         }
     }
+    // A final exact projection, so that the reported flux is divergence free.
+    field.project(&mut mg, &MgParams::default());
     for a in 0..3 {
         for (u, &s) in field.u[a].iter_mut().zip(&faces.solid[a]) {
             if s {
