@@ -97,16 +97,21 @@ impl MacField {
 
     /// u ← u − G p; wall faces stay at zero.
     pub fn subtract_gradient(&mut self, p: &[f64]) {
-        let cells: Vec<[usize; 3]> = self.cells().collect();
-        for c in cells {
-            let m = self.index(c);
-            for a in 0..3 {
-                match self.down(c, a) {
-                    Some(d) => {
-                        let g = (p[m] - p[self.index(d)]) / self.h;
-                        self.u[a][m] -= g;
+        let n = self.dims;
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let c = [i, j, k];
+                    let m = self.index(c);
+                    for a in 0..3 {
+                        match self.down(c, a) {
+                            Some(d) => {
+                                let g = (p[m] - p[self.index(d)]) / self.h;
+                                self.u[a][m] -= g;
+                            }
+                            None => self.u[a][m] = 0.0,
+                        }
                     }
-                    None => self.u[a][m] = 0.0,
                 }
             }
         }

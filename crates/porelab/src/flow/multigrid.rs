@@ -199,7 +199,7 @@ fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {
-                    let (s, c) = neighbours(x, n, bc, i, j, k);
+                    let (s, c) = neighbours(|m| x[m], n, bc, i, j, k);
                     let m = idx(n, i, j, k);
                     out[m] = (c * x[m] - s) / l.h2;
                 }
@@ -235,11 +235,12 @@ fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
     l.p.copy_from_slice(&x);
 }
 
-/// Sum of the neighbours of (i, j, k) and their count (mirror ghosts at closed walls
-/// contribute the cell itself, which cancels in the stencil: they are left out).
+/// Sum of the neighbours of (i, j, k), read through `p`, and their count (mirror
+/// ghosts at closed walls contribute the cell itself, which cancels in the stencil:
+/// they are left out).
 #[inline]
 fn neighbours(
-    p: &[f64],
+    p: impl Fn(usize) -> f64,
     n: [usize; 3],
     bc: [Boundary; 3],
     i: usize,
@@ -270,7 +271,7 @@ fn neighbours(
                 None => continue,
             },
         };
-        s += p[idx(n, ii, jj, kk)];
+        s += p(idx(n, ii, jj, kk));
         c += 1.0;
     }
     (s, c)
@@ -279,23 +280,23 @@ fn neighbours(
 /// One red–black Gauss–Seidel sweep.
 fn smooth(l: &mut Level, bc: [Boundary; 3]) {
     let n = l.n;
-    let plane = n[0] * n[1];
     for colour in 0..2 {
-        // Cells of one colour depend only on the other colour: update a copy-free
-        // snapshot per plane by reading the current array (other colour unchanged).
+        // Cells of one colour depend only on the other colour, which nobody writes
+        // during this colour's sweep.
         let p_ptr = SharedMut(l.p.as_mut_ptr());
         let f = &l.f;
         let h2 = l.h2;
         (0..n[2]).into_par_iter().for_each(|k| {
             let p_ptr = &p_ptr;
+            // SAFETY: element-wise raw access only (no shared slice over memory that
+            // other threads write): within one colour every write touches a distinct
+            // cell of that colour, and every read a cell of the other colour, which no
+            // thread writes during this sweep. All indices are < plane · n[2].
+            let read = |m: usize| unsafe { *p_ptr.0.add(m) };
             for j in 0..n[1] {
                 let i0 = (j + k + colour) % 2;
                 for i in (i0..n[0]).step_by(2) {
-                    // SAFETY: within one colour every write touches a distinct cell
-                    // and every read touches a cell of the other colour, which no
-                    // thread writes during this colour's sweep.
-                    let p = unsafe { std::slice::from_raw_parts(p_ptr.0, plane * n[2]) };
-                    let (s, c) = neighbours(p, n, bc, i, j, k);
+                    let (s, c) = neighbours(read, n, bc, i, j, k);
                     let m = idx(n, i, j, k);
                     let v = (s + h2 * f[m]) / c;
                     unsafe { *p_ptr.0.add(m) = v };
@@ -321,7 +322,7 @@ fn residual(l: &mut Level, bc: [Boundary; 3]) -> f64 {
                 let mut s2 = 0.0;
                 for j in 0..n[1] {
                     for i in 0..n[0] {
-                        let (s, c) = neighbours(p, n, bc, i, j, k);
+                        let (s, c) = neighbours(|m| p[m], n, bc, i, j, k);
                         let m = idx(n, i, j, k);
                         let v = f[m] + (s - c * p[m]) / h2;
                         r[i + n[0] * j] = v;
