@@ -1,6 +1,9 @@
-//! Pore-scale flow (issue #3, in progress): the staggered MAC grid and its
-//! projection, and the multigrid pressure solver.
+//! Pore-scale flow (issue #3): the staggered MAC grid, the wall geometry of its
+//! faces, the multigrid solver, steady Stokes (MINRES) and transient
+//! Navier–Stokes solvers, and what is measured on the solution.
 
+pub mod geometry;
 pub mod mac;
 pub mod multigrid;
+pub mod solution;
 pub mod stokes;

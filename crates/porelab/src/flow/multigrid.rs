@@ -1,19 +1,24 @@
-//! Geometric multigrid for the cell-centred Poisson equation −∇²p = f on a
-//! uniform grid, the pressure solver of the flow stage.
+//! Geometric multigrid for the cell-centred equation −∇²p + σ p = f on a
+//! uniform grid: the pressure solver of the flow stage (σ = 0) and the
+//! preconditioner of its viscous operator (σ ≥ 0, the wall terms).
 //!
 //! Discretisation: the 7-point Laplacian, (Σ_nb p_nb − 6 p) / h² = −f. Each
 //! axis is periodic or closed (homogeneous Neumann, ∂p/∂n = 0, by mirror ghost
-//! cells). A fully periodic or fully closed problem is singular: the right-hand
-//! side is projected to zero mean and the solution returned with zero mean.
+//! cells). Without σ a fully periodic or fully closed problem is singular: the
+//! right-hand side is projected to zero mean and the solution returned with
+//! zero mean. Coarse levels take the mean σ of their 8 children.
 //!
-//! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2), restriction by
-//! averaging the 8 children, trilinear (¾, ¼) prolongation, and coarsening while
-//! every dimension stays even and ≥ 4; the coarsest level is solved by many
-//! smoothing sweeps. The convergence factor per cycle is independent of the grid
-//! size (tested), so the work to a given tolerance is O(N). The coarsest level
-//! is solved by conjugate gradients to a 1e-3 relative residual (it holds the
-//! smooth error that Gauss–Seidel cannot remove); grids whose dimensions carry
-//! many factors of two coarsen deepest and solve fastest.
+//! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2, the post-sweeps
+//! in the reverse colour order), trilinear (¾, ¼) prolongation, and coarsening
+//! while every dimension stays even and ≥ 8. Restriction averages the 8 children
+//! for [`Multigrid::solve`] (factor ≈ 0.11 per cycle); the preconditioner
+//! hierarchy ([`Multigrid::with_sigma`]) uses full weighting instead, the
+//! transpose of the prolongation over 8, which makes the cycle a symmetric
+//! positive-definite operator (factor ≈ 0.25 on the Poisson problem). The
+//! convergence factor per cycle is independent of the grid size (tested), so the
+//! work to a given tolerance is O(N). The coarsest level is solved by conjugate
+//! gradients to a 1e-10 relative residual; grids whose dimensions carry many
+//! factors of two coarsen deepest and solve fastest.
 //!
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
 //! the updates are independent, so the result does not depend on the thread count.
@@ -68,6 +73,8 @@ struct Level {
     p: Vec<f64>,
     f: Vec<f64>,
     r: Vec<f64>,
+    /// σ per cell (1/m²); empty for the Poisson equation.
+    sigma: Vec<f64>,
 }
 
 /// A multigrid hierarchy for one grid shape (scratch memory; reusable across solves).
@@ -75,6 +82,8 @@ struct Level {
 pub struct Multigrid {
     levels: Vec<Level>,
     bc: [Boundary; 3],
+    /// Full-weighting restriction (symmetric cycle) instead of averaging.
+    symmetric: bool,
 }
 
 #[inline]
@@ -97,25 +106,70 @@ fn step(i: usize, n: usize, up: bool, bc: Boundary) -> Option<usize> {
 impl Multigrid {
     /// Builds the hierarchy for an `n` grid of spacing `h` (m) with the given boundaries.
     pub fn new(n: [usize; 3], h: f64, bc: [Boundary; 3]) -> Self {
+        let mut mg = Self::with_sigma(n, h, bc, Vec::new());
+        mg.symmetric = false;
+        mg
+    }
+
+    /// A hierarchy for −∇²p + σ p = f with σ ≥ 0 per cell (1/m²; empty: none).
+    pub fn with_sigma(n: [usize; 3], h: f64, bc: [Boundary; 3], sigma: Vec<f64>) -> Self {
         let mut levels = Vec::new();
-        let (mut n, mut h) = (n, h);
+        let (mut n, mut h, mut sigma) = (n, h, sigma);
         loop {
             let len = n[0] * n[1] * n[2];
+            let coarsen = n.iter().all(|&m| m.is_multiple_of(2) && m >= 8);
+            let nc = [n[0] / 2, n[1] / 2, n[2] / 2];
+            let coarse_sigma = if coarsen && !sigma.is_empty() {
+                let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
+                for (m, x) in c.iter_mut().enumerate() {
+                    let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
+                    *x = 0.125
+                        * (0..8)
+                            .map(|q| {
+                                sigma[idx(
+                                    n,
+                                    2 * i + (q & 1),
+                                    2 * j + ((q >> 1) & 1),
+                                    2 * k + (q >> 2),
+                                )]
+                            })
+                            .sum::<f64>();
+                }
+                c
+            } else {
+                Vec::new()
+            };
             levels.push(Level {
                 n,
                 h2: h * h,
                 p: vec![0.0; len],
                 f: vec![0.0; len],
                 r: vec![0.0; len],
+                sigma,
             });
-            if n.iter().all(|&m| m.is_multiple_of(2) && m >= 8) {
-                n = [n[0] / 2, n[1] / 2, n[2] / 2];
+            if coarsen {
+                n = nc;
                 h *= 2.0;
+                sigma = coarse_sigma;
             } else {
                 break;
             }
         }
-        Multigrid { levels, bc }
+        Multigrid {
+            levels,
+            bc,
+            symmetric: true,
+        }
+    }
+
+    /// One V-cycle from a zero guess: z ≈ A⁻¹ r, a symmetric positive-definite
+    /// approximation of the inverse (the preconditioner of the Stokes solver).
+    pub fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+        let top = &mut self.levels[0];
+        top.f.copy_from_slice(r);
+        top.p.iter_mut().for_each(|x| *x = 0.0);
+        self.v_cycle(0);
+        z.copy_from_slice(&self.levels[0].p);
     }
 
     /// Number of levels.
@@ -128,9 +182,12 @@ impl Multigrid {
         // Periodic and closed boundaries only: the constant is free, so f must have
         // zero mean (its mean is the part no p can produce).
         let top = &mut self.levels[0];
+        let singular = top.sigma.is_empty();
         top.f.copy_from_slice(f);
-        let mean = top.f.iter().sum::<f64>() / top.f.len() as f64;
-        top.f.iter_mut().for_each(|x| *x -= mean);
+        if singular {
+            let mean = top.f.iter().sum::<f64>() / top.f.len() as f64;
+            top.f.iter_mut().for_each(|x| *x -= mean);
+        }
         top.p.copy_from_slice(p);
         let norm_f = top
             .f
@@ -160,7 +217,11 @@ impl Multigrid {
             info.converged = r <= params.rel_tolerance;
         }
         let top = &mut self.levels[0];
-        let mean = top.p.iter().sum::<f64>() / top.p.len() as f64;
+        let mean = if singular {
+            top.p.iter().sum::<f64>() / top.p.len() as f64
+        } else {
+            0.0
+        };
         for (o, x) in p.iter_mut().zip(&top.p) {
             *o = x - mean;
         }
@@ -174,24 +235,29 @@ impl Multigrid {
             return;
         }
         for _ in 0..2 {
-            smooth(&mut self.levels[l], bc);
+            smooth(&mut self.levels[l], bc, [0, 1]);
         }
         residual(&mut self.levels[l], bc);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
-        restrict(fine, coarse);
+        if self.symmetric {
+            restrict_full_weighting(fine, coarse, bc);
+        } else {
+            restrict_average(fine, coarse);
+        }
         coarse.p.iter_mut().for_each(|x| *x = 0.0);
         self.v_cycle(l + 1);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         prolong_add(&coarse[0], &mut fine[l], bc);
         for _ in 0..2 {
-            smooth(&mut self.levels[l], bc);
+            smooth(&mut self.levels[l], bc, [1, 0]);
         }
     }
 }
 
-/// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h (symmetric
-/// positive semi-definite; f has zero mean, so CG stays in the range of A).
+/// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
+/// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
+/// in the range of A).
 fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
     let n = l.n;
     let len = l.p.len();
@@ -201,12 +267,16 @@ fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
                 for i in 0..n[0] {
                     let (s, c) = neighbours(|m| x[m], n, bc, i, j, k);
                     let m = idx(n, i, j, k);
-                    out[m] = (c * x[m] - s) / l.h2;
+                    out[m] = (c * x[m] - s) / l.h2 + l.sigma.get(m).map_or(0.0, |sg| sg * x[m]);
                 }
             }
         }
     };
-    let mean = l.f.iter().sum::<f64>() / len as f64;
+    let mean = if l.sigma.is_empty() {
+        l.f.iter().sum::<f64>() / len as f64
+    } else {
+        0.0
+    };
     let b: Vec<f64> = l.f.iter().map(|x| x - mean).collect();
     let mut x = vec![0.0; len];
     let mut r = b.clone();
@@ -214,7 +284,7 @@ fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
     let mut ad = vec![0.0; len];
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let mut rr = dot(&r, &r);
-    let stop = 1e-6 * rr;
+    let stop = 1e-20 * rr;
     for _ in 0..(10 * (n[0] + n[1] + n[2])).max(50) {
         if rr <= stop || rr == 0.0 {
             break;
@@ -277,14 +347,14 @@ fn neighbours(
     (s, c)
 }
 
-/// One red–black Gauss–Seidel sweep.
-fn smooth(l: &mut Level, bc: [Boundary; 3]) {
+/// One red–black Gauss–Seidel sweep, colours in the given order.
+fn smooth(l: &mut Level, bc: [Boundary; 3], order: [usize; 2]) {
     let n = l.n;
-    for colour in 0..2 {
+    for colour in order {
         // Cells of one colour depend only on the other colour, which nobody writes
         // during this colour's sweep.
         let p_ptr = SharedMut(l.p.as_mut_ptr());
-        let f = &l.f;
+        let (f, sigma) = (&l.f, &l.sigma);
         let h2 = l.h2;
         (0..n[2]).into_par_iter().for_each(|k| {
             let p_ptr = &p_ptr;
@@ -298,7 +368,7 @@ fn smooth(l: &mut Level, bc: [Boundary; 3]) {
                 for i in (i0..n[0]).step_by(2) {
                     let (s, c) = neighbours(read, n, bc, i, j, k);
                     let m = idx(n, i, j, k);
-                    let v = (s + h2 * f[m]) / c;
+                    let v = (s + h2 * f[m]) / (c + h2 * sigma.get(m).copied().unwrap_or(0.0));
                     unsafe { *p_ptr.0.add(m) = v };
                 }
             }
@@ -310,33 +380,58 @@ struct SharedMut(*mut f64);
 unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
-/// r = f + ∇²p; returns ‖r‖₂.
+/// r = f + ∇²p − σ p; returns ‖r‖₂.
 fn residual(l: &mut Level, bc: [Boundary; 3]) -> f64 {
     let n = l.n;
     let plane = n[0] * n[1];
-    let (p, f, h2) = (&l.p, &l.f, l.h2);
-    let sums: Vec<f64> =
-        l.r.par_chunks_mut(plane)
-            .enumerate()
-            .map(|(k, r)| {
-                let mut s2 = 0.0;
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let (s, c) = neighbours(|m| p[m], n, bc, i, j, k);
-                        let m = idx(n, i, j, k);
-                        let v = f[m] + (s - c * p[m]) / h2;
-                        r[i + n[0] * j] = v;
-                        s2 += v * v;
-                    }
+    let (p, f, h2, sigma) = (&l.p, &l.f, l.h2, &l.sigma);
+    let sums: Vec<f64> = l
+        .r
+        .par_chunks_mut(plane)
+        .enumerate()
+        .map(|(k, r)| {
+            let mut s2 = 0.0;
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let (s, c) = neighbours(|m| p[m], n, bc, i, j, k);
+                    let m = idx(n, i, j, k);
+                    let v = f[m] + (s - c * p[m]) / h2 - sigma.get(m).map_or(0.0, |sg| sg * p[m]);
+                    r[i + n[0] * j] = v;
+                    s2 += v * v;
                 }
-                s2
-            })
-            .collect();
+            }
+            s2
+        })
+        .collect();
     sums.iter().sum::<f64>().sqrt()
 }
 
+/// Fine cells that receive coarse cell `c` in the 1D prolongation, with their
+/// weights: the transpose of [`prolong_add`]'s (¾, ¼) rule; each set sums to 2.
+fn restriction_stencil(c: usize, nf: usize, b: Boundary) -> [(usize, f64); 4] {
+    let x = 2 * c;
+    match b {
+        Boundary::Periodic => [
+            ((x + nf - 1) % nf, 0.25),
+            (x, 0.75),
+            (x + 1, 0.75),
+            ((x + 2) % nf, 0.25),
+        ],
+        // At a closed wall the outermost fine cell takes the coarse cell's full weight.
+        Boundary::Closed => {
+            let lo = if x == 0 { (x, 0.25) } else { (x - 1, 0.25) };
+            let hi = if x + 2 >= nf {
+                (x + 1, 0.25)
+            } else {
+                (x + 2, 0.25)
+            };
+            [lo, (x, 0.75), (x + 1, 0.75), hi]
+        }
+    }
+}
+
 /// Coarse right-hand side = mean of the 8 fine residuals.
-fn restrict(fine: &Level, coarse: &mut Level) {
+fn restrict_average(fine: &Level, coarse: &mut Level) {
     let (nf, nc) = (fine.n, coarse.n);
     let plane = nc[0] * nc[1];
     coarse
@@ -349,6 +444,35 @@ fn restrict(fine: &Level, coarse: &mut Level) {
                     let mut s = 0.0;
                     for (dk, dj, di) in (0..8).map(|q| (q >> 2, (q >> 1) & 1, q & 1)) {
                         s += fine.r[idx(nf, 2 * i + di, 2 * j + dj, 2 * k + dk)];
+                    }
+                    f[i + nc[0] * j] = 0.125 * s;
+                }
+            }
+        });
+}
+
+/// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8.
+fn restrict_full_weighting(fine: &Level, coarse: &mut Level, bc: [Boundary; 3]) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let plane = nc[0] * nc[1];
+    coarse
+        .f
+        .par_chunks_mut(plane)
+        .enumerate()
+        .for_each(|(k, f)| {
+            let sk = restriction_stencil(k, nf[2], bc[2]);
+            for j in 0..nc[1] {
+                let sj = restriction_stencil(j, nf[1], bc[1]);
+                for i in 0..nc[0] {
+                    let si = restriction_stencil(i, nf[0], bc[0]);
+                    let mut s = 0.0;
+                    for &(kk, wk) in &sk {
+                        for &(jj, wj) in &sj {
+                            let row = idx(nf, 0, jj, kk);
+                            for &(ii, wi) in &si {
+                                s += wk * wj * wi * fine.r[row + ii];
+                            }
+                        }
                     }
                     f[i + nc[0] * j] = 0.125 * s;
                 }

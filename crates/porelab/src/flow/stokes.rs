@@ -1,161 +1,194 @@
-//! Steady Stokes flow through a voxel grid, driven by a body force in a
-//! periodic box: permeability k = μ ⟨u⟩ / f with ⟨u⟩ the superficial (whole
-//! domain) mean velocity along the forcing axis and f the force per unit volume
-//! applied in the fluid.
+//! Steady Stokes flow on the periodic MAC grid — the fast path of the flow stage.
 //!
-//! Pseudo-time projection on the MAC grid:
+//! The discrete steady Stokes problem (inertia dropped, Re → 0)
 //!
-//! 1. velocities in solid faces (face solid fraction ≥ ½) are forced to zero — the
-//!    solid's velocity — before the provisional velocity is computed (Kalthoff,
-//!    Schwarzer & Herrmann 1997, as in SIMSOLS);
-//! 2. u* = u + Δτ (ν ∇²u + f/ρ) on the fluid faces, Δτ = 0.9 × the explicit limit
-//!    h²/(6ν);
-//! 3. u ← u* − G φ with ∇²φ = D u* (multigrid), which makes u discretely
-//!    divergence free, the solid faces included (they are reset in step 1).
-//!    The projection is incremental: the accumulated potential q = Σφ (= Δτ p/ρ)
-//!    enters step 2 as −G q, so φ is only the change of one step and a 1e-3
-//!    multigrid solve suffices; the final field is projected exactly.
+//! ```text
+//! μ A u + G p = f      (momentum, on the fluid faces)
+//!     Gᵀ u   = 0      (−Gᵀ = D, the MAC divergence)
+//! ```
 //!
-//! **Walls from the solid fraction.** In ∇²u a neighbour face that is solid is
-//! replaced by a ghost value on the line through a wall at θ h from the fluid
-//! face, u_ghost = u (θ − 1)/θ, with θ = 3/2 − φ_n from the neighbour's solid
-//! fraction φ_n ∈ [½, 1]: a fully solid neighbour puts the wall half-way (the
-//! mirror ghost u_ghost = −u of grid-aligned walls), a half-solid one puts it on
-//! the neighbour itself. Without this the no-slip wall would sit at the solid
-//! cell centres and a slit 16 cells wide would be 20 % too permeable.
+//! is symmetric and indefinite. A is the 7-point viscous operator with the
+//! ghost-wall terms of [`FaceGeometry`] (u = 0 on the solid faces, the wall at
+//! θ h); f is a force per unit volume (N/m³) on the faces of the flow axis: a
+//! uniform body force equivalent to a mean pressure gradient in a periodic
+//! box, or a pressure jump Δp / h on one plane of faces (the permeameter's pump
+//! plane). The system is solved by preconditioned MINRES (Paige & Saunders
+//! 1975) with the block-diagonal preconditioner diag(μ A, S/μ)⁻¹ (Elman,
+//! Silvester & Wathen 2014, ch. 4): one symmetric multigrid V-cycle per velocity
+//! component for A (−∇² + σ with σ from the wall terms; solid faces penalised
+//! by σ = 10³/h² on the coarse levels) and the identity for the pressure Schur
+//! complement, which is spectrally equivalent to it. MINRES minimises the
+//! preconditioned residual, which falls monotonically.
 //!
-//! Steady state: every `check_every` iterations the relative change of ⟨u⟩ per
-//! iteration, |Δ⟨u⟩| / (|⟨u⟩| · check_every), must fall below `tolerance`.
+//! **Steady criterion**: the relative preconditioned residual is below
+//! `tolerance` and the superficial velocity changed by less than
+//! `flux_tolerance` (relative) over the last `window` iterations.
 
-use super::mac::MacField;
-use super::multigrid::{Boundary, MgParams, Multigrid};
+use super::geometry::{coords, down, up, FaceGeometry};
+use super::multigrid::{Boundary, Multigrid};
+use super::solution::{FlowField, HistoryRow, SolveInfo};
 use crate::error::{Error, Result};
-use crate::material::Fluid;
-use crate::voxel::VoxelGrid;
+use rayon::prelude::*;
 
-/// Parameters of the steady solver.
+/// Parameters of the MINRES solve.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct StokesParams {
-    /// Relative change of the mean velocity per iteration that counts as steady.
+    /// Relative preconditioned residual to reach.
     pub tolerance: f64,
-    /// Iterations between convergence checks.
-    pub check_every: usize,
+    /// Relative change of the flux over `window` iterations that counts as steady.
+    pub flux_tolerance: f64,
+    /// Iterations over which the flux change is measured.
+    pub window: usize,
     /// Most iterations.
     pub max_iterations: usize,
-    /// Fraction of the explicit viscous limit h²/(6ν) used as pseudo-time step.
-    pub step_fraction: f64,
-    /// Pressure-solver tolerance per (incremental) projection; the final field is
-    /// projected with [`MgParams::default`].
-    pub projection: MgParams,
 }
 
 impl Default for StokesParams {
-    /// 1e-7 per iteration (the mean velocity then lies within about 1e-4 of its
-    /// limit for the slowest pore mode), checks every 50 iterations.
+    /// Residual 1e-6, flux steady to 1e-6 over 20 iterations, at most 20 000.
     fn default() -> Self {
         StokesParams {
-            tolerance: 1e-7,
-            check_every: 50,
-            max_iterations: 200_000,
-            step_fraction: 0.9,
-            projection: MgParams {
-                rel_tolerance: 1e-3,
-                max_cycles: 10,
-            },
+            tolerance: 1e-6,
+            flux_tolerance: 1e-6,
+            window: 20,
+            max_iterations: 20_000,
         }
     }
 }
 
-/// Result of a solve.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct StokesInfo {
-    /// Iterations done.
-    pub iterations: usize,
-    /// Whether the steady criterion was met.
-    pub converged: bool,
-    /// Last relative change of the mean velocity per iteration.
-    pub residual: f64,
-    /// Superficial mean velocity along the forcing axis (m/s).
-    pub mean_velocity_m_s: f64,
-    /// Permeability k = μ ⟨u⟩ / f (m²).
-    pub permeability_m2: f64,
-    /// History: (iteration, mean velocity, relative change).
-    pub history: Vec<(usize, f64, f64)>,
+/// Penalty of solid faces in the preconditioner's coarse levels (× 1/h²).
+const SOLID_PENALTY: f64 = 1e3;
+
+/// The operator and preconditioner of one problem.
+struct System<'a> {
+    geo: &'a FaceGeometry,
+    mu: f64,
+    /// Diagonal of the viscous stencil in units of 1/h²: fluid neighbours + wall
+    /// term; 0 on solid faces.
+    diag: [Vec<f32>; 3],
+    mg: [Multigrid; 3],
+    n: usize,
 }
 
-/// Face classification of a grid: which faces are solid, and the wall term of
-/// each fluid face (Σ over solid neighbours of (g − 1), g = (θ − 1)/θ).
-struct Faces {
-    solid: [Vec<bool>; 3],
-    wall: [Vec<f64>; 3],
+/// Deterministic parallel dot product (fixed chunks, summed in order).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.par_chunks(4096)
+        .zip(b.par_chunks(4096))
+        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+        .collect::<Vec<_>>()
+        .iter()
+        .sum()
 }
 
-fn classify(grid: &VoxelGrid) -> Faces {
-    let n = grid.dims;
-    let len = grid.len();
-    let idx = |c: [usize; 3]| c[0] + n[0] * (c[1] + n[1] * c[2]);
-    let wrap = |c: [usize; 3], a: usize, d: isize| -> [usize; 3] {
-        let mut q = c;
-        q[a] = ((c[a] as isize + d).rem_euclid(n[a] as isize)) as usize;
-        q
-    };
-    // Face a at cell c lies between c − e_a and c.
-    let phi_face = |a: usize, c: [usize; 3]| -> f64 {
-        0.5 * (grid.solid[idx(c)] as f64 + grid.solid[idx(wrap(c, a, -1))] as f64)
-    };
-    let mut solid = [vec![false; len], vec![false; len], vec![false; len]];
-    let mut phi = [vec![0.0; len], vec![0.0; len], vec![0.0; len]];
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let c = [i, j, k];
-                for a in 0..3 {
-                    let f = phi_face(a, c);
-                    phi[a][idx(c)] = f;
-                    solid[a][idx(c)] = f >= 0.5;
-                }
-            }
-        }
-    }
-    let mut wall = [vec![0.0; len], vec![0.0; len], vec![0.0; len]];
-    for k in 0..n[2] {
-        for j in 0..n[1] {
-            for i in 0..n[0] {
-                let c = [i, j, k];
-                for a in 0..3 {
-                    if solid[a][idx(c)] {
-                        continue;
+/// y ← y + α x.
+fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    y.par_iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
+}
+
+impl<'a> System<'a> {
+    fn new(geo: &'a FaceGeometry, mu: f64) -> Self {
+        let dims = geo.dims;
+        let h2 = geo.h * geo.h;
+        let diag: [Vec<f32>; 3] = std::array::from_fn(|a| {
+            (0..geo.len())
+                .into_par_iter()
+                .map(|m| {
+                    if geo.solid[a][m] {
+                        return 0.0;
                     }
-                    let mut w = 0.0;
-                    for b in 0..3 {
-                        for d in [-1, 1] {
-                            let m = idx(wrap(c, b, d));
-                            if solid[a][m] {
-                                let theta = (1.5 - phi[a][m]).clamp(0.5, 1.0);
-                                w += (theta - 1.0) / theta - 1.0;
-                            }
-                        }
+                    let c = coords(dims, m);
+                    let fluid = (0..3)
+                        .flat_map(|b| [down(dims, c, b), up(dims, c, b)])
+                        .filter(|&q| !geo.solid[a][q])
+                        .count();
+                    fluid as f32 + geo.wall[a][m]
+                })
+                .collect()
+        });
+        let mg = std::array::from_fn(|a| {
+            let sigma = (0..geo.len())
+                .map(|m| {
+                    if geo.solid[a][m] {
+                        SOLID_PENALTY / h2
+                    } else {
+                        (diag[a][m] as f64 - 6.0) / h2
                     }
-                    wall[a][idx(c)] = w;
-                }
-            }
+                })
+                .collect();
+            Multigrid::with_sigma(dims, geo.h, [Boundary::Periodic; 3], sigma)
+        });
+        System {
+            geo,
+            mu,
+            diag,
+            mg,
+            n: geo.len(),
         }
     }
-    Faces { solid, wall }
+
+    /// y = K x with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one after another.
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
+        let p = &x[3 * n..];
+        let (yu, yp) = y.split_at_mut(3 * n);
+        let scale = self.mu / (h * h);
+        for (a, ya) in yu.chunks_mut(n).enumerate() {
+            let xa = &x[a * n..(a + 1) * n];
+            let (diag, solid) = (&self.diag[a], &self.geo.solid[a]);
+            ya.par_iter_mut().enumerate().for_each(|(m, out)| {
+                if solid[m] {
+                    *out = 0.0;
+                    return;
+                }
+                let c = coords(dims, m);
+                let mut s = 0.0;
+                for b in 0..3 {
+                    s += xa[down(dims, c, b)] + xa[up(dims, c, b)];
+                }
+                let grad = (p[m] - p[down(dims, c, a)]) / h;
+                *out = scale * (diag[m] as f64 * xa[m] - s) + grad;
+            });
+        }
+        // Gᵀ u = −D u; solid faces hold zero.
+        yp.par_iter_mut().enumerate().for_each(|(m, out)| {
+            let c = coords(dims, m);
+            let mut d = 0.0;
+            for a in 0..3 {
+                d += x[a * n + up(dims, c, a)] - x[a * n + m];
+            }
+            *out = -d / h;
+        });
+    }
+
+    /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ), μ r for the pressure.
+    fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+        let n = self.n;
+        let (zu, zp) = z.split_at_mut(3 * n);
+        for (a, za) in zu.chunks_mut(n).enumerate() {
+            self.mg[a].precondition(&r[a * n..(a + 1) * n], za);
+            let solid = &self.geo.solid[a];
+            let inv_mu = 1.0 / self.mu;
+            za.par_iter_mut().zip(solid).for_each(|(z, &s)| {
+                *z = if s { 0.0 } else { *z * inv_mu };
+            });
+        }
+        zp.par_iter_mut()
+            .zip(&r[3 * n..])
+            .for_each(|(z, r)| *z = self.mu * r);
+    }
 }
 
-/// Solves steady Stokes flow in the periodic box `grid`, driven by the body force
-/// `force_n_m3` (N/m³) along `axis` (0, 1, 2) in the fluid.
-pub fn solve_periodic(
-    grid: &VoxelGrid,
+/// Solves steady Stokes flow in the periodic grid `geo` with viscosity `mu`
+/// (Pa s), driven by the force density `force` (N/m³, one value per face of
+/// `axis`, used on fluid faces). `on_iteration` sees every history row.
+pub fn solve(
+    geo: &FaceGeometry,
     axis: usize,
-    fluid: &Fluid,
-    force_n_m3: f64,
+    mu: f64,
+    force: &[f64],
     params: &StokesParams,
-    on_check: &mut dyn FnMut(usize, f64, f64),
-) -> Result<(MacField, StokesInfo)> {
-    fluid.validate()?;
-    crate::error::require_positive("body_force_n_m3", force_n_m3)?;
+    on_iteration: &mut dyn FnMut(&HistoryRow),
+) -> Result<(FlowField, SolveInfo)> {
+    crate::error::require_positive("viscosity_pa_s", mu)?;
     if axis > 2 {
         return Err(Error::invalid(
             "axis",
@@ -163,123 +196,139 @@ pub fn solve_periodic(
             "must be 0 (x), 1 (y) or 2 (z)",
         ));
     }
-    let n = grid.dims;
-    let h = grid.voxel_size;
-    let bc = [Boundary::Periodic; 3];
-    let faces = classify(grid);
-    if faces.solid[axis].iter().all(|&s| s) {
-        return Err(Error::Procedure(
-            "the grid has no fluid face along the flow axis".into(),
+    let n = geo.len();
+    if force.len() != n {
+        return Err(Error::invalid(
+            "force",
+            force.len(),
+            &format!("one value per face: {n}"),
         ));
     }
-    let nu = fluid.kinematic_viscosity_m2_s();
-    let dtau = params.step_fraction * h * h / (6.0 * nu);
-    let accel = force_n_m3 / fluid.density_kg_m3;
-    let mut field = MacField::zeros(n, h, bc);
-    // Accumulated projection potential q = Δτ p / ρ: the old pressure gradient enters
-    // the provisional step (incremental projection), so each projection only removes
-    // the divergence of one step's change and an inexact solve suffices.
-    let mut q = vec![0.0; grid.len()];
-    let mut mg = Multigrid::new(n, h, bc);
-    let mut next = field.u.clone();
-    let idx = |i: usize, j: usize, k: usize| i + n[0] * (j + n[1] * k);
-    let mut info = StokesInfo {
+    let mut sys = System::new(geo, mu);
+    let len = 4 * n;
+    let mut b = vec![0.0; len];
+    b[axis * n..(axis + 1) * n]
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(m, x)| {
+            if !geo.solid[axis][m] {
+                *x = force[m];
+            }
+        });
+    let mut x = vec![0.0; len];
+    let mut r1 = b.clone();
+    let mut y = vec![0.0; len];
+    sys.precondition(&r1, &mut y);
+    let beta1 = dot(&r1, &y).sqrt();
+    let mut info = SolveInfo {
         iterations: 0,
         converged: false,
-        residual: f64::INFINITY,
-        mean_velocity_m_s: 0.0,
-        permeability_m2: 0.0,
+        residual: 1.0,
+        flux_change: f64::INFINITY,
         history: Vec::new(),
     };
-    let mut last_mean = 0.0;
+    if beta1 == 0.0 {
+        info.converged = true;
+        info.residual = 0.0;
+        return Ok((unpack(geo, x), info));
+    }
+    let mut r2 = r1.clone();
+    let (mut v, mut w, mut w1, mut w2) = (
+        vec![0.0; len],
+        vec![0.0; len],
+        vec![0.0; len],
+        vec![0.0; len],
+    );
+    let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
+    let (mut cs, mut sn) = (-1.0f64, 0.0f64);
+    let flux = |x: &[f64]| x[axis * n..(axis + 1) * n].par_iter().sum::<f64>() / n as f64;
     while info.iterations < params.max_iterations {
-        for (a, out) in next.iter_mut().enumerate() {
-            let (u, solid, wall) = (&field.u[a], &faces.solid[a], &faces.wall[a]);
-            for k in 0..n[2] {
-                let (kd, ku) = ((k + n[2] - 1) % n[2], (k + 1) % n[2]);
-                for j in 0..n[1] {
-                    let (jd, ju) = ((j + n[1] - 1) % n[1], (j + 1) % n[1]);
-                    for i in 0..n[0] {
-                        let m = idx(i, j, k);
-                        if solid[m] {
-                            out[m] = 0.0;
-                            continue;
-                        }
-                        let (id, iu) = ((i + n[0] - 1) % n[0], (i + 1) % n[0]);
-                        let mut s = 0.0;
-                        let mut count = 0.0;
-                        for q in [
-                            idx(id, j, k),
-                            idx(iu, j, k),
-                            idx(i, jd, k),
-                            idx(i, ju, k),
-                            idx(i, j, kd),
-                            idx(i, j, ku),
-                        ] {
-                            if !solid[q] {
-                                s += u[q];
-                                count += 1.0;
-                            }
-                        }
-                        let lap = (s - count * u[m] + wall[m] * u[m]) / (h * h);
-                        let f = if a == axis { accel } else { 0.0 };
-                        let lower = [idx(id, j, k), idx(i, jd, k), idx(i, j, kd)][a];
-                        let grad_q = (q[m] - q[lower]) / h;
-                        out[m] = u[m] + dtau * (nu * lap + f) - grad_q;
-                    }
-                }
-            }
-        }
-        std::mem::swap(&mut field.u, &mut next);
-        let (phi, _) = field.project(&mut mg, &params.projection);
-        for (q, p) in q.iter_mut().zip(&phi) {
-            *q += p;
-        }
         info.iterations += 1;
-        if info.iterations.is_multiple_of(params.check_every) {
-            // Superficial mean over fluid faces (solid faces carry no flow).
-            let mean = field.u[axis]
-                .iter()
-                .zip(&faces.solid[axis])
-                .map(|(u, &s)| if s { 0.0 } else { *u })
-                .sum::<f64>()
-                / grid.len() as f64;
-            let change = ((mean - last_mean) / mean).abs() / params.check_every as f64;
-            last_mean = mean;
-            info.history.push((info.iterations, mean, change));
-            on_check(info.iterations, mean, change);
-            info.residual = change;
-            info.mean_velocity_m_s = mean;
-            if change < params.tolerance {
-                info.converged = true;
-                break;
-            }
+        let s = 1.0 / beta;
+        v.par_iter_mut().zip(&y).for_each(|(v, y)| *v = s * y);
+        sys.apply(&v, &mut y);
+        if info.iterations >= 2 {
+            axpy(-beta / oldb, &r1, &mut y);
+        }
+        let alfa = dot(&v, &y);
+        axpy(-alfa / beta, &r2, &mut y);
+        std::mem::swap(&mut r1, &mut r2);
+        std::mem::swap(&mut r2, &mut y);
+        sys.precondition(&r2, &mut y);
+        oldb = beta;
+        beta = dot(&r2, &y).max(0.0).sqrt();
+        let oldeps = epsln;
+        let delta = cs * dbar + sn * alfa;
+        let gbar = sn * dbar - cs * alfa;
+        epsln = sn * beta;
+        dbar = -cs * beta;
+        let gamma = gbar.hypot(beta).max(f64::MIN_POSITIVE);
+        cs = gbar / gamma;
+        sn = beta / gamma;
+        let phi = cs * phibar;
+        phibar *= sn;
+        let denom = 1.0 / gamma;
+        // w ← (v − ε w₁ − δ w₂)/γ with w₁ ← w₂, w₂ ← w.
+        w1.par_iter_mut()
+            .zip(&v)
+            .zip(w2.par_iter().zip(&w))
+            .for_each(|((o, v), (w2, w))| *o = (v - oldeps * w2 - delta * w) * denom);
+        std::mem::swap(&mut w1, &mut w2); // w1 = old w2, w2 = new w
+        std::mem::swap(&mut w2, &mut w); // w = new w, w2 = old w
+        axpy(phi, &w, &mut x);
+        let row = HistoryRow {
+            iteration: info.iterations,
+            flux_m_s: flux(&x),
+            residual: phibar / beta1,
+        };
+        on_iteration(&row);
+        info.history.push(row);
+        info.residual = row.residual;
+        let h = &info.history;
+        if h.len() > params.window {
+            let old = h[h.len() - 1 - params.window].flux_m_s;
+            info.flux_change = ((row.flux_m_s - old) / row.flux_m_s).abs();
+        }
+        if info.residual < params.tolerance && info.flux_change < params.flux_tolerance {
+            info.converged = true;
+            break;
+        }
+        if beta == 0.0 {
+            // The Krylov space is exhausted: x is exact.
+            info.converged = true;
+            break;
         }
     }
-    // A final exact projection, so that the reported flux is divergence free.
-    field.project(&mut mg, &MgParams::default());
+    Ok((unpack(geo, x), info))
+}
+
+fn unpack(geo: &FaceGeometry, x: Vec<f64>) -> FlowField {
+    let n = geo.len();
+    let mut f = FlowField::zeros(geo.dims, geo.h);
     for a in 0..3 {
-        for (u, &s) in field.u[a].iter_mut().zip(&faces.solid[a]) {
-            if s {
-                *u = 0.0;
-            }
-        }
+        f.u[a].copy_from_slice(&x[a * n..(a + 1) * n]);
     }
-    info.permeability_m2 = fluid.viscosity_pa_s * info.mean_velocity_m_s / force_n_m3;
-    Ok((field, info))
+    f.p.copy_from_slice(&x[3 * n..]);
+    f
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::voxel::VoxelGrid;
     use glam::DVec3;
 
-    /// Plane Poiseuille flow between grid-aligned walls H = N h apart (periodic
-    /// box of N + 2 cells, two solid rows): k = (H/L) H²/12 on the whole box.
-    /// The MAC scheme with mirror ghosts has the exact discrete solution
-    /// u_j = U(y_j) + f h²/(8μ); its flux Σ u_j h adds the midpoint-rule error
-    /// f H h²/(24 μ), so k_MAC = k (1 + 2/N²) (+0.78 % at N = 16). The issue asks for
-    /// 1 % against H²/12; against the discrete value only the solver's error is left.
+    fn run(geo: &FaceGeometry, axis: usize, force: f64) -> (FlowField, SolveInfo) {
+        let f = vec![force; geo.len()];
+        solve(geo, axis, 1e-3, &f, &StokesParams::default(), &mut |_| {}).unwrap()
+    }
+
+    /// Plane Poiseuille flow between grid-aligned walls H = N h apart (periodic box
+    /// of N + 2 cells, two solid rows): k = (H/L) H²/12 on the whole box. The MAC
+    /// scheme with mirror ghosts has the exact discrete solution
+    /// u_j = U(y_j) + f h²/(8μ); its flux adds the midpoint-rule error, so
+    /// k_MAC = k (1 + 2/N²) (+0.78 % at N = 16). Issue #3: 1 % against H²/12; against
+    /// the discrete value only the solver's error is left (1e-5).
     #[test]
     fn plane_slit_permeability_is_h2_over_12() {
         let nf = 16;
@@ -287,96 +336,133 @@ mod tests {
         let h = 1e-5;
         let mut g = VoxelGrid::new([4, 4, nz], h, DVec3::ZERO);
         for k in [0, nz - 1] {
-            for j in 0..4 {
-                for i in 0..4 {
-                    let m = g.index(i, j, k);
-                    g.solid[m] = 1.0;
-                }
+            for m in 0..16 {
+                g.solid[m + 16 * k] = 1.0;
             }
         }
-        let fluid = Fluid::water_20c();
-        let (_, info) = solve_periodic(
-            &g,
-            0,
-            &fluid,
-            100.0,
-            &StokesParams::default(),
-            &mut |_, _, _| {},
-        )
-        .unwrap();
-        assert!(
-            info.converged,
-            "{} iterations, residual {}",
-            info.iterations, info.residual
-        );
+        let geo = FaceGeometry::from_image(&g);
+        let (field, info) = run(&geo, 0, 100.0);
+        assert!(info.converged, "{info:?}");
+        let k = 1e-3 * field.superficial_velocity(0) / 100.0;
         let big_h = nf as f64 * h;
         let k_exact = big_h * big_h / 12.0 * (nf as f64 / nz as f64);
         let k_mac = k_exact * (1.0 + 2.0 / (nf * nf) as f64);
-        let err = info.permeability_m2 / k_exact - 1.0;
-        let err_mac = info.permeability_m2 / k_mac - 1.0;
+        let (err, err_mac) = (k / k_exact - 1.0, k / k_mac - 1.0);
         eprintln!(
             "slit N = {nf}: k/k_exact − 1 = {err:+.4e}, k/k_MAC − 1 = {err_mac:+.3e}, {} iterations",
             info.iterations
         );
         assert!(err.abs() < 0.01, "{err}");
-        assert!(err_mac.abs() < 1e-4, "{err_mac}");
+        assert!(err_mac.abs() < 1e-5, "{err_mac}");
+        let tau = field.hydraulic_tortuosity(0);
+        assert!((tau - 1.0).abs() < 1e-9, "tortuosity {tau}");
+    }
+
+    /// Mean velocity of a square duct of side a at Re → 0 (Shah & London 1978, series
+    /// solution): ū = 0.0351443 G a² / μ, G the pressure gradient (the body force).
+    /// Issue #3: within 2 % at 16 cells across, error falling at second order: from
+    /// 8 to 16 cells by a factor 4 (±25 %).
+    #[test]
+    fn square_duct_mean_velocity_converges_at_second_order() {
+        let err = |nf: usize| {
+            let n = nf + 2;
+            let h = 1e-5;
+            let mut g = VoxelGrid::new([4, n, n], h, DVec3::ZERO);
+            for k in 0..n {
+                for j in 0..n {
+                    if j == 0 || k == 0 || j == n - 1 || k == n - 1 {
+                        for i in 0..4 {
+                            let m = g.index(i, j, k);
+                            g.solid[m] = 1.0;
+                        }
+                    }
+                }
+            }
+            let (field, info) = run(&FaceGeometry::from_image(&g), 0, 100.0);
+            assert!(info.converged);
+            let a = nf as f64 * h;
+            let u_duct = field.superficial_velocity(0) * (n * n) as f64 / (nf * nf) as f64;
+            let e = u_duct / (0.0351443 * 100.0 * a * a / 1e-3) - 1.0;
+            eprintln!(
+                "square duct {nf} cells: ū/ū_exact − 1 = {e:+.4e} ({} iterations)",
+                info.iterations
+            );
+            e
+        };
+        let (e8, e16) = (err(8), err(16));
+        assert!(e16.abs() < 0.02, "{e16}");
+        let ratio = e8 / e16;
+        assert!((3.0..5.0).contains(&ratio), "ratio {ratio} ({e8}, {e16})");
     }
 }
 
 #[cfg(test)]
-mod duct_tests {
+mod sphere_array_tests {
     use super::*;
+    use crate::flow::geometry::face_distances_spheres;
+    use crate::voxel::VoxelGrid;
     use glam::DVec3;
+    use std::f64::consts::PI;
 
-    /// Mean velocity of a square duct of side a at Re → 0 (Shah & London 1978, series
-    /// solution): ū = 0.0351443 G a² / μ, G the pressure gradient (here the body
-    /// force). Issue #3: within 2 % at 16 cells across, and the error must fall at
-    /// second order: from 8 to 16 cells by a factor 4 (±25 %).
-    fn duct_error(nf: usize) -> f64 {
-        let n = nf + 2;
-        let h = 1e-5;
-        let mut g = VoxelGrid::new([4, n, n], h, DVec3::ZERO);
-        for k in 0..n {
-            for j in 0..n {
-                if j == 0 || k == 0 || j == n - 1 || k == n - 1 {
-                    for i in 0..4 {
-                        let m = g.index(i, j, k);
-                        g.solid[m] = 1.0;
-                    }
-                }
-            }
-        }
-        let fluid = Fluid::water_20c();
-        let force = 100.0;
-        let (_, info) = solve_periodic(
-            &g,
-            0,
-            &fluid,
-            force,
-            &StokesParams::default(),
-            &mut |_, _, _| {},
-        )
-        .unwrap();
-        assert!(info.converged);
-        let a = nf as f64 * h;
-        let u_duct = info.mean_velocity_m_s * (n * n) as f64 / (nf * nf) as f64;
-        let want = 0.0351443 * force * a * a / fluid.viscosity_pa_s;
-        let err = u_duct / want - 1.0;
-        eprintln!(
-            "square duct {nf} cells: ū/ū_exact − 1 = {err:+.4e} ({} iterations)",
-            info.iterations
-        );
-        err
+    /// Dimensionless drag of a simple-cubic sphere array, Sangani & Acrivos (1982)
+    /// fit to Zick & Homsy (1982): K(c) = 1/(1 − 1.7601 c^⅓ + c − 1.5593 c² +
+    /// 3.9799 c^{7/3} − 3.0734 c^{8/3}); K(0.027) = 2.008 ± 0.1 %.
+    fn k_sangani_acrivos(c: f64) -> f64 {
+        1.0 / (1.0 - 1.7601 * c.cbrt() + c - 1.5593 * c * c + 3.9799 * c.powf(7.0 / 3.0)
+            - 3.0734 * c.powf(8.0 / 3.0))
     }
 
-    #[test]
-    fn square_duct_mean_velocity_converges_at_second_order() {
-        let (e8, e16) = (duct_error(8), duct_error(16));
-        assert!(e16.abs() < 0.02, "{e16}");
-        let ratio = e8 / e16;
-        assert!(
-            (3.0..5.0).contains(&ratio),
-            "convergence ratio {ratio} ({e8}, {e16})"
+    /// k/k_ZH − 1 for the array at n³ cells, and the same against K(c) at the grid's
+    /// own solid fraction (rasterised with 4³ samples per cut cell).
+    fn sc_error(n: usize, exact_walls: bool) -> (f64, f64) {
+        let c = 0.027;
+        let l = 1e-3;
+        let a = l * (3.0 * c / (4.0 * PI)).cbrt();
+        let h = l / n as f64;
+        let centre = DVec3::splat(0.5 * l + 0.1 * h);
+        let mut g = VoxelGrid::new([n; 3], h, DVec3::ZERO);
+        g.rasterize_spheres(&[centre], &[a], [true; 3], 4);
+        let geo = if exact_walls {
+            let d =
+                face_distances_spheres([n; 3], h, DVec3::ZERO, &[centre], &[a], [true; 3], None);
+            FaceGeometry::from_distances([n; 3], h, &d)
+        } else {
+            FaceGeometry::from_image(&g)
+        };
+        let f = vec![1.0; geo.len()];
+        let (field, info) =
+            solve(&geo, 2, 1e-3, &f, &StokesParams::default(), &mut |_| {}).unwrap();
+        assert!(info.converged);
+        let k = 1e-3 * field.superficial_velocity(2) / 1.0;
+        let k_zh = 2.0 * a * a / (9.0 * c * 2.008);
+        let c_grid = 1.0 - g.porosity();
+        let a_grid = l * (3.0 * c_grid / (4.0 * PI)).cbrt();
+        let k_sa = 2.0 * a_grid * a_grid / (9.0 * c_grid * k_sangani_acrivos(c_grid));
+        let (e, e_grid) = (k / k_zh - 1.0, k / k_sa - 1.0);
+        eprintln!(
+            "SC c = 0.027, {n}³ ({:.1} cells/d), exact walls {exact_walls}: k/k_ZH − 1 = {e:+.3e}; \
+             grid c = {c_grid:.5}, k/k_SA(c_grid) − 1 = {e_grid:+.3e}; {} iterations",
+            2.0 * a / h,
+            info.iterations
         );
+        (e, e_grid)
+    }
+
+    /// Issue #3: dilute simple-cubic array (c = 0.027, Zick & Homsy 1982, K = 2.008,
+    /// k = 2a²/(9cK)) within 3 % at ≥ 16 cells per diameter. At 48³ (17.9 cells
+    /// per diameter) both wall models must pass, against K at c = 0.027 and against
+    /// the Sangani–Acrivos fit at the grid's rasterised solid fraction; the
+    /// exact-wall error must fall from 32³ to 48³ (second order: × (48/32)² = 2.25,
+    /// asserted ≥ 1.5).
+    #[test]
+    fn dilute_simple_cubic_array_matches_zick_and_homsy() {
+        assert!((k_sangani_acrivos(0.027) / 2.008 - 1.0).abs() < 1e-3);
+        let (e32, _) = sc_error(32, true);
+        let (e48, e48_grid) = sc_error(48, true);
+        let (i48, i48_grid) = sc_error(48, false);
+        for e in [e48, e48_grid, i48, i48_grid] {
+            assert!(e.abs() < 0.03, "{e}");
+        }
+        assert!(e32.abs() / e48.abs() > 1.5, "{e32} → {e48}");
     }
 }

@@ -1,0 +1,330 @@
+//! Where the walls are, seen from the velocity faces of the MAC grid.
+//!
+//! Every face carries a signed distance d to the nearest solid surface (m;
+//! positive in the fluid). A face with d ≤ 0 is solid: its velocity is the
+//! solid's, zero (Kalthoff, Schwarzer & Herrmann 1997, as in SIMSOLS). A fluid
+//! face whose stencil neighbour across direction ±e_b is solid sees the wall on
+//! the grid line at the fraction θ = d₁ / (d₁ − d₂) of the way, d₁ > 0 its own
+//! and d₂ ≤ 0 the neighbour's distance (linear interpolation of d: second order
+//! for smooth walls). In the viscous stencil the neighbour is replaced by the
+//! ghost value that puts u = 0 on the wall, u_g = u (θ − 1)/θ, so the stencil
+//! loses the neighbour and gains −u/θ: the *wall term* Σ 1/θ over the solid
+//! neighbours adds to the diagonal. It changes the diagonal only, so the viscous
+//! operator stays symmetric.
+//!
+//! Distances come from the exact geometry (union of spheres, a cylindrical
+//! mould: [`face_distances_spheres`]) or, for an image, from the solid fraction
+//! φ of the face's two cells, d = (½ − φ_face) h ([`face_distances_image`]): a
+//! wall between a pore and a solid voxel then lies on the voxel boundary.
+//! θ is bounded below by [`THETA_MIN`] (a wall closer than a tenth of a cell is
+//! moved to a tenth), which bounds the wall term by 10 per neighbour.
+
+use crate::voxel::VoxelGrid;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Smallest wall fraction θ used in the ghost extrapolation.
+pub const THETA_MIN: f64 = 0.1;
+
+/// Face classification of a periodic grid.
+#[derive(Clone, Debug)]
+pub struct FaceGeometry {
+    /// Cells along x, y, z.
+    pub dims: [usize; 3],
+    /// Cell edge (m).
+    pub h: f64,
+    /// Solid faces of each velocity component (face a of cell c lies between
+    /// c − e_a and c).
+    pub solid: [Vec<bool>; 3],
+    /// Wall term Σ 1/θ of each fluid face (0 away from walls).
+    pub wall: [Vec<f32>; 3],
+}
+
+/// Lower neighbour of cell `m` (coordinates `c`) along axis `a`, periodic.
+#[inline]
+pub fn down(n: [usize; 3], c: [usize; 3], a: usize) -> usize {
+    let mut q = c;
+    q[a] = if c[a] == 0 { n[a] - 1 } else { c[a] - 1 };
+    q[0] + n[0] * (q[1] + n[1] * q[2])
+}
+
+/// Upper neighbour of cell `c` along axis `a`, periodic.
+#[inline]
+pub fn up(n: [usize; 3], c: [usize; 3], a: usize) -> usize {
+    let mut q = c;
+    q[a] = if c[a] + 1 == n[a] { 0 } else { c[a] + 1 };
+    q[0] + n[0] * (q[1] + n[1] * q[2])
+}
+
+/// Coordinates of cell `m`.
+#[inline]
+pub fn coords(n: [usize; 3], m: usize) -> [usize; 3] {
+    [m % n[0], (m / n[0]) % n[1], m / (n[0] * n[1])]
+}
+
+impl FaceGeometry {
+    /// Classifies the faces from their signed distances `d` (m).
+    pub fn from_distances(dims: [usize; 3], h: f64, d: &[Vec<f32>; 3]) -> Self {
+        let len = dims[0] * dims[1] * dims[2];
+        let solid: [Vec<bool>; 3] =
+            std::array::from_fn(|a| d[a].par_iter().map(|&x| x <= 0.0).collect());
+        let wall = std::array::from_fn(|a| {
+            (0..len)
+                .into_par_iter()
+                .map(|m| {
+                    if solid[a][m] {
+                        return 0.0;
+                    }
+                    let c = coords(dims, m);
+                    let d1 = d[a][m] as f64;
+                    let mut w = 0.0;
+                    for b in 0..3 {
+                        for q in [down(dims, c, b), up(dims, c, b)] {
+                            if solid[a][q] {
+                                let d2 = d[a][q] as f64;
+                                let theta = (d1 / (d1 - d2)).clamp(THETA_MIN, 1.0);
+                                w += 1.0 / theta;
+                            }
+                        }
+                    }
+                    w as f32
+                })
+                .collect()
+        });
+        FaceGeometry {
+            dims,
+            h,
+            solid,
+            wall,
+        }
+    }
+
+    /// Faces of an image: d = (½ − φ_face) h from the mean solid fraction of the
+    /// two cells beside the face.
+    pub fn from_image(grid: &VoxelGrid) -> Self {
+        Self::from_distances(grid.dims, grid.voxel_size, &face_distances_image(grid))
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.solid[0].len()
+    }
+
+    /// True for a grid without cells.
+    pub fn is_empty(&self) -> bool {
+        self.solid[0].is_empty()
+    }
+
+    /// Whether the fluid faces connect the grid to itself across the periodic seam
+    /// of `axis`: a path of fluid faces that winds once around the box, i.e. a flow
+    /// path from inlet to outlet. Flood fill that records how often each cell's
+    /// path crossed the seam; reaching a cell again with another count closes a
+    /// winding loop.
+    pub fn percolates(&self, axis: usize) -> bool {
+        let n = self.dims;
+        let mut winding = vec![i32::MIN; self.len()];
+        let mut stack = Vec::new();
+        for start in 0..self.len() {
+            // Start only from cells with a fluid face along the axis.
+            if winding[start] != i32::MIN || self.solid[axis][start] {
+                continue;
+            }
+            winding[start] = 0;
+            stack.push(start);
+            while let Some(m) = stack.pop() {
+                let c = coords(n, m);
+                let w = winding[m];
+                for b in 0..3 {
+                    // Lower face of m (own index) and upper face (the upper cell's).
+                    let lo = down(n, c, b);
+                    let hi = up(n, c, b);
+                    for (q, face, step) in [(lo, m, -1), (hi, hi, 1)] {
+                        if self.solid[b][face] {
+                            continue;
+                        }
+                        let crosses = b == axis
+                            && ((step == 1 && c[b] + 1 == n[b]) || (step == -1 && c[b] == 0));
+                        let wq = w + if crosses { step } else { 0 };
+                        if winding[q] == i32::MIN {
+                            winding[q] = wq;
+                            stack.push(q);
+                        } else if winding[q] != wq {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Centre of face `a` of cell `c` relative to the grid origin (m).
+#[inline]
+fn face_centre(c: [usize; 3], a: usize, h: f64) -> DVec3 {
+    let mut x = DVec3::new(
+        (c[0] as f64 + 0.5) * h,
+        (c[1] as f64 + 0.5) * h,
+        (c[2] as f64 + 0.5) * h,
+    );
+    x[a] -= 0.5 * h;
+    x
+}
+
+/// Face distances of an image from its solid fractions, d = (½ − φ_face) h.
+pub fn face_distances_image(grid: &VoxelGrid) -> [Vec<f32>; 3] {
+    let n = grid.dims;
+    let h = grid.voxel_size as f32;
+    std::array::from_fn(|a| {
+        (0..grid.len())
+            .into_par_iter()
+            .map(|m| {
+                let q = down(n, coords(n, m), a);
+                (0.5 - 0.5 * (grid.solid[m] + grid.solid[q])) * h
+            })
+            .collect()
+    })
+}
+
+/// A cylindrical wall around the fluid: axis parallel to z through `centre`
+/// (x, y relative to the grid origin, m), radius `radius_m`; outside is solid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cylinder {
+    /// Axis position (x, y) relative to the grid origin (m).
+    pub centre: [f64; 2],
+    /// Inner radius (m).
+    pub radius_m: f64,
+}
+
+/// Exact signed distances of the faces of a `dims` grid of spacing `h` (origin
+/// `origin`) to the union of spheres (`pos`, `radii`, m) and, optionally, a
+/// cylindrical mould. Periodic axes wrap the spheres. Only distances within two
+/// cells of a surface are exact; farther faces get at least 2h.
+pub fn face_distances_spheres(
+    dims: [usize; 3],
+    h: f64,
+    origin: DVec3,
+    pos: &[DVec3],
+    radii: &[f64],
+    periodic: [bool; 3],
+    mould: Option<Cylinder>,
+) -> [Vec<f32>; 3] {
+    let n = dims;
+    let margin = 2.0 * h;
+    let len_box = DVec3::new(n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h);
+    // Spheres (with periodic images) whose reach r + margin touches each z-plane.
+    let mut by_plane: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); n[2]];
+    for (&c, &r) in pos.iter().zip(radii) {
+        let mut images = vec![c - origin];
+        for a in 0..3 {
+            if periodic[a] {
+                let mut more = Vec::new();
+                for im in &images {
+                    for s in [-1.0, 1.0] {
+                        let mut q = *im;
+                        q[a] += s * len_box[a];
+                        if q[a] + r + margin > 0.0 && q[a] - r - margin < len_box[a] {
+                            more.push(q);
+                        }
+                    }
+                }
+                images.extend(more);
+            }
+        }
+        for q in images {
+            let k0 = ((q.z - r - margin) / h).floor().max(0.0) as usize;
+            let k1 = ((q.z + r + margin) / h).ceil().min(n[2] as f64) as usize;
+            for plane in by_plane.iter_mut().take(k1).skip(k0) {
+                plane.push((q, r));
+            }
+        }
+    }
+    let plane_len = n[0] * n[1];
+    let far = (2.0 * h) as f32;
+    std::array::from_fn(|a| {
+        let mut d = vec![far; n[0] * n[1] * n[2]];
+        d.par_chunks_mut(plane_len)
+            .enumerate()
+            .for_each(|(k, out)| {
+                if let Some(cyl) = mould {
+                    for j in 0..n[1] {
+                        for i in 0..n[0] {
+                            let x = face_centre([i, j, k], a, h);
+                            let rho = (x.x - cyl.centre[0]).hypot(x.y - cyl.centre[1]);
+                            out[i + n[0] * j] = out[i + n[0] * j].min((cyl.radius_m - rho) as f32);
+                        }
+                    }
+                }
+                for &(c, r) in &by_plane[k] {
+                    let reach = r + margin;
+                    let lo = |x: f64| ((x - reach) / h - 1.0).floor().max(0.0) as usize;
+                    let hi = |x: f64, m: usize| (((x + reach) / h + 1.0).ceil() as usize).min(m);
+                    for j in lo(c.y)..hi(c.y, n[1]) {
+                        for i in lo(c.x)..hi(c.x, n[0]) {
+                            let x = face_centre([i, j, k], a, h);
+                            let s = (x.distance(c) - r) as f32;
+                            let o = &mut out[i + n[0] * j];
+                            *o = o.min(s);
+                        }
+                    }
+                }
+            });
+        d
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grid-aligned solid slab in an image: faces in the pore see the wall on the
+    /// voxel boundary (θ = ½, wall term 2), faces normal to the wall on the
+    /// boundary are solid.
+    #[test]
+    fn image_walls_lie_on_voxel_boundaries() {
+        let mut g = VoxelGrid::new([4, 4, 8], 1.0, DVec3::ZERO);
+        for m in 0..16 {
+            g.solid[m] = 1.0; // z-plane 0
+        }
+        let f = FaceGeometry::from_image(&g);
+        let m1 = g.index(1, 1, 1);
+        assert!(!f.solid[0][m1] && f.solid[2][m1]);
+        assert!((f.wall[0][m1] - 2.0).abs() < 1e-6, "{}", f.wall[0][m1]);
+        assert_eq!(f.wall[0][g.index(1, 1, 3)], 0.0);
+    }
+
+    /// A sphere's faces: solid exactly where the face centre is inside.
+    #[test]
+    fn sphere_distances_are_exact_near_the_surface() {
+        let c = DVec3::new(8.3, 7.9, 8.1);
+        let d = face_distances_spheres([16; 3], 1.0, DVec3::ZERO, &[c], &[4.0], [false; 3], None);
+        for a in 0..3 {
+            for m in 0..4096 {
+                let x = face_centre(coords([16; 3], m), a, 1.0);
+                let exact = x.distance(c) - 4.0;
+                if exact < 2.0 {
+                    assert!((d[a][m] as f64 - exact).abs() < 1e-5);
+                } else {
+                    assert!(d[a][m] >= 2.0 - 1e-6);
+                }
+            }
+        }
+    }
+
+    /// A closed pore does not percolate; a channel along z does, not along x.
+    #[test]
+    fn percolation_needs_a_winding_path() {
+        let mut g = VoxelGrid::new([6, 6, 6], 1.0, DVec3::ZERO);
+        g.solid.iter_mut().for_each(|s| *s = 1.0);
+        let m = g.index(2, 2, 2);
+        g.solid[m] = 0.0;
+        assert!(!FaceGeometry::from_image(&g).percolates(2));
+        for k in 0..6 {
+            let m = g.index(2, 2, k);
+            g.solid[m] = 0.0;
+        }
+        let f = FaceGeometry::from_image(&g);
+        assert!(f.percolates(2));
+        assert!(!f.percolates(0));
+    }
+}
