@@ -6,5 +6,6 @@ pub mod geometry;
 pub mod mac;
 pub mod multigrid;
 pub mod navier_stokes;
+pub mod permeameter;
 pub mod solution;
 pub mod stokes;

@@ -25,7 +25,7 @@
 use super::geometry::{coords, down, up, FaceGeometry};
 use super::mac::MacField;
 use super::multigrid::{Boundary, MgParams, Multigrid};
-use super::solution::{FlowField, HistoryRow, SolveInfo};
+use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use crate::error::{Error, Result};
 use crate::material::Fluid;
 use rayon::prelude::*;
@@ -149,11 +149,7 @@ pub fn solve(
         history: Vec::new(),
     };
     let superficial = |u: &[f64], solid: &[bool]| {
-        u.par_iter()
-            .zip(solid)
-            .map(|(u, &s)| if s { 0.0 } else { *u })
-            .sum::<f64>()
-            / len as f64
+        chunked_sum(len, |m| [if solid[m] { 0.0 } else { u[m] }])[0] / len as f64
     };
     let mut last = 0.0;
     while info.iterations < params.max_steps {

@@ -42,6 +42,32 @@ pub struct SolveInfo {
     pub history: Vec<HistoryRow>,
 }
 
+/// Σ_m f(m) for m < len, K sums at once, in a fixed order for any thread count
+/// (fixed chunks, partial sums added in sequence).
+pub fn chunked_sum<const K: usize>(len: usize, f: impl Fn(usize) -> [f64; K] + Sync) -> [f64; K] {
+    const CHUNK: usize = 4096;
+    let parts: Vec<[f64; K]> = (0..len.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut s = [0.0; K];
+            for m in c * CHUNK..((c + 1) * CHUNK).min(len) {
+                let v = f(m);
+                for k in 0..K {
+                    s[k] += v[k];
+                }
+            }
+            s
+        })
+        .collect();
+    let mut s = [0.0; K];
+    for p in parts {
+        for k in 0..K {
+            s[k] += p[k];
+        }
+    }
+    s
+}
+
 impl FlowField {
     /// A field at rest.
     pub fn zeros(dims: [usize; 3], h: f64) -> Self {
@@ -67,7 +93,8 @@ impl FlowField {
     /// Superficial mean velocity along `axis` over the whole box (m/s): the
     /// volumetric flux through any cross-section over its area.
     pub fn superficial_velocity(&self, axis: usize) -> f64 {
-        self.u[axis].par_iter().sum::<f64>() / self.len() as f64
+        let u = &self.u[axis];
+        chunked_sum(u.len(), |m| [u[m]])[0] / self.len() as f64
     }
 
     /// Cell-centred velocity of cell `m`: the mean of its two faces per axis.
@@ -77,16 +104,16 @@ impl FlowField {
         std::array::from_fn(|a| 0.5 * (self.u[a][m] + self.u[a][up(self.dims, c, a)]))
     }
 
-    /// Hydraulic tortuosity Σ|u| / Σ u_axis over the cell-centred velocities
-    /// (1 for straight streamlines).
-    pub fn hydraulic_tortuosity(&self, axis: usize) -> f64 {
-        let (speed, along) = (0..self.len())
-            .into_par_iter()
-            .map(|m| {
-                let v = self.cell_velocity(m);
-                ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt(), v[axis])
-            })
-            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    /// Hydraulic tortuosity Σ|u| / Σ u_axis over the cell-centred velocities of
+    /// the cell planes `planes` normal to `axis` (1 for straight streamlines).
+    pub fn hydraulic_tortuosity(&self, axis: usize, planes: std::ops::Range<usize>) -> f64 {
+        let [speed, along] = chunked_sum(self.len(), |m| {
+            if !planes.contains(&coords(self.dims, m)[axis]) {
+                return [0.0, 0.0];
+            }
+            let v = self.cell_velocity(m);
+            [(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt(), v[axis]]
+        });
         speed / along
     }
 

@@ -26,7 +26,7 @@
 
 use super::geometry::{coords, down, up, FaceGeometry};
 use super::multigrid::{Boundary, Multigrid};
-use super::solution::{FlowField, HistoryRow, SolveInfo};
+use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use crate::error::{Error, Result};
 use rayon::prelude::*;
 
@@ -69,14 +69,9 @@ struct System<'a> {
     n: usize,
 }
 
-/// Deterministic parallel dot product (fixed chunks, summed in order).
+/// Dot product in a fixed order for any thread count.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.par_chunks(4096)
-        .zip(b.par_chunks(4096))
-        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-        .collect::<Vec<_>>()
-        .iter()
-        .sum()
+    chunked_sum(a.len(), |m| [a[m] * b[m]])[0]
 }
 
 /// y ← y + α x.
@@ -241,7 +236,10 @@ pub fn solve(
     );
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
-    let flux = |x: &[f64]| x[axis * n..(axis + 1) * n].par_iter().sum::<f64>() / n as f64;
+    let flux = |x: &[f64]| {
+        let u = &x[axis * n..(axis + 1) * n];
+        chunked_sum(n, |m| [u[m]])[0] / n as f64
+    };
     while info.iterations < params.max_iterations {
         info.iterations += 1;
         let s = 1.0 / beta;
@@ -354,7 +352,7 @@ mod tests {
         );
         assert!(err.abs() < 0.01, "{err}");
         assert!(err_mac.abs() < 1e-5, "{err_mac}");
-        let tau = field.hydraulic_tortuosity(0);
+        let tau = field.hydraulic_tortuosity(0, 0..nz);
         assert!((tau - 1.0).abs() < 1e-9, "tortuosity {tau}");
     }
 

@@ -200,6 +200,39 @@ impl VoxelGrid {
     }
 }
 
+impl VoxelGrid {
+    /// Makes the region outside a cylinder parallel to z solid (the mould wall):
+    /// axis at `centre` (x, y relative to the grid origin, m), radius `radius`;
+    /// cut cells take the larger of their fraction outside (from `samples`² points
+    /// per cell cross-section) and their present fraction.
+    pub fn fill_outside_cylinder(&mut self, centre: [f64; 2], radius: f64, samples: usize) {
+        let n = self.dims;
+        let h = self.voxel_size;
+        let s = samples.max(1);
+        let plane: Vec<f32> = (0..n[0] * n[1])
+            .map(|m| {
+                let (i, j) = (m % n[0], m / n[0]);
+                let mut out = 0usize;
+                for a in 0..s {
+                    for b in 0..s {
+                        let x = (i as f64 + (a as f64 + 0.5) / s as f64) * h - centre[0];
+                        let y = (j as f64 + (b as f64 + 0.5) / s as f64) * h - centre[1];
+                        if x.hypot(y) > radius {
+                            out += 1;
+                        }
+                    }
+                }
+                out as f32 / (s * s) as f32
+            })
+            .collect();
+        self.solid.par_chunks_mut(n[0] * n[1]).for_each(|layer| {
+            for (x, &o) in layer.iter_mut().zip(&plane) {
+                *x = x.max(o);
+            }
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

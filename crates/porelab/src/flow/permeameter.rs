@@ -1,0 +1,524 @@
+//! The two flow experiments and what they report.
+//!
+//! * **Periodic cell**: the grid is one period of a periodic medium; a body
+//!   force f (N/m³) in the fluid stands for a mean pressure gradient, and
+//!   k = μ q / f with q the superficial (Darcy) velocity.
+//! * **Permeameter**: the sample between two fluid reservoirs along the flow
+//!   axis, inside its cylindrical mould (no-slip, exact wall distances) or, for
+//!   an image, a sealed one-voxel sleeve. The reservoirs are joined through the
+//!   periodic seam of the grid, where a *pump plane* — a force Δp_pump / h on one
+//!   plane of faces — imposes a pressure jump. The pressure drop across the
+//!   sample, Δp = p̄(inlet face) − p̄(outlet face) (plane means over the open
+//!   cells), is measured, and since Stokes flow is linear the solution is scaled
+//!   so that Δp equals the requested drop exactly. k = μ q L / Δp with q = Q / A,
+//!   Q the volumetric flow, A the open cross-section (π R² in the mould) and L
+//!   the sample length (lowest to highest sphere point, rounded up to whole
+//!   cells).
+//!
+//! Hydraulic conductivity (Darcy convention) K = k ρ g / μ. The SIMSOLS Table 1
+//! convention K_s = ⟨v⟩ L ρ g / Δp uses the mean pore velocity ⟨v⟩ = q / n, so
+//! K_s = K / n.
+
+use super::geometry::{coords, face_distances_spheres, Cylinder, FaceGeometry};
+use super::solution::{FlowField, HistoryRow, SolveInfo};
+use super::stokes::{self, StokesParams};
+use crate::error::{Error, Result};
+use crate::material::Fluid;
+use crate::voxel::VoxelGrid;
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Standard gravity (m/s²), for hydraulic conductivity.
+pub const GRAVITY_M_S2: f64 = 9.80665;
+
+/// Which experiment a setup is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// One period of a periodic medium, body-force driven.
+    Periodic,
+    /// Sample between reservoirs, pressure-drop driven.
+    Permeameter,
+}
+
+/// A grid ready to solve: geometry, solid fractions and the sample's place in it.
+#[derive(Clone, Debug)]
+pub struct FlowSetup {
+    /// Face geometry (walls) of the whole grid.
+    pub geo: FaceGeometry,
+    /// Solid fraction of every cell (mould and sleeve included), for output.
+    pub grid: VoxelGrid,
+    /// Flow axis (0, 1, 2).
+    pub axis: usize,
+    /// The experiment.
+    pub mode: Mode,
+    /// Cell planes of the sample along the axis: first, one past the last.
+    pub sample_planes: [usize; 2],
+    /// Open cross-section of the sample normal to the axis (m²).
+    pub area_m2: f64,
+    /// Porosity of the sample (exact for spheres, from the cells for images).
+    pub porosity: f64,
+    /// Length scale of the Reynolds number (m) and its name.
+    pub reynolds_length: (f64, &'static str),
+}
+
+/// What a solve measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Measurement {
+    /// The experiment.
+    pub mode: Mode,
+    /// Intrinsic permeability k (m²).
+    pub permeability_m2: f64,
+    /// Darcy hydraulic conductivity K = k ρ g / μ (m/s).
+    pub hydraulic_conductivity_m_s: f64,
+    /// SIMSOLS convention K_s = ⟨v⟩ L ρ g / Δp = K / n (m/s).
+    pub hydraulic_conductivity_seepage_convention_m_s: f64,
+    /// Superficial (Darcy) velocity q = Q / A (m/s).
+    pub darcy_velocity_m_s: f64,
+    /// Mean pore (seepage) velocity q / n (m/s).
+    pub mean_pore_velocity_m_s: f64,
+    /// Pressure drop across the sample (Pa); in a periodic cell f L.
+    pub pressure_drop_pa: f64,
+    /// Body force (N/m³) in a periodic cell; the pressure gradient Δp / L otherwise.
+    pub body_force_n_m3: Option<f64>,
+    /// Sample length along the flow axis (m).
+    pub sample_length_m: f64,
+    /// Porosity n of the sample.
+    pub porosity: f64,
+    /// Void ratio e = n / (1 − n).
+    pub void_ratio: f64,
+    /// Re = ρ q ℓ / μ.
+    pub reynolds_number: f64,
+    /// ℓ of the Reynolds number (m).
+    pub reynolds_length_m: f64,
+    /// What ℓ is.
+    pub reynolds_length_scale: &'static str,
+    /// Σ|u| / Σ u_axis over the cell-centred velocities of the sample.
+    pub hydraulic_tortuosity: f64,
+    /// Largest cell-centred speed in the grid (m/s).
+    pub max_speed_m_s: f64,
+}
+
+impl FlowSetup {
+    /// Spheres in a cylindrical mould about the z axis, on cells of edge `h`, with
+    /// `reservoir_cells` of fluid below and above the sample. The sample spans
+    /// `z_range` (m), by default the lowest to the highest sphere point.
+    pub fn mould(
+        pos: &[DVec3],
+        radii: &[f64],
+        mould_radius_m: f64,
+        h: f64,
+        reservoir_cells: usize,
+        z_range: Option<[f64; 2]>,
+    ) -> Result<Self> {
+        crate::error::require_positive("mould radius (m)", mould_radius_m)?;
+        crate::error::require_positive("voxel size (m)", h)?;
+        let [z_lo, z_hi] = match z_range {
+            Some(z) => z,
+            None if pos.is_empty() => {
+                return Err(Error::Procedure("the packing holds no spheres".into()))
+            }
+            None => [
+                pos.iter()
+                    .zip(radii)
+                    .map(|(p, r)| p.z - r)
+                    .fold(f64::INFINITY, f64::min),
+                pos.iter()
+                    .zip(radii)
+                    .map(|(p, r)| p.z + r)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            ],
+        };
+        if !(z_hi > z_lo) {
+            return Err(Error::invalid(
+                "sample extent",
+                format!("{z_lo} … {z_hi} m"),
+                "the top must lie above the bottom",
+            ));
+        }
+        let round8 = |n: usize| n.div_ceil(8) * 8;
+        let nxy = round8((2.0 * mould_radius_m / h).ceil() as usize + 2);
+        let ns = ((z_hi - z_lo) / h).ceil().max(1.0) as usize;
+        let nr = reservoir_cells.max(2);
+        let nz = round8(ns + 2 * nr);
+        let dims = [nxy, nxy, nz];
+        let half = 0.5 * nxy as f64 * h;
+        let origin = DVec3::new(-half, -half, z_lo - nr as f64 * h);
+        let mould = Cylinder {
+            centre: [half, half],
+            radius_m: mould_radius_m,
+        };
+        let d = face_distances_spheres(dims, h, origin, pos, radii, [false; 3], Some(mould));
+        let geo = FaceGeometry::from_distances(dims, h, &d);
+        let mut grid = VoxelGrid::new(dims, h, origin);
+        grid.rasterize_spheres(pos, radii, [false; 3], 4);
+        grid.fill_outside_cylinder(mould.centre, mould_radius_m, 4);
+        let length = ns as f64 * h;
+        let sample = crate::measure::void_ratio::MouldSample {
+            pos,
+            radii,
+            radius: mould_radius_m,
+            z_base: z_lo,
+            z_top: z_lo + length,
+        };
+        let e = sample.void_ratio();
+        let mean_d = 2.0 * radii.iter().sum::<f64>() / radii.len().max(1) as f64;
+        let reynolds_length = if radii.is_empty() {
+            (2.0 * mould_radius_m, "mould diameter")
+        } else {
+            (mean_d, "mean sphere diameter")
+        };
+        Ok(FlowSetup {
+            geo,
+            grid,
+            axis: 2,
+            mode: Mode::Permeameter,
+            sample_planes: [nr, nr + ns],
+            area_m2: std::f64::consts::PI * mould_radius_m * mould_radius_m,
+            porosity: if e.is_finite() { e / (1.0 + e) } else { 1.0 },
+            reynolds_length,
+        })
+    }
+
+    /// One period `box_m` of a periodic sphere packing (lower corner at the
+    /// origin), cells of edge close to `h` (each edge holds a whole number of cells).
+    pub fn periodic_spheres(
+        pos: &[DVec3],
+        radii: &[f64],
+        box_m: [f64; 3],
+        h: f64,
+        axis: usize,
+    ) -> Result<Self> {
+        check_axis(axis)?;
+        crate::error::require_positive("voxel size (m)", h)?;
+        for (a, &l) in box_m.iter().enumerate() {
+            crate::error::require_positive(["box x (m)", "box y (m)", "box z (m)"][a], l)?;
+        }
+        let lmax = box_m.iter().cloned().fold(0.0, f64::max);
+        let nmax = (lmax / h).round().max(4.0);
+        let h = lmax / nmax;
+        let mut dims = [0usize; 3];
+        for a in 0..3 {
+            let n = box_m[a] / h;
+            if (n - n.round()).abs() > 1e-3 * n.max(1.0) || n.round() < 1.0 {
+                return Err(Error::invalid(
+                    "box",
+                    format!("{:?} m", box_m),
+                    &format!(
+                        "every edge must hold a whole number of cells of {h:.4e} m; edge {a} holds {n:.3}"
+                    ),
+                ));
+            }
+            dims[a] = n.round() as usize;
+        }
+        let d = face_distances_spheres(dims, h, DVec3::ZERO, pos, radii, [true; 3], None);
+        let geo = FaceGeometry::from_distances(dims, h, &d);
+        let mut grid = VoxelGrid::new(dims, h, DVec3::ZERO);
+        grid.rasterize_spheres(pos, radii, [true; 3], 4);
+        let mean_d = 2.0 * radii.iter().sum::<f64>() / radii.len().max(1) as f64;
+        let porosity = grid.porosity();
+        Ok(FlowSetup {
+            geo,
+            grid,
+            axis,
+            mode: Mode::Periodic,
+            sample_planes: [0, dims[axis]],
+            area_m2: (box_m[0] * box_m[1] * box_m[2]) / box_m[axis],
+            porosity,
+            reynolds_length: (mean_d, "mean sphere diameter"),
+        })
+    }
+
+    /// An image as one period of a periodic medium.
+    pub fn periodic_image(grid: VoxelGrid, axis: usize) -> Result<Self> {
+        check_axis(axis)?;
+        let geo = FaceGeometry::from_image(&grid);
+        let n = grid.dims;
+        let h = grid.voxel_size;
+        let area = (n[0] * n[1] * n[2] / n[axis]) as f64 * h * h;
+        let porosity = grid.porosity();
+        Ok(FlowSetup {
+            geo,
+            axis,
+            mode: Mode::Periodic,
+            sample_planes: [0, n[axis]],
+            area_m2: area,
+            porosity,
+            reynolds_length: (0.0, "square root of the permeability"),
+            grid,
+        })
+    }
+
+    /// An image in a permeameter: `reservoir_cells` of fluid before and after it
+    /// along `axis`; sealed sides (one solid voxel around it) or, with
+    /// `periodic_sides`, the image's lateral faces joined periodically.
+    pub fn image_permeameter(
+        image: &VoxelGrid,
+        axis: usize,
+        reservoir_cells: usize,
+        periodic_sides: bool,
+    ) -> Result<Self> {
+        check_axis(axis)?;
+        let n = image.dims;
+        let h = image.voxel_size;
+        let round8 = |n: usize| n.div_ceil(8) * 8;
+        let nr = reservoir_cells.max(2);
+        let mut dims = [0; 3];
+        let mut offset = [0; 3];
+        for a in 0..3 {
+            if a == axis {
+                dims[a] = round8(n[a] + 2 * nr);
+                offset[a] = nr;
+            } else if periodic_sides {
+                dims[a] = n[a];
+            } else {
+                dims[a] = round8(n[a] + 2);
+                offset[a] = 1;
+            }
+        }
+        let mut grid = VoxelGrid::new(
+            dims,
+            h,
+            image.origin - DVec3::from_array(offset.map(|o| o as f64 * h)),
+        );
+        let len = grid.len();
+        grid.solid = (0..len)
+            .into_par_iter()
+            .map(|m| {
+                let c = coords(dims, m);
+                let mut inside = true;
+                let mut lateral_out = false;
+                let mut q = [0usize; 3];
+                for a in 0..3 {
+                    let x = c[a] as isize - offset[a] as isize;
+                    if x < 0 || x >= n[a] as isize {
+                        inside = false;
+                        if a != axis {
+                            lateral_out = true;
+                        }
+                    } else {
+                        q[a] = x as usize;
+                    }
+                }
+                if inside {
+                    image.solid[image.index(q[0], q[1], q[2])]
+                } else if lateral_out {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let geo = FaceGeometry::from_image(&grid);
+        let area = (n[0] * n[1] * n[2] / n[axis]) as f64 * h * h;
+        let porosity = image.porosity();
+        Ok(FlowSetup {
+            geo,
+            grid,
+            axis,
+            mode: Mode::Permeameter,
+            sample_planes: [nr, nr + n[axis]],
+            area_m2: area,
+            porosity,
+            reynolds_length: (0.0, "square root of the permeability"),
+        })
+    }
+
+    /// Sample length along the axis (m).
+    pub fn sample_length_m(&self) -> f64 {
+        (self.sample_planes[1] - self.sample_planes[0]) as f64 * self.geo.h
+    }
+
+    /// Fails with a clear message when no fluid path joins inlet and outlet.
+    pub fn check_connected(&self) -> Result<()> {
+        if self.geo.percolates(self.axis) {
+            Ok(())
+        } else {
+            Err(Error::Procedure(format!(
+                "no connected pore path along {} from inlet to outlet: the sample is \
+                 impermeable at this resolution ({} m cells); refine the grid",
+                ["x", "y", "z"][self.axis],
+                self.geo.h
+            )))
+        }
+    }
+
+    /// Solves steady Stokes flow driven by `drive`: the pressure drop across the
+    /// sample (Pa) in a permeameter, the body force (N/m³) in a periodic cell.
+    pub fn solve_stokes(
+        &self,
+        fluid: &Fluid,
+        drive: f64,
+        params: &StokesParams,
+        on_iteration: &mut dyn FnMut(&HistoryRow),
+    ) -> Result<(FlowField, SolveInfo, Measurement)> {
+        fluid.validate()?;
+        crate::error::require_positive(
+            match self.mode {
+                Mode::Periodic => "body_force_n_m3",
+                Mode::Permeameter => "pressure_drop_pa",
+            },
+            drive,
+        )?;
+        self.check_connected()?;
+        let n = self.geo.dims;
+        let h = self.geo.h;
+        let force: Vec<f64> = match self.mode {
+            Mode::Periodic => vec![drive; self.geo.len()],
+            // A unit pump jump (1 Pa) on the seam plane of the axis.
+            Mode::Permeameter => (0..self.geo.len())
+                .map(|m| {
+                    if coords(n, m)[self.axis] == 0 {
+                        1.0 / h
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        };
+        let (mut field, info) = stokes::solve(
+            &self.geo,
+            self.axis,
+            fluid.viscosity_pa_s,
+            &force,
+            params,
+            on_iteration,
+        )?;
+        let length = self.sample_length_m();
+        let (dp, body) = match self.mode {
+            Mode::Periodic => (drive * length, Some(drive)),
+            Mode::Permeameter => {
+                let [k0, k1] = self.sample_planes;
+                let at_face = |k: usize| {
+                    0.5 * (field.plane_pressure(&self.geo, self.axis, k - 1)
+                        + field.plane_pressure(&self.geo, self.axis, k))
+                };
+                let measured = at_face(k0) - at_face(k1);
+                if !(measured > 0.0) {
+                    return Err(Error::Procedure(format!(
+                        "the pump produced no pressure drop across the sample ({measured:e} Pa)"
+                    )));
+                }
+                let s = drive / measured;
+                for a in 0..3 {
+                    field.u[a].par_iter_mut().for_each(|u| *u *= s);
+                }
+                field.p.par_iter_mut().for_each(|p| *p *= s);
+                (drive, None)
+            }
+        };
+        // Q through the grid's cross-section, the same in every plane.
+        let box_area = (n[0] * n[1] * n[2] / n[self.axis]) as f64 * h * h;
+        let q = field.superficial_velocity(self.axis) * box_area / self.area_m2;
+        let mu = fluid.viscosity_pa_s;
+        let k = mu * q * length / dp;
+        let cond = k * fluid.density_kg_m3 * GRAVITY_M_S2 / mu;
+        let por = self.porosity;
+        let (ell, ell_name) = if self.reynolds_length.0 > 0.0 {
+            self.reynolds_length
+        } else {
+            (k.sqrt(), self.reynolds_length.1)
+        };
+        let m = Measurement {
+            mode: self.mode,
+            permeability_m2: k,
+            hydraulic_conductivity_m_s: cond,
+            hydraulic_conductivity_seepage_convention_m_s: cond / por,
+            darcy_velocity_m_s: q,
+            mean_pore_velocity_m_s: q / por,
+            pressure_drop_pa: dp,
+            body_force_n_m3: body.or(Some(dp / length)),
+            sample_length_m: length,
+            porosity: por,
+            void_ratio: por / (1.0 - por),
+            reynolds_number: fluid.density_kg_m3 * q * ell / mu,
+            reynolds_length_m: ell,
+            reynolds_length_scale: ell_name,
+            hydraulic_tortuosity: field
+                .hydraulic_tortuosity(self.axis, self.sample_planes[0]..self.sample_planes[1]),
+            max_speed_m_s: field.max_speed(),
+        };
+        Ok((field, info, m))
+    }
+}
+
+fn check_axis(axis: usize) -> Result<()> {
+    if axis > 2 {
+        Err(Error::invalid("axis", axis, "must be x, y or z"))
+    } else {
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue #3: the empty mould in permeameter mode is a circular tube; Hagen–
+    /// Poiseuille gives k = R²/8 on the open area π R². Within 3 % at 32 cells
+    /// across; streamlines are straight, so the hydraulic tortuosity is 1 (1e-6).
+    #[test]
+    fn empty_mould_is_a_hagen_poiseuille_tube() {
+        let h = 1e-4;
+        let r = 16.0 * h;
+        let setup = FlowSetup::mould(&[], &[], r, h, 8, Some([0.0, 32.0 * h])).unwrap();
+        let (_, info, m) = setup
+            .solve_stokes(
+                &Fluid::water_20c(),
+                40.0,
+                &StokesParams::default(),
+                &mut |_| {},
+            )
+            .unwrap();
+        assert!(info.converged);
+        let err = m.permeability_m2 / (r * r / 8.0) - 1.0;
+        eprintln!(
+            "tube 32 cells across: k/(R²/8) − 1 = {err:+.3e}, tortuosity − 1 = {:.1e}, {} iterations",
+            m.hydraulic_tortuosity - 1.0,
+            info.iterations
+        );
+        assert!(err.abs() < 0.03, "{err}");
+        assert!((m.hydraulic_tortuosity - 1.0).abs() < 1e-6);
+        assert!((m.pressure_drop_pa - 40.0).abs() < 1e-9);
+        assert_eq!(m.porosity, 1.0);
+    }
+
+    /// Issue #3: permeameter and periodic modes agree on the same sample interior.
+    /// A simple-cubic array (c = 0.2, unit cell 1 mm, 20 cells) as an image: one
+    /// periodic cell, and a column of 6 cells between reservoirs with periodic
+    /// sides. The permeameter includes the entrance and exit of the flow at the
+    /// sample faces, which the periodic cell has not; agreement within 2 %.
+    #[test]
+    fn permeameter_and_periodic_modes_agree() {
+        let l = 1e-3;
+        let n = 20;
+        let h = l / n as f64;
+        let a = l * (3.0 * 0.2 / (4.0 * std::f64::consts::PI)).cbrt();
+        let cell = |cells: usize| {
+            let mut g = VoxelGrid::new([n, n, n * cells], h, DVec3::ZERO);
+            let centres: Vec<DVec3> = (0..cells)
+                .map(|k| DVec3::new(0.5 * l, 0.5 * l, (k as f64 + 0.5) * l))
+                .collect();
+            g.rasterize_spheres(&centres, &vec![a; cells], [true, true, false], 4);
+            g
+        };
+        let fluid = Fluid::water_20c();
+        let p = StokesParams::default();
+        let periodic = FlowSetup::periodic_image(cell(1), 2).unwrap();
+        let (_, _, mp) = periodic.solve_stokes(&fluid, 1e3, &p, &mut |_| {}).unwrap();
+        let column = FlowSetup::image_permeameter(&cell(6), 2, 10, true).unwrap();
+        let (_, info, mc) = column.solve_stokes(&fluid, 40.0, &p, &mut |_| {}).unwrap();
+        assert!(info.converged);
+        let diff = mc.permeability_m2 / mp.permeability_m2 - 1.0;
+        eprintln!(
+            "SC c = 0.2: periodic k = {:.4e} m², permeameter k = {:.4e} m² ({diff:+.3e}); \
+             tortuosity {:.4} / {:.4}",
+            mp.permeability_m2,
+            mc.permeability_m2,
+            mp.hydraulic_tortuosity,
+            mc.hydraulic_tortuosity
+        );
+        assert!(diff.abs() < 0.02, "{diff}");
+    }
+}
