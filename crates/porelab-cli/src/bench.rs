@@ -17,6 +17,30 @@ pub enum BenchCommand {
     /// --particles spheres (r 0.6–1.0 mm) is poured and settled first (and saved with
     /// --save-bed). The last line printed is `particle_steps_per_s=<number>`.
     Dem(DemArgs),
+    /// Steady Stokes permeability of a periodic random sphere packing: time to a
+    /// converged permeability, iterations, cell updates per second, bytes per cell,
+    /// and the memory bandwidth of the multigrid sweeps against a STREAM triad.
+    ///
+    /// Equal spheres at --cells-per-diameter cells per diameter are placed by random
+    /// sequential addition (seed 11) in a periodic cube of --cells³ cells to the solid
+    /// fraction --solid-fraction; water, body force 1 N/m³ along z, exact sphere walls.
+    Flow(FlowArgs),
+}
+
+#[derive(clap::Args)]
+pub struct FlowArgs {
+    /// Cells along each edge of the periodic cube.
+    #[arg(long, default_value_t = 64)]
+    cells: usize,
+    /// Cells per sphere diameter.
+    #[arg(long, default_value_t = 16.0)]
+    cells_per_diameter: f64,
+    /// Solid fraction of the random packing (RSA jams near 0.38).
+    #[arg(long, default_value_t = 0.3)]
+    solid_fraction: f64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
 }
 
 #[derive(clap::Args)]
@@ -58,7 +82,119 @@ fn bench_solid() -> Solid {
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Dem(a) => dem(a),
+        BenchCommand::Flow(a) => flow(a),
     }
+}
+
+/// STREAM triad a = b + s c on 3 × 32 Mi doubles (768 MiB), best of 5: bytes/s.
+fn triad_bandwidth() -> f64 {
+    use rayon::prelude::*;
+    let n = 1 << 25;
+    let b = vec![1.0f64; n];
+    let c = vec![2.0f64; n];
+    let mut a = vec![0.0f64; n];
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        a.par_chunks_mut(1 << 16)
+            .zip(b.par_chunks(1 << 16).zip(c.par_chunks(1 << 16)))
+            .for_each(|(a, (b, c))| {
+                for i in 0..a.len() {
+                    a[i] = b[i] + 3.0 * c[i];
+                }
+            });
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    std::hint::black_box(&a);
+    24.0 * n as f64 / best
+}
+
+fn flow(a: FlowArgs) -> Result<()> {
+    use porelab::flow::multigrid::{Boundary, MgParams, Multigrid};
+    use porelab::flow::permeameter::FlowSetup;
+    use porelab::flow::stokes::StokesParams;
+    if a.cells < 8 || a.cells > 1024 {
+        return Err(anyhow!("--cells {}: must lie in 8 … 1024", a.cells));
+    }
+    if !(a.cells_per_diameter >= 2.0 && a.solid_fraction > 0.0 && a.solid_fraction < 0.38) {
+        return Err(anyhow!(
+            "--cells-per-diameter must be ≥ 2 and --solid-fraction in (0, 0.38)"
+        ));
+    }
+    let pool = crate::thread_pool(a.threads)?;
+    pool.install(|| -> Result<()> {
+        let h = 1e-5;
+        let edge = a.cells as f64 * h;
+        let d = a.cells_per_diameter * h;
+        let count = (a.solid_fraction * edge.powi(3) / (std::f64::consts::PI / 6.0 * d.powi(3))).round() as usize;
+        let mut rng = porelab::rng::Rng::new(11, 0);
+        let pos = lab::placement::place_periodic_cube(count, 0.5 * d, edge, &mut rng)?;
+        let radii = vec![0.5 * d; pos.len()];
+        let t = Instant::now();
+        let setup = FlowSetup::periodic_spheres(&pos, &radii, [edge; 3], h, 2)?;
+        let t_setup = t.elapsed().as_secs_f64();
+        let fluid = porelab::material::Fluid::water_20c();
+        let cells = setup.geo.len();
+        println!(
+            "periodic RSA packing: {} spheres, {}³ cells, {} cells/diameter, porosity {:.4}, {} threads",
+            pos.len(),
+            a.cells,
+            a.cells_per_diameter,
+            setup.porosity,
+            rayon::current_num_threads()
+        );
+        let t = Instant::now();
+        let (_, info, m) = setup.solve_stokes(&fluid, 1.0, &StokesParams::default(), &mut |_| {})?;
+        let secs = t.elapsed().as_secs_f64();
+        let last = info.history.last().map_or(0.0, |r| r.flux_m_s);
+        // First iteration from which the flux stays within 1e-4 of its final value.
+        let settled = info
+            .history
+            .iter()
+            .rposition(|r| ((r.flux_m_s - last) / last).abs() > 1e-4)
+            .map_or(0, |i| i + 1)
+            + 1;
+        let per_it = secs / info.iterations as f64;
+        println!(
+            "permeability {:.5e} m², converged {} after {} iterations (residual {:.1e}), tortuosity {:.4}",
+            m.permeability_m2, info.converged, info.iterations, info.residual, m.hydraulic_tortuosity
+        );
+        println!(
+            "setup_s={t_setup:.2} solve_s={secs:.2} time_per_iteration_s={per_it:.4} iterations_to_1e-4={settled} time_to_1e-4_s={:.2}",
+            settled as f64 * per_it
+        );
+        println!("cell_updates_per_s={:.3e}", cells as f64 / per_it);
+        let peak = crate::peak_memory_bytes().unwrap_or(0);
+        println!("peak_memory_bytes={peak} bytes_per_cell={:.0}", peak as f64 / cells as f64);
+        // The pressure solver alone: one Poisson V-cycle on this grid, against a triad.
+        let n = setup.geo.dims;
+        let mut mg = Multigrid::new(n, h, [Boundary::Periodic; 3]);
+        let mut rhs: Vec<f64> = (0..cells).map(|m| ((m * 7919) % 1000) as f64 - 499.5).collect();
+        let mean = rhs.iter().sum::<f64>() / cells as f64;
+        rhs.iter_mut().for_each(|x| *x -= mean);
+        let mut p = vec![0.0; cells];
+        let one = MgParams { rel_tolerance: 0.0, max_cycles: 1 };
+        mg.solve(&rhs, &mut p, &one);
+        let reps = 5;
+        let t = Instant::now();
+        for _ in 0..reps {
+            mg.solve(&rhs, &mut p, &one);
+        }
+        let cycle = t.elapsed().as_secs_f64() / reps as f64;
+        // Streamed per fine cell in one V-cycle (model): 4 smoothing sweeps reading
+        // p and f and writing p (24 B each), the residual (p, f, r: 24 B), restriction
+        // and prolongation (r; p read and written: 24 B), the solve's copies (32 B);
+        // the coarse levels add 1/7.
+        let bytes = (4.0 * 24.0 + 24.0 + 24.0 + 32.0) * 8.0 / 7.0 * cells as f64;
+        let triad = triad_bandwidth();
+        println!(
+            "poisson_v_cycle_s={cycle:.4} effective_bandwidth_gb_s={:.1} triad_gb_s={:.1} ({:.0} % of the triad)",
+            bytes / cycle / 1e9,
+            triad / 1e9,
+            100.0 * bytes / cycle / triad
+        );
+        Ok(())
+    })
 }
 
 fn dem(a: DemArgs) -> Result<()> {

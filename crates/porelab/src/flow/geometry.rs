@@ -298,14 +298,14 @@ mod tests {
     fn sphere_distances_are_exact_near_the_surface() {
         let c = DVec3::new(8.3, 7.9, 8.1);
         let d = face_distances_spheres([16; 3], 1.0, DVec3::ZERO, &[c], &[4.0], [false; 3], None);
-        for a in 0..3 {
-            for m in 0..4096 {
+        for (a, da) in d.iter().enumerate() {
+            for (m, &dm) in da.iter().enumerate() {
                 let x = face_centre(coords([16; 3], m), a, 1.0);
                 let exact = x.distance(c) - 4.0;
                 if exact < 2.0 {
-                    assert!((d[a][m] as f64 - exact).abs() < 1e-5);
+                    assert!((dm as f64 - exact).abs() < 1e-5);
                 } else {
-                    assert!(d[a][m] >= 2.0 - 1e-6);
+                    assert!(dm >= 2.0 - 1e-6);
                 }
             }
         }

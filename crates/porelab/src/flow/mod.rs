@@ -8,4 +8,5 @@ pub mod multigrid;
 pub mod navier_stokes;
 pub mod permeameter;
 pub mod solution;
+pub mod stencil;
 pub mod stokes;

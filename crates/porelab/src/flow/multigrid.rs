@@ -8,12 +8,12 @@
 //! right-hand side is projected to zero mean and the solution returned with
 //! zero mean. Coarse levels take the mean σ of their 8 children.
 //!
-//! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2, the post-sweeps
-//! in the reverse colour order), trilinear (¾, ¼) prolongation, and coarsening
+//! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2), trilinear (¾, ¼) prolongation, and coarsening
 //! while every dimension stays even and ≥ 8. Restriction averages the 8 children
 //! for [`Multigrid::solve`] (factor ≈ 0.11 per cycle); the preconditioner
 //! hierarchy ([`Multigrid::with_sigma`]) uses full weighting instead, the
-//! transpose of the prolongation over 8, which makes the cycle a symmetric
+//! transpose of the prolongation over 8, and post-sweeps in the reverse colour
+//! order, which makes the cycle a symmetric
 //! positive-definite operator (factor ≈ 0.25 on the Poisson problem). The
 //! convergence factor per cycle is independent of the grid size (tested), so the
 //! work to a given tolerance is O(N). The coarsest level is solved by conjugate
@@ -23,6 +23,7 @@
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
 //! the updates are independent, so the result does not depend on the thread count.
 
+use super::stencil::Stencil;
 use rayon::prelude::*;
 
 /// Boundary condition of one axis.
@@ -75,6 +76,26 @@ struct Level {
     r: Vec<f64>,
     /// σ per cell (1/m²); empty for the Poisson equation.
     sigma: Vec<f64>,
+    /// 1 / (6 + h² σ) per cell (empty without σ): the periodic smoother multiplies.
+    inv_diag: Vec<f64>,
+    stencil: Stencil,
+}
+
+impl Level {
+    #[inline(always)]
+    fn sigma(&self, m: usize) -> f64 {
+        if self.sigma.is_empty() {
+            0.0
+        } else {
+            self.sigma[m]
+        }
+    }
+}
+
+/// Number of real neighbours of cell m (mirror ghosts at closed walls point to m).
+#[inline(always)]
+fn real_neighbours(m: usize, nb: &[usize; 6]) -> f64 {
+    nb.iter().filter(|&&q| q != m).count() as f64
 }
 
 /// A multigrid hierarchy for one grid shape (scratch memory; reusable across solves).
@@ -84,6 +105,8 @@ pub struct Multigrid {
     bc: [Boundary; 3],
     /// Full-weighting restriction (symmetric cycle) instead of averaging.
     symmetric: bool,
+    /// Smoothing sweeps before and after each coarse correction.
+    sweeps: usize,
 }
 
 #[inline]
@@ -145,7 +168,9 @@ impl Multigrid {
                 p: vec![0.0; len],
                 f: vec![0.0; len],
                 r: vec![0.0; len],
+                inv_diag: sigma.iter().map(|s| 1.0 / (6.0 + h * h * s)).collect(),
                 sigma,
+                stencil: Stencil::new(n, bc),
             });
             if coarsen {
                 n = nc;
@@ -159,6 +184,7 @@ impl Multigrid {
             levels,
             bc,
             symmetric: true,
+            sweeps: 2,
         }
     }
 
@@ -202,7 +228,7 @@ impl Multigrid {
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual(&mut self.levels[0], self.bc) / norm_f;
+        let mut prev = residual(&mut self.levels[0]) / norm_f;
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
@@ -210,7 +236,7 @@ impl Multigrid {
         while !info.converged && info.cycles < params.max_cycles {
             self.v_cycle(0);
             info.cycles += 1;
-            let r = residual(&mut self.levels[0], self.bc) / norm_f;
+            let r = residual(&mut self.levels[0]) / norm_f;
             info.last_factor = r / prev;
             info.rel_residual = r;
             prev = r;
@@ -231,13 +257,13 @@ impl Multigrid {
     fn v_cycle(&mut self, l: usize) {
         let bc = self.bc;
         if l + 1 == self.levels.len() {
-            coarse_solve(&mut self.levels[l], bc);
+            coarse_solve(&mut self.levels[l]);
             return;
         }
-        for _ in 0..2 {
-            smooth(&mut self.levels[l], bc, [0, 1]);
+        for _ in 0..self.sweeps {
+            smooth(&mut self.levels[l], [0, 1]);
         }
-        residual(&mut self.levels[l], bc);
+        residual(&mut self.levels[l]);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
@@ -249,8 +275,11 @@ impl Multigrid {
         self.v_cycle(l + 1);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         prolong_add(&coarse[0], &mut fine[l], bc);
-        for _ in 0..2 {
-            smooth(&mut self.levels[l], bc, [1, 0]);
+        // The symmetric cycle sweeps the colours in reverse order after the
+        // coarse correction (the adjoint of the pre-smoother).
+        let post = if self.symmetric { [1, 0] } else { [0, 1] };
+        for _ in 0..self.sweeps {
+            smooth(&mut self.levels[l], post);
         }
     }
 }
@@ -258,17 +287,16 @@ impl Multigrid {
 /// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
 /// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
 /// in the range of A).
-fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
+fn coarse_solve(l: &mut Level) {
     let n = l.n;
     let len = l.p.len();
     let apply = |x: &[f64], out: &mut [f64]| {
         for k in 0..n[2] {
             for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let (s, c) = neighbours(|m| x[m], n, bc, i, j, k);
-                    let m = idx(n, i, j, k);
-                    out[m] = (c * x[m] - s) / l.h2 + l.sigma.get(m).map_or(0.0, |sg| sg * x[m]);
-                }
+                l.stencil.row(j, k, 0, 1, |_, m, nb| {
+                    let s: f64 = nb.iter().map(|&q| x[q]).sum();
+                    out[m] = (6.0 * x[m] - s) / l.h2 + l.sigma(m) * x[m];
+                });
             }
         }
     };
@@ -305,56 +333,22 @@ fn coarse_solve(l: &mut Level, bc: [Boundary; 3]) {
     l.p.copy_from_slice(&x);
 }
 
-/// Sum of the neighbours of (i, j, k), read through `p`, and their count (mirror
-/// ghosts at closed walls contribute the cell itself, which cancels in the stencil:
-/// they are left out).
-#[inline]
-fn neighbours(
-    p: impl Fn(usize) -> f64,
-    n: [usize; 3],
-    bc: [Boundary; 3],
-    i: usize,
-    j: usize,
-    k: usize,
-) -> (f64, f64) {
-    let mut s = 0.0;
-    let mut c = 0.0;
-    for (a, up) in [
-        (0, true),
-        (0, false),
-        (1, true),
-        (1, false),
-        (2, true),
-        (2, false),
-    ] {
-        let (ii, jj, kk) = match a {
-            0 => match step(i, n[0], up, bc[0]) {
-                Some(x) => (x, j, k),
-                None => continue,
-            },
-            1 => match step(j, n[1], up, bc[1]) {
-                Some(y) => (i, y, k),
-                None => continue,
-            },
-            _ => match step(k, n[2], up, bc[2]) {
-                Some(z) => (i, j, z),
-                None => continue,
-            },
-        };
-        s += p(idx(n, ii, jj, kk));
-        c += 1.0;
-    }
-    (s, c)
-}
-
 /// One red–black Gauss–Seidel sweep, colours in the given order.
-fn smooth(l: &mut Level, bc: [Boundary; 3], order: [usize; 2]) {
+fn smooth(l: &mut Level, order: [usize; 2]) {
     let n = l.n;
     for colour in order {
         // Cells of one colour depend only on the other colour, which nobody writes
         // during this colour's sweep.
         let p_ptr = SharedMut(l.p.as_mut_ptr());
-        let (f, sigma) = (&l.f, &l.sigma);
+        let (f, stencil, sigma, inv_diag) = (&l.f, &l.stencil, &l.sigma, &l.inv_diag);
+        let sig = |m: usize| if sigma.is_empty() { 0.0 } else { sigma[m] };
+        let inv = |m: usize| {
+            if inv_diag.is_empty() {
+                1.0 / 6.0
+            } else {
+                inv_diag[m]
+            }
+        };
         let h2 = l.h2;
         (0..n[2]).into_par_iter().for_each(|k| {
             let p_ptr = &p_ptr;
@@ -365,11 +359,25 @@ fn smooth(l: &mut Level, bc: [Boundary; 3], order: [usize; 2]) {
             let read = |m: usize| unsafe { *p_ptr.0.add(m) };
             for j in 0..n[1] {
                 let i0 = (j + k + colour) % 2;
-                for i in (i0..n[0]).step_by(2) {
-                    let (s, c) = neighbours(read, n, bc, i, j, k);
-                    let m = idx(n, i, j, k);
-                    let v = (s + h2 * f[m]) / (c + h2 * sigma.get(m).copied().unwrap_or(0.0));
-                    unsafe { *p_ptr.0.add(m) = v };
+                if stencil.periodic {
+                    stencil.row(j, k, i0, 2, |_, m, nb| {
+                        let s = read(nb[0])
+                            + read(nb[1])
+                            + read(nb[2])
+                            + read(nb[3])
+                            + read(nb[4])
+                            + read(nb[5]);
+                        let v = (s + h2 * f[m]) * inv(m);
+                        unsafe { *p_ptr.0.add(m) = v };
+                    });
+                } else {
+                    stencil.row(j, k, i0, 2, |_, m, nb| {
+                        // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
+                        let s: f64 = nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
+                        let c = real_neighbours(m, &nb);
+                        let v = (s + h2 * f[m]) / (c + h2 * sig(m));
+                        unsafe { *p_ptr.0.add(m) = v };
+                    });
                 }
             }
         });
@@ -381,28 +389,28 @@ unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
 /// r = f + ∇²p − σ p; returns ‖r‖₂.
-fn residual(l: &mut Level, bc: [Boundary; 3]) -> f64 {
+fn residual(l: &mut Level) -> f64 {
     let n = l.n;
     let plane = n[0] * n[1];
-    let (p, f, h2, sigma) = (&l.p, &l.f, l.h2, &l.sigma);
-    let sums: Vec<f64> = l
-        .r
-        .par_chunks_mut(plane)
-        .enumerate()
-        .map(|(k, r)| {
-            let mut s2 = 0.0;
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let (s, c) = neighbours(|m| p[m], n, bc, i, j, k);
-                    let m = idx(n, i, j, k);
-                    let v = f[m] + (s - c * p[m]) / h2 - sigma.get(m).map_or(0.0, |sg| sg * p[m]);
-                    r[i + n[0] * j] = v;
-                    s2 += v * v;
+    let (p, f, h2) = (&l.p, &l.f, l.h2);
+    let (stencil, sigma) = (&l.stencil, &l.sigma);
+    let sig = |m: usize| if sigma.is_empty() { 0.0 } else { sigma[m] };
+    let sums: Vec<f64> =
+        l.r.par_chunks_mut(plane)
+            .enumerate()
+            .map(|(k, r)| {
+                let mut s2 = 0.0;
+                for j in 0..n[1] {
+                    stencil.row(j, k, 0, 1, |i, m, nb| {
+                        let s: f64 = nb.iter().map(|&q| p[q]).sum();
+                        let v = f[m] + (s - 6.0 * p[m]) / h2 - sig(m) * p[m];
+                        r[i + n[0] * j] = v;
+                        s2 += v * v;
+                    });
                 }
-            }
-            s2
-        })
-        .collect();
+                s2
+            })
+            .collect();
     sums.iter().sum::<f64>().sqrt()
 }
 

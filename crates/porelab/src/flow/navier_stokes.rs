@@ -60,7 +60,7 @@ impl Default for TransientParams {
 fn advection(u: &[Vec<f64>; 3], n: [usize; 3], c: [usize; 3], m: usize, a: usize, h: f64) -> f64 {
     let ua = &u[a];
     let mut s = 0.0;
-    for b in 0..3 {
+    for (b, ub) in u.iter().enumerate() {
         let (lo, hi) = (down(n, c, b), up(n, c, b));
         if b == a {
             // Cell-centre values of u_a at c and c − e_a.
@@ -70,7 +70,6 @@ fn advection(u: &[Vec<f64>; 3], n: [usize; 3], c: [usize; 3], m: usize, a: usize
         } else {
             // Edge values at c − ½e_a ± ½e_b.
             let ca = down(n, c, a);
-            let ub = &u[b];
             let cb_up = coords(n, hi);
             let ub_hi = 0.5 * (ub[hi] + ub[down(n, cb_up, a)]);
             let ub_lo = 0.5 * (ub[m] + ub[ca]);

@@ -130,7 +130,7 @@ impl FlowSetup {
                     .fold(f64::NEG_INFINITY, f64::max),
             ],
         };
-        if !(z_hi > z_lo) {
+        if z_hi.is_nan() || z_lo.is_nan() || z_hi <= z_lo {
             return Err(Error::invalid(
                 "sample extent",
                 format!("{z_lo} … {z_hi} m"),
@@ -395,7 +395,7 @@ impl FlowSetup {
                         + field.plane_pressure(&self.geo, self.axis, k))
                 };
                 let measured = at_face(k0) - at_face(k1);
-                if !(measured > 0.0) {
+                if measured.is_nan() || measured <= 0.0 {
                     return Err(Error::Procedure(format!(
                         "the pump produced no pressure drop across the sample ({measured:e} Pa)"
                     )));

@@ -108,6 +108,70 @@ pub fn place_growing(
     ))
 }
 
+/// Random sequential addition of `count` equal spheres of radius `radius` (m) in
+/// the periodic cube of edge `edge` (m): each sphere takes the first of up to
+/// 2000 uniform trial positions that overlaps no earlier sphere (minimum image).
+/// RSA jams near a solid fraction of 0.38; fails beyond what fits.
+pub fn place_periodic_cube(
+    count: usize,
+    radius: f64,
+    edge: f64,
+    rng: &mut Rng,
+) -> Result<Vec<DVec3>> {
+    crate::error::require_positive("radius", radius)?;
+    crate::error::require_positive("edge", edge)?;
+    let cells = ((edge / (2.0 * radius)).floor() as usize).max(1);
+    let cell = edge / cells as f64;
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); cells * cells * cells];
+    let key = |x: f64| ((x / cell) as usize).min(cells - 1);
+    let mut pos: Vec<DVec3> = Vec::with_capacity(count);
+    let min2 = 4.0 * radius * radius;
+    for _ in 0..count {
+        let mut placed = false;
+        for _ in 0..ATTEMPTS {
+            let p = DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * edge;
+            let c = [key(p.x), key(p.y), key(p.z)];
+            let reach = if cells < 3 { 0..cells as isize } else { -1..2 };
+            let mut free = true;
+            'search: for dz in reach.clone() {
+                for dy in reach.clone() {
+                    for dx in reach.clone() {
+                        let w = |c: usize, d: isize| {
+                            if cells < 3 {
+                                d as usize
+                            } else {
+                                (c as isize + d).rem_euclid(cells as isize) as usize
+                            }
+                        };
+                        let g = w(c[0], dx) + cells * (w(c[1], dy) + cells * w(c[2], dz));
+                        for &o in &grid[g] {
+                            let mut d = p - pos[o as usize];
+                            d -= (d / edge).round() * edge;
+                            if d.length_squared() < min2 {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[c[0] + cells * (c[1] + cells * c[2])].push(pos.len() as u32);
+                pos.push(p);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(Error::Procedure(format!(
+                "random sequential addition jammed after {} of {count} spheres",
+                pos.len()
+            )));
+        }
+    }
+    Ok(pos)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,88 @@
+//! Neighbour tables of the 7-point stencil on a uniform grid, the inner loop of
+//! every flow kernel.
+//!
+//! Along each axis a cell's lower and upper neighbour coordinates are looked up
+//! in small tables: wrapped on a periodic axis, the cell itself on a closed one
+//! (the mirror ghost of a homogeneous Neumann wall: its contribution
+//! p_ghost − p = 0 drops out of the Laplacian). Kernels then read six neighbours
+//! per cell with no branches.
+
+use super::multigrid::Boundary;
+
+/// Neighbour tables of one grid shape.
+#[derive(Clone, Debug)]
+pub struct Stencil {
+    /// Cells along x, y, z.
+    pub n: [usize; 3],
+    lo: [Vec<usize>; 3],
+    hi: [Vec<usize>; 3],
+    /// Every axis periodic: every cell has six real neighbours.
+    pub periodic: bool,
+}
+
+impl Stencil {
+    /// Tables for an `n` grid with the given boundaries.
+    pub fn new(n: [usize; 3], bc: [Boundary; 3]) -> Self {
+        let table = |a: usize, up: bool| -> Vec<usize> {
+            (0..n[a])
+                .map(|i| match (up, bc[a]) {
+                    (true, _) if i + 1 < n[a] => i + 1,
+                    (true, Boundary::Periodic) => 0,
+                    (false, _) if i > 0 => i - 1,
+                    (false, Boundary::Periodic) => n[a] - 1,
+                    _ => i,
+                })
+                .collect()
+        };
+        Stencil {
+            n,
+            lo: std::array::from_fn(|a| table(a, false)),
+            hi: std::array::from_fn(|a| table(a, true)),
+            periodic: bc.iter().all(|&b| b == Boundary::Periodic),
+        }
+    }
+
+    /// A periodic grid.
+    pub fn periodic(n: [usize; 3]) -> Self {
+        Self::new(n, [Boundary::Periodic; 3])
+    }
+
+    /// Calls `f(i, j, m, nb)` for the cells of z-plane `k` in row `j` with
+    /// i = i0, i0 + step, …, where m is the cell index and nb the indices of its
+    /// neighbours [−x, +x, −y, +y, −z, +z].
+    #[inline(always)]
+    pub fn row(
+        &self,
+        j: usize,
+        k: usize,
+        i0: usize,
+        step: usize,
+        mut f: impl FnMut(usize, usize, [usize; 6]),
+    ) {
+        let n = self.n;
+        let plane = n[0] * n[1];
+        let base = k * plane + j * n[0];
+        let ym = k * plane + self.lo[1][j] * n[0];
+        let yp = k * plane + self.hi[1][j] * n[0];
+        let zm = self.lo[2][k] * plane + j * n[0];
+        let zp = self.hi[2][k] * plane + j * n[0];
+        let (lo0, hi0) = (&self.lo[0], &self.hi[0]);
+        let mut i = i0;
+        while i < n[0] {
+            f(
+                i,
+                base + i,
+                [base + lo0[i], base + hi0[i], ym + i, yp + i, zm + i, zp + i],
+            );
+            i += step;
+        }
+    }
+
+    /// Index of the lower neighbour of cell (i, j, k) along axis `a`.
+    #[inline(always)]
+    pub fn lower(&self, c: [usize; 3], a: usize) -> usize {
+        let mut q = c;
+        q[a] = self.lo[a][c[a]];
+        q[0] + self.n[0] * (q[1] + self.n[1] * q[2])
+    }
+}
