@@ -2,6 +2,7 @@
 
 mod bench;
 mod config;
+mod flow;
 mod pack;
 mod plot;
 
@@ -25,6 +26,9 @@ enum Command {
     /// Prepare a granular sample: layer-by-layer deposition (e_max) and vibratory densification (e_min).
     #[command(long_about = PACK_HELP)]
     Pack(pack::PackArgs),
+    /// Pore-scale flow: permeability, hydraulic conductivity and tortuosity of a packing or an image.
+    #[command(long_about = FLOW_HELP)]
+    Flow(flow::FlowArgs),
     /// Benchmarks that print throughput.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -56,10 +60,34 @@ void_ratio_profile.csv/.png, radial_porosity.csv/.png, psd.csv/.png, summary.jso
 Each file is written whole or not at all, as soon as its stage ends, so an interrupted
 run keeps every finished stage.";
 
+const FLOW_HELP: &str = "Simulate the flow of water through every pore of a sample.
+
+Input: a sphere packing (--packing, CSV x,y,z,radius in m, as written by `porelab pack`)
+or a segmented image (--image: raw 8-bit with --dims X,Y,Z, or a multi-page TIFF; 0 = pore,
+anything else = solid; --voxel-size in m).
+
+Permeameter mode (default): the sample between two fluid reservoirs along the flow axis,
+in its cylindrical mould (packings; diameter from --mould-diameter, the pack summary.json
+beside the packing, or the outermost sphere) or in a sealed sleeve (images), with a pressure
+drop --pressure-drop-pa (40 Pa) across the sample. Periodic mode (--periodic): one period of
+a periodic medium (packings need --box), driven by a body force equivalent to a mean
+pressure gradient.
+
+Resolution: --cells-per-diameter cells per smallest sphere diameter (default 8) or
+--voxel-size. The grid size, memory and time are estimated and printed first; a grid that
+would not fit in memory is refused. Solver: steady Stokes by MINRES (default) or the
+transient Navier–Stokes equations with inertia (--solver navier-stokes).
+
+Writes under --out: summary.json (permeability_m2, hydraulic_conductivity_m_s, the SIMSOLS
+convention, velocities, Reynolds number, hydraulic tortuosity, grid, convergence, time,
+memory), flow.vti (solid fraction, pressure, cell-centred velocity for ParaView),
+convergence.csv/.png. summary.json is written last: a folder without it holds no result.";
+
 fn main() {
     let cli = Cli::parse();
     let result: Result<()> = match cli.command {
         Command::Pack(args) => pack::run(args),
+        Command::Flow(args) => flow::run(args),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Config => {
             print!("{}", config::QUICK_TOML);

@@ -6,9 +6,14 @@
 //! * **Permeameter**: the sample between two fluid reservoirs along the flow
 //!   axis, inside its cylindrical mould (no-slip, exact wall distances) or, for
 //!   an image, a sealed one-voxel sleeve. The reservoirs are joined through the
-//!   periodic seam of the grid, where a *pump plane* — a force Δp_pump / h on one
-//!   plane of faces — imposes a pressure jump. The pressure drop across the
-//!   sample, Δp = p̄(inlet face) − p̄(outlet face) (plane means over the open
+//!   periodic seam of the grid, across which the pressure jumps by J: the
+//!   pump. A uniform force density f = J / L_grid on every fluid face is
+//!   exactly the same discrete problem (P = p − f x is the physical pressure;
+//!   its jump collects at the seam), and it keeps the computed p periodic and
+//!   small, which MINRES resolves in fewer iterations than a jump on one plane
+//!   of faces (a circular tube: 20 against 61; the quick packing: 350 against
+//!   385) or a force in the sample only (48 and 412). The pressure drop across the
+//!   sample, Δp = P̄(inlet face) − P̄(outlet face) (plane means over the open
 //!   cells), is measured, and since Stokes flow is linear the solution is scaled
 //!   so that Δp equals the requested drop exactly. k = μ q L / Δp with q = Q / A,
 //!   Q the volumetric flow, A the open cross-section (π R² in the mould) and L
@@ -20,6 +25,7 @@
 //! K_s = K / n.
 
 use super::geometry::{coords, face_distances_spheres, Cylinder, FaceGeometry};
+use super::navier_stokes::{self, TransientParams};
 use super::solution::{FlowField, HistoryRow, SolveInfo};
 use super::stokes::{self, StokesParams};
 use crate::error::{Error, Result};
@@ -137,12 +143,8 @@ impl FlowSetup {
                 "the top must lie above the bottom",
             ));
         }
-        let round8 = |n: usize| n.div_ceil(8) * 8;
-        let nxy = round8((2.0 * mould_radius_m / h).ceil() as usize + 2);
-        let ns = ((z_hi - z_lo) / h).ceil().max(1.0) as usize;
-        let nr = reservoir_cells.max(2);
-        let nz = round8(ns + 2 * nr);
-        let dims = [nxy, nxy, nz];
+        let (dims, ns, nr) = mould_layout(z_hi - z_lo, mould_radius_m, h, reservoir_cells)?;
+        let nxy = dims[0];
         let half = 0.5 * nxy as f64 * h;
         let origin = DVec3::new(-half, -half, z_lo - nr as f64 * h);
         let mould = Cylinder {
@@ -262,21 +264,8 @@ impl FlowSetup {
         check_axis(axis)?;
         let n = image.dims;
         let h = image.voxel_size;
-        let round8 = |n: usize| n.div_ceil(8) * 8;
         let nr = reservoir_cells.max(2);
-        let mut dims = [0; 3];
-        let mut offset = [0; 3];
-        for a in 0..3 {
-            if a == axis {
-                dims[a] = round8(n[a] + 2 * nr);
-                offset[a] = nr;
-            } else if periodic_sides {
-                dims[a] = n[a];
-            } else {
-                dims[a] = round8(n[a] + 2);
-                offset[a] = 1;
-            }
-        }
+        let (dims, offset) = image_layout(n, axis, nr, periodic_sides);
         let mut grid = VoxelGrid::new(
             dims,
             h,
@@ -344,6 +333,63 @@ impl FlowSetup {
         }
     }
 
+    /// F of [`Self::physical_pressure`] at the centre of cell plane `k` (m): its
+    /// distance along the axis from the grid's lower face.
+    fn forced_length(&self, k: usize) -> f64 {
+        (k as f64 + 0.5) * self.geo.h
+    }
+
+    /// Mean physical pressure P = p − f F on the face before cell plane `k` (Pa).
+    fn face_pressure(&self, field: &FlowField, f: f64, k: usize) -> f64 {
+        let at =
+            |k: usize| field.plane_pressure(&self.geo, self.axis, k) - f * self.forced_length(k);
+        0.5 * (at(k - 1) + at(k))
+    }
+
+    /// Mean physical pressure on the sample's inlet face minus that on its outlet
+    /// face (Pa), for a field driven by [`Self::force`] `f` (N/m³).
+    fn sample_pressure_drop(&self, field: &FlowField, f: f64) -> Result<f64> {
+        let [k0, k1] = self.sample_planes;
+        let dp = self.face_pressure(field, f, k0) - self.face_pressure(field, f, k1);
+        if dp.is_nan() || dp <= 0.0 {
+            return Err(Error::Procedure(format!(
+                "the drive produced no pressure drop across the sample ({dp:e} Pa)"
+            )));
+        }
+        Ok(dp)
+    }
+
+    /// The drive of a solve: the force density `f` (N/m³) on every fluid face of
+    /// the flow axis.
+    fn force(&self, f: f64) -> Vec<f64> {
+        vec![f; self.geo.len()]
+    }
+
+    /// Turns the periodic pressure of a permeameter solve (force density `f`)
+    /// into the physical pressure P = p − f x_axis, zero on average over the
+    /// outlet face.
+    fn physical_pressure(&self, field: &mut FlowField, f: f64) {
+        let n = self.geo.dims;
+        let outlet = self.face_pressure(field, f, self.sample_planes[1]);
+        let axis = self.axis;
+        let forced: Vec<f64> = (0..n[axis]).map(|k| self.forced_length(k)).collect();
+        field.p.par_iter_mut().enumerate().for_each(|(m, p)| {
+            *p -= f * forced[coords(n, m)[axis]] + outlet;
+        });
+    }
+
+    fn check_inputs(&self, fluid: &Fluid, drive: f64) -> Result<()> {
+        fluid.validate()?;
+        crate::error::require_positive(
+            match self.mode {
+                Mode::Periodic => "body_force_n_m3",
+                Mode::Permeameter => "pressure_drop_pa",
+            },
+            drive,
+        )?;
+        self.check_connected()
+    }
+
     /// Solves steady Stokes flow driven by `drive`: the pressure drop across the
     /// sample (Pa) in a permeameter, the body force (N/m³) in a periodic cell.
     pub fn solve_stokes(
@@ -353,60 +399,84 @@ impl FlowSetup {
         params: &StokesParams,
         on_iteration: &mut dyn FnMut(&HistoryRow),
     ) -> Result<(FlowField, SolveInfo, Measurement)> {
-        fluid.validate()?;
-        crate::error::require_positive(
-            match self.mode {
-                Mode::Periodic => "body_force_n_m3",
-                Mode::Permeameter => "pressure_drop_pa",
-            },
-            drive,
-        )?;
-        self.check_connected()?;
-        let n = self.geo.dims;
-        let h = self.geo.h;
-        let force: Vec<f64> = match self.mode {
-            Mode::Periodic => vec![drive; self.geo.len()],
-            // A unit pump jump (1 Pa) on the seam plane of the axis.
-            Mode::Permeameter => (0..self.geo.len())
-                .map(|m| {
-                    if coords(n, m)[self.axis] == 0 {
-                        1.0 / h
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
+        self.check_inputs(fluid, drive)?;
+        // A permeameter starts from the gradient Δp / L everywhere.
+        let f = match self.mode {
+            Mode::Periodic => drive,
+            Mode::Permeameter => drive / self.sample_length_m(),
         };
-        let (mut field, info) = stokes::solve(
+        let mu = fluid.viscosity_pa_s;
+        let force = self.force(f);
+        let (mut field, info) =
+            stokes::solve(&self.geo, self.axis, mu, &force, params, on_iteration)?;
+        if self.mode == Mode::Permeameter {
+            // Stokes flow is linear in the drive: scale to the requested drop.
+            let s = drive / self.sample_pressure_drop(&field, f)?;
+            for a in 0..3 {
+                field.u[a].par_iter_mut().for_each(|u| *u *= s);
+            }
+            field.p.par_iter_mut().for_each(|p| *p *= s);
+            self.physical_pressure(&mut field, f * s);
+        }
+        let m = self.measure(&field, fluid, drive)?;
+        Ok((field, info, m))
+    }
+
+    /// Marches the transient Navier–Stokes equations (inertia kept) to steady
+    /// state. In a permeameter the drive is set from a Stokes solve so that the
+    /// drop across the sample is `drive` at Re → 0; the drop reported is the
+    /// one measured on the Navier–Stokes field.
+    pub fn solve_navier_stokes(
+        &self,
+        fluid: &Fluid,
+        drive: f64,
+        params: &TransientParams,
+        on_check: &mut dyn FnMut(&HistoryRow),
+    ) -> Result<(FlowField, SolveInfo, Measurement)> {
+        self.check_inputs(fluid, drive)?;
+        let f = match self.mode {
+            Mode::Periodic => drive,
+            Mode::Permeameter => {
+                let f1 = drive / self.sample_length_m();
+                let (unit, _) = stokes::solve(
+                    &self.geo,
+                    self.axis,
+                    fluid.viscosity_pa_s,
+                    &self.force(f1),
+                    &StokesParams::default(),
+                    &mut |_| {},
+                )?;
+                f1 * drive / self.sample_pressure_drop(&unit, f1)?
+            }
+        };
+        let (mut field, info) = navier_stokes::solve(
             &self.geo,
             self.axis,
-            fluid.viscosity_pa_s,
-            &force,
+            fluid,
+            &self.force(f),
             params,
-            on_iteration,
+            on_check,
         )?;
+        let dp = match self.mode {
+            Mode::Periodic => drive,
+            Mode::Permeameter => {
+                let dp = self.sample_pressure_drop(&field, f)?;
+                self.physical_pressure(&mut field, f);
+                dp
+            }
+        };
+        let m = self.measure(&field, fluid, dp)?;
+        Ok((field, info, m))
+    }
+
+    /// The measurements on a solved field; `drive` is the body force (periodic)
+    /// or the pressure drop across the sample (permeameter).
+    fn measure(&self, field: &FlowField, fluid: &Fluid, drive: f64) -> Result<Measurement> {
+        let (n, h) = (self.geo.dims, self.geo.h);
         let length = self.sample_length_m();
         let (dp, body) = match self.mode {
             Mode::Periodic => (drive * length, Some(drive)),
-            Mode::Permeameter => {
-                let [k0, k1] = self.sample_planes;
-                let at_face = |k: usize| {
-                    0.5 * (field.plane_pressure(&self.geo, self.axis, k - 1)
-                        + field.plane_pressure(&self.geo, self.axis, k))
-                };
-                let measured = at_face(k0) - at_face(k1);
-                if measured.is_nan() || measured <= 0.0 {
-                    return Err(Error::Procedure(format!(
-                        "the pump produced no pressure drop across the sample ({measured:e} Pa)"
-                    )));
-                }
-                let s = drive / measured;
-                for a in 0..3 {
-                    field.u[a].par_iter_mut().for_each(|u| *u *= s);
-                }
-                field.p.par_iter_mut().for_each(|p| *p *= s);
-                (drive, None)
-            }
+            Mode::Permeameter => (drive, None),
         };
         // Q through the grid's cross-section, the same in every plane.
         let box_area = (n[0] * n[1] * n[2] / n[self.axis]) as f64 * h * h;
@@ -420,7 +490,7 @@ impl FlowSetup {
         } else {
             (k.sqrt(), self.reynolds_length.1)
         };
-        let m = Measurement {
+        Ok(Measurement {
             mode: self.mode,
             permeability_m2: k,
             hydraulic_conductivity_m_s: cond,
@@ -438,9 +508,64 @@ impl FlowSetup {
             hydraulic_tortuosity: field
                 .hydraulic_tortuosity(self.axis, self.sample_planes[0]..self.sample_planes[1]),
             max_speed_m_s: field.max_speed(),
-        };
-        Ok((field, info, m))
+        })
     }
+}
+
+/// Bytes per cell of a steady Stokes solve (MINRES vectors, three preconditioner
+/// hierarchies, geometry, output field; measured peak RSS / cells on the
+/// benchmark: 462–474).
+pub const STOKES_BYTES_PER_CELL: f64 = 480.0;
+
+/// Grid of a mould permeameter: dims (each a multiple of 8, for multigrid),
+/// sample cells along z and reservoir cells below it.
+pub fn mould_layout(
+    sample_height_m: f64,
+    mould_radius_m: f64,
+    h: f64,
+    reservoir_cells: usize,
+) -> Result<([usize; 3], usize, usize)> {
+    let round8 = |n: usize| n.div_ceil(8) * 8;
+    let across = (2.0 * mould_radius_m / h).ceil() + 2.0;
+    let along = (sample_height_m / h).ceil().max(1.0);
+    if across * across * (along + 2.0 * reservoir_cells as f64) > 1e12 {
+        return Err(Error::invalid(
+            "resolution",
+            format!("{h:e} m cells"),
+            &format!(
+                "a {:.0} × {:.0} × {:.0} cell grid is far beyond any memory; use coarser cells",
+                across, across, along
+            ),
+        ));
+    }
+    let ns = along as usize;
+    let nr = reservoir_cells.max(2);
+    let nxy = round8(across as usize);
+    Ok(([nxy, nxy, round8(ns + 2 * nr)], ns, nr))
+}
+
+/// Grid of an image permeameter: dims and the image's offset in it.
+pub fn image_layout(
+    n: [usize; 3],
+    axis: usize,
+    reservoir_cells: usize,
+    periodic_sides: bool,
+) -> ([usize; 3], [usize; 3]) {
+    let round8 = |n: usize| n.div_ceil(8) * 8;
+    let mut dims = [0; 3];
+    let mut offset = [0; 3];
+    for a in 0..3 {
+        if a == axis {
+            dims[a] = round8(n[a] + 2 * reservoir_cells);
+            offset[a] = reservoir_cells;
+        } else if periodic_sides {
+            dims[a] = n[a];
+        } else {
+            dims[a] = round8(n[a] + 2);
+            offset[a] = 1;
+        }
+    }
+    (dims, offset)
 }
 
 fn check_axis(axis: usize) -> Result<()> {

@@ -2,6 +2,7 @@
 //! half-written file behind.
 
 pub mod packing;
+pub mod tiff;
 pub mod vtk;
 
 use crate::error::{Error, Result};

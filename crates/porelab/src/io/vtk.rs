@@ -1,7 +1,11 @@
-//! VTK XML PolyData (`.vtp`) for sphere packings: points with per-point arrays,
-//! one vertex cell per point, ASCII so that any VTK reader and a text editor
-//! can open it. In ParaView: Glyph filter, glyph type Sphere, scale array
-//! `radius`, scale factor 2 (the default sphere glyph has radius 0.5).
+//! VTK XML files for ParaView.
+//!
+//! * PolyData (`.vtp`) for sphere packings: points with per-point arrays, one
+//!   vertex cell per point, ASCII so that any VTK reader and a text editor can
+//!   open it. In ParaView: Glyph filter, glyph type Sphere, scale array
+//!   `radius`, scale factor 2 (the default sphere glyph has radius 0.5).
+//! * ImageData (`.vti`) for voxel fields: per-cell arrays in appended raw
+//!   binary (little-endian, UInt64 block headers), compact for 10⁷ cells.
 
 use std::fmt::Write;
 
@@ -74,4 +78,65 @@ pub fn polydata_points(points: &[glam::DVec3], arrays: &[PointArray]) -> String 
     }
     s.push_str("</DataArray>\n</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n");
     s
+}
+
+/// A per-cell array of an image: `components` Float32 values per cell.
+pub struct CellArray<'a> {
+    /// Array name.
+    pub name: &'a str,
+    /// Values per cell (1 or 3).
+    pub components: usize,
+    /// Cell values, x fastest, components interleaved.
+    pub values: &'a [f32],
+}
+
+/// The bytes of a `.vti` file: `dims` cells of edge `spacing` (m) from `origin`,
+/// with cell arrays (the first scalar and the first vector become ParaView's
+/// defaults).
+pub fn image_data_cells(
+    dims: [usize; 3],
+    spacing: f64,
+    origin: [f64; 3],
+    arrays: &[CellArray],
+) -> Vec<u8> {
+    let ext = format!("0 {} 0 {} 0 {}", dims[0], dims[1], dims[2]);
+    let mut head = String::new();
+    head.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n");
+    writeln!(
+        head,
+        "<ImageData WholeExtent=\"{ext}\" Origin=\"{:e} {:e} {:e}\" Spacing=\"{spacing:e} {spacing:e} {spacing:e}\">\n<Piece Extent=\"{ext}\">",
+        origin[0], origin[1], origin[2]
+    )
+    .unwrap();
+    let scalar = arrays.iter().find(|a| a.components == 1).map(|a| a.name);
+    let vector = arrays.iter().find(|a| a.components == 3).map(|a| a.name);
+    head.push_str("<CellData");
+    if let Some(n) = scalar {
+        write!(head, " Scalars=\"{n}\"").unwrap();
+    }
+    if let Some(n) = vector {
+        write!(head, " Vectors=\"{n}\"").unwrap();
+    }
+    head.push_str(">\n");
+    let mut offset = 0usize;
+    for a in arrays {
+        writeln!(
+            head,
+            "<DataArray type=\"Float32\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"appended\" offset=\"{offset}\"/>",
+            a.name, a.components
+        )
+        .unwrap();
+        offset += 8 + 4 * a.values.len();
+    }
+    head.push_str("</CellData>\n</Piece>\n</ImageData>\n<AppendedData encoding=\"raw\">\n_");
+    let mut out = head.into_bytes();
+    out.reserve(offset + 64);
+    for a in arrays {
+        out.extend_from_slice(&((4 * a.values.len()) as u64).to_le_bytes());
+        for v in a.values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out.extend_from_slice(b"\n</AppendedData>\n</VTKFile>\n");
+    out
 }
