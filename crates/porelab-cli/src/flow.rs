@@ -45,7 +45,7 @@ pub struct FlowArgs {
     #[arg(long)]
     image: Option<PathBuf>,
     /// Dimensions of a raw image: X,Y,Z voxels.
-    #[arg(long, value_delimiter = ',', num_args = 3)]
+    #[arg(long, value_delimiter = ',', value_name = "X,Y,Z")]
     dims: Option<Vec<usize>>,
     /// Voxel edge (m): required for images; for packings it overrides
     /// --cells-per-diameter.
@@ -59,7 +59,7 @@ pub struct FlowArgs {
     #[arg(long)]
     periodic: bool,
     /// Periodic box of a packing: X,Y,Z edges (m), lower corner at the origin.
-    #[arg(long = "box", value_delimiter = ',', num_args = 3)]
+    #[arg(long = "box", value_delimiter = ',', value_name = "X,Y,Z")]
     box_m: Option<Vec<f64>>,
     /// Flow axis (packings in a mould: z, the mould axis).
     #[arg(long, value_enum, default_value = "z")]
@@ -359,6 +359,18 @@ fn setup(args: &FlowArgs) -> Result<(FlowSetup, InputInfo)> {
 }
 
 pub fn run(args: FlowArgs) -> Result<()> {
+    if args.dims.as_ref().is_some_and(|d| d.len() != 3) {
+        return Err(anyhow!(
+            "--dims {:?}: give three voxel counts, X,Y,Z",
+            args.dims.unwrap()
+        ));
+    }
+    if args.box_m.as_ref().is_some_and(|d| d.len() != 3) {
+        return Err(anyhow!(
+            "--box {:?}: give three edges in m, X,Y,Z",
+            args.box_m.unwrap()
+        ));
+    }
     positive("--viscosity-pa-s", args.viscosity_pa_s)?;
     positive("--density-kg-m3", args.density_kg_m3)?;
     positive("--pressure-drop-pa", args.pressure_drop_pa)?;
