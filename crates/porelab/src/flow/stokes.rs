@@ -472,3 +472,43 @@ mod sphere_array_tests {
         assert!(e32.abs() / e48.abs() > 1.5, "{e32} → {e48}");
     }
 }
+
+#[cfg(test)]
+mod determinism_tests {
+    use super::*;
+    use crate::flow::geometry::face_distances_spheres;
+    use glam::DVec3;
+
+    /// The solve is bit-identical on 1 and 2 threads (every reduction runs over
+    /// fixed chunks in a fixed order).
+    #[test]
+    fn stokes_solve_is_identical_for_any_thread_count() {
+        let n = 24;
+        let h = 1e-3 / n as f64;
+        let centres = [DVec3::new(3e-4, 4e-4, 5e-4), DVec3::new(7e-4, 6.5e-4, 2e-4)];
+        let d = face_distances_spheres(
+            [n; 3],
+            h,
+            DVec3::ZERO,
+            &centres,
+            &[2.2e-4, 1.8e-4],
+            [true; 3],
+            None,
+        );
+        let geo = FaceGeometry::from_distances([n; 3], h, &d);
+        let f = vec![1.0; geo.len()];
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    solve(&geo, 0, 1e-3, &f, &StokesParams::default(), &mut |_| {}).unwrap()
+                })
+        };
+        let (a, ia) = run(1);
+        let (b, ib) = run(2);
+        assert_eq!(ia.iterations, ib.iterations);
+        assert_eq!(a, b);
+    }
+}
