@@ -20,6 +20,7 @@
 //! Units are SI everywhere inside the library. Results are deterministic:
 //! the same input and seed give bit-identical output for any thread count.
 
+pub mod clay;
 pub mod dem;
 pub mod error;
 pub mod flow;

@@ -1,0 +1,4 @@
+//! Clay (issue #4, in progress): the diffuse double layer between
+//! montmorillonite platelets.
+
+pub mod ddl;
