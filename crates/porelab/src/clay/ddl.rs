@@ -34,7 +34,7 @@ pub const BOLTZMANN_J_K: f64 = 1.380_649e-23;
 /// Avogadro constant (1/mol).
 pub const AVOGADRO_PER_MOL: f64 = 6.022_140_76e23;
 /// Vacuum permittivity (F/m).
-pub const VACUUM_PERMITTIVITY_F_M: f64 = 8.854_187_8128e-12;
+pub const VACUUM_PERMITTIVITY_F_M: f64 = 8.854_187_812_8e-12;
 /// Density of water for void ratios (kg/m³; G_s is referred to it).
 pub const WATER_DENSITY_KG_M3: f64 = 1000.0;
 
@@ -303,8 +303,9 @@ mod tests {
     /// p ≈ 64 n k T γ² e^{−κh}, h = 2d, γ = tanh(y_s∞/4): the relative difference
     /// falls as the gap grows and is below 1 % at κh > 9, and constant charge and
     /// constant potential (at the isolated plate's Grahame potential) agree there
-    /// (1e-6: this plate is so highly charged that its potential barely moves); at close approach constant charge is the stiffer (larger spacing at
-    /// the same pressure).
+    /// (1e-6: this plate is so highly charged that its potential barely moves);
+    /// at close approach constant charge is the stiffer (larger spacing at the
+    /// same pressure).
     #[test]
     fn weak_overlap_limit_and_boundary_conditions() {
         let f = Electrolyte::nacl(1e-3);
