@@ -1,6 +1,7 @@
 //! `porelab` — the command-line virtual soil laboratory.
 
 mod bench;
+mod clay;
 mod config;
 mod flow;
 mod pack;
@@ -29,6 +30,9 @@ enum Command {
     /// Pore-scale flow: permeability, hydraulic conductivity and tortuosity of a packing or an image.
     #[command(long_about = FLOW_HELP)]
     Flow(flow::FlowArgs),
+    /// Clay: the double-layer calculator.
+    #[command(subcommand)]
+    Clay(clay::ClayCommand),
     /// Benchmarks that print throughput.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -88,6 +92,7 @@ fn main() {
     let result: Result<()> = match cli.command {
         Command::Pack(args) => pack::run(args),
         Command::Flow(args) => flow::run(args),
+        Command::Clay(cmd) => clay::run(cmd),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Config => {
             print!("{}", config::QUICK_TOML);

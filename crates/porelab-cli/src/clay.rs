@@ -1,0 +1,187 @@
+//! `porelab clay`: the double-layer calculator (and, later, the platelet oedometer).
+
+use anyhow::{anyhow, Result};
+use porelab::clay::ddl::{self, Electrolyte, Surface};
+use std::path::PathBuf;
+
+#[derive(clap::Subcommand)]
+pub enum ClayCommand {
+    /// Double-layer swelling pressure of parallel platelets (Gouy–Chapman, Bolt 1956).
+    ///
+    /// For each pressure: the midplane potential, the half-spacing between the
+    /// platelets and the void ratio e = G_s ρ_w S d, from the exact plate–plate
+    /// solution of the Poisson–Boltzmann equation (not the weak- or strong-overlap
+    /// approximations). Constant surface charge by default; --boundary potential
+    /// keeps the surface potential fixed instead (from --surface-potential-mv, or
+    /// the isolated plate's potential for --surface-charge).
+    Ddl(DdlArgs),
+}
+
+/// Which surface condition holds while the platelets approach.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum Boundary {
+    /// Constant surface charge.
+    Charge,
+    /// Constant surface potential.
+    Potential,
+}
+
+#[derive(clap::Args)]
+pub struct DdlArgs {
+    /// Salt concentration of the pore fluid (mol/L).
+    #[arg(long)]
+    salt_molar: f64,
+    /// Cation valence of the symmetric salt (1: NaCl, 2: CaSO₄-like z:z).
+    #[arg(long, default_value_t = 1)]
+    valence: u32,
+    /// Surface charge density (C/m²); montmorillonite about 0.11–0.12.
+    #[arg(
+        long,
+        conflicts_with = "surface_potential_mv",
+        required_unless_present = "surface_potential_mv"
+    )]
+    surface_charge: Option<f64>,
+    /// Surface potential (mV, magnitude) of an isolated platelet.
+    #[arg(long)]
+    surface_potential_mv: Option<f64>,
+    /// Surface condition during the approach.
+    #[arg(long, value_enum, default_value = "charge")]
+    boundary: Boundary,
+    /// Specific surface (m²/g); montmorillonite about 800.
+    #[arg(long, default_value_t = 800.0)]
+    specific_surface: f64,
+    /// Pressures (kPa), comma separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "10,20,50,100,200,500,1000,2000"
+    )]
+    pressures_kpa: Vec<f64>,
+    /// Temperature (K).
+    #[arg(long, default_value_t = 298.15)]
+    temperature_k: f64,
+    /// Relative permittivity of the pore fluid.
+    #[arg(long, default_value_t = 78.5)]
+    dielectric: f64,
+    /// Specific gravity of the solid.
+    #[arg(long, default_value_t = 2.7)]
+    specific_gravity: f64,
+    /// Write the result as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+pub fn run(cmd: ClayCommand) -> Result<()> {
+    match cmd {
+        ClayCommand::Ddl(a) => run_ddl(a),
+    }
+}
+
+fn run_ddl(a: DdlArgs) -> Result<()> {
+    let fluid = Electrolyte {
+        molar: a.salt_molar,
+        valence: a.valence,
+        temperature_k: a.temperature_k,
+        dielectric: a.dielectric,
+    };
+    fluid.validate()?;
+    for (name, v) in [
+        ("--specific-surface", a.specific_surface),
+        ("--specific-gravity", a.specific_gravity),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(anyhow!("{name} {v}: must be a positive number"));
+        }
+    }
+    if a.pressures_kpa.is_empty() {
+        return Err(anyhow!("--pressures-kpa: give at least one pressure"));
+    }
+    // The surface: a charge, or a potential; the other follows from Grahame's
+    // isolated-plate relation s = 2 sinh(y_s / 2).
+    let kt_over_ze = fluid.kt() / (fluid.valence as f64 * ddl::ELEMENTARY_CHARGE_C);
+    let (charge, potential_v) = match (a.surface_charge, a.surface_potential_mv) {
+        (Some(s), _) => {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(anyhow!(
+                    "--surface-charge {s}: must be a positive charge density magnitude (C/m²)"
+                ));
+            }
+            (s, fluid.isolated_surface_potential(s) * kt_over_ze)
+        }
+        (None, Some(mv)) => {
+            if !(mv.is_finite() && mv > 0.0) {
+                return Err(anyhow!(
+                    "--surface-potential-mv {mv}: must be a positive potential magnitude (mV)"
+                ));
+            }
+            let y = fluid.reduced_potential(mv * 1e-3);
+            let s = 2.0 * (0.5 * y).sinh();
+            (s / fluid.reduced_charge(1.0), mv * 1e-3)
+        }
+        (None, None) => unreachable!("clap requires one of them"),
+    };
+    let surface = match a.boundary {
+        Boundary::Charge => Surface::ConstantCharge {
+            charge_c_m2: charge,
+        },
+        Boundary::Potential => Surface::ConstantPotential { potential_v },
+    };
+    let s_m2_kg = a.specific_surface * 1e3;
+    let mut points = Vec::new();
+    println!(
+        "Debye length {:.4} nm; surface charge {:.4} C/m², isolated surface potential {:.1} mV; {:?} boundary",
+        fluid.debye_length_m() * 1e9,
+        charge,
+        potential_v * 1e3,
+        a.boundary
+    );
+    println!(
+        "{:>12} {:>12} {:>14} {:>12} {:>10}",
+        "p (kPa)", "u_mid", "ψ_mid (mV)", "d (nm)", "e"
+    );
+    for &p in &a.pressures_kpa {
+        if !(p.is_finite() && p > 0.0) {
+            return Err(anyhow!("--pressures-kpa {p}: pressures must be positive"));
+        }
+        let pt = ddl::at_pressure(&fluid, &surface, p * 1e3)?;
+        let e = ddl::void_ratio(a.specific_gravity, s_m2_kg, pt.half_spacing_m);
+        println!(
+            "{:>12.4} {:>12.5} {:>14.3} {:>12.5} {:>10.4}",
+            p,
+            pt.midplane_potential,
+            pt.midplane_potential_v * 1e3,
+            pt.half_spacing_m * 1e9,
+            e
+        );
+        points.push(serde_json::json!({
+            "pressure_kpa": p,
+            "half_spacing_m": pt.half_spacing_m,
+            "midplane_potential": pt.midplane_potential,
+            "midplane_potential_mv": pt.midplane_potential_v * 1e3,
+            "surface_potential": pt.surface_potential,
+            "void_ratio": e,
+        }));
+    }
+    if let Some(path) = &a.json {
+        let doc = serde_json::json!({
+            "points": points,
+            "debye_length_m": fluid.debye_length_m(),
+            "salt_molar": a.salt_molar,
+            "valence": a.valence,
+            "surface_charge_c_m2": charge,
+            "isolated_surface_potential_mv": potential_v * 1e3,
+            "boundary": format!("{:?}", a.boundary).to_lowercase(),
+            "specific_surface_m2_g": a.specific_surface,
+            "specific_gravity": a.specific_gravity,
+            "temperature_k": a.temperature_k,
+            "dielectric": a.dielectric,
+            "conventions": {
+                "midplane_potential": "dimensionless u = z e ψ_m / k T",
+                "half_spacing_m": "half the clear distance between parallel platelets",
+                "void_ratio": "e = G_s ρ_w S d, ρ_w = 1000 kg/m³",
+            },
+        });
+        porelab::io::write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    }
+    Ok(())
+}
