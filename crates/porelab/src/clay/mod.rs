@@ -1,4 +1,5 @@
 //! Clay (issue #4, in progress): the diffuse double layer between
-//! montmorillonite platelets.
+//! montmorillonite platelets, and the surface forces between 2D platelets.
 
 pub mod ddl;
+pub mod interaction;
