@@ -2,4 +2,5 @@
 //! montmorillonite platelets, and the surface forces between 2D platelets.
 
 pub mod ddl;
+pub mod fabric;
 pub mod interaction;
