@@ -77,12 +77,4 @@ impl Stencil {
             i += step;
         }
     }
-
-    /// Index of the lower neighbour of cell (i, j, k) along axis `a`.
-    #[inline(always)]
-    pub fn lower(&self, c: [usize; 3], a: usize) -> usize {
-        let mut q = c;
-        q[a] = self.lo[a][c[a]];
-        q[0] + self.n[0] * (q[1] + self.n[1] * q[2])
-    }
 }
