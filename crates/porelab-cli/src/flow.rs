@@ -105,9 +105,10 @@ pub struct FlowArgs {
 }
 
 /// Seconds per cell and iteration of the Stokes solver on this machine (bench
-/// flow, 128³, 2 threads: 1.37e-7) and typical iterations: for the estimate.
+/// flow, 128³, 2 threads: 1.4e-7) and the range of iterations seen (open
+/// periodic packings ~110, dense packings in a mould 350–650): for the estimate.
 const SECONDS_PER_CELL_ITERATION: f64 = 1.4e-7;
-const TYPICAL_ITERATIONS: f64 = 120.0;
+const ITERATIONS: [f64; 2] = [110.0, 650.0];
 
 fn positive(name: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
@@ -188,10 +189,10 @@ fn check_size(dims: [usize; 3], h: f64, quiet: bool) -> Result<()> {
     }
     if !quiet {
         let threads = rayon::current_num_threads() as f64;
-        let secs = cells * TYPICAL_ITERATIONS * SECONDS_PER_CELL_ITERATION * 2.0 / threads.min(2.0);
+        let secs = |it: f64| cells * it * SECONDS_PER_CELL_ITERATION * 2.0 / threads.min(2.0);
         eprintln!(
-            "  grid {}×{}×{} = {:.2} M cells of {:.4} mm; memory ≈ {:.2} GB{}; time ≈ {:.0} s \
-             (~{TYPICAL_ITERATIONS} Stokes iterations)",
+            "  grid {}×{}×{} = {:.2} M cells of {:.4} mm; memory ≈ {:.2} GB{}; time ≈ {:.0}–{:.0} s \
+             ({}–{} Stokes iterations; dense packings take the most)",
             dims[0],
             dims[1],
             dims[2],
@@ -202,7 +203,10 @@ fn check_size(dims: [usize; 3], h: f64, quiet: bool) -> Result<()> {
                 " (of {:.1} GB available)",
                 a / 1e9
             )),
-            secs
+            secs(ITERATIONS[0]),
+            secs(ITERATIONS[1]),
+            ITERATIONS[0],
+            ITERATIONS[1]
         );
     }
     Ok(())
