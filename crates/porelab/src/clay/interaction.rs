@@ -2,15 +2,16 @@
 //! der Waals attraction, integrated over the facing sides.
 //!
 //! A platelet is a rigid rectangle of length l and thickness t (its midline a
-//! segment of length l). The interaction of platelets A and B is integrated
-//! along A's midline in `segments` equal elements: from the centre p of each
-//! element the line along A's normal meets B's midline (if it does) at q, a
-//! distance s away; the local clear gap is h = s − t (the two half-thicknesses),
-//! and the local pressure P(h) = p_DDL(h) + p_vdW(h) acts on the element (area
-//! ds per unit depth) along the line p–q, pushing A away from B and B away from
-//! A. Both forces of an element lie on the same line, so each element conserves
-//! linear and angular momentum exactly. The same is done from B's side and the
-//! two halves are averaged, which makes the pair symmetric.
+//! segment of length l). The interaction is integrated along every platelet's
+//! midline in `segments` equal elements: from the centre p of each element the
+//! line along the normal, to either side, meets the midline of the *nearest*
+//! platelet there (farther ones are screened) at q, a distance s away; the
+//! local clear gap is h = s − t (the two half-thicknesses), and the local
+//! pressure P(h) = p_DDL(h) + p_vdW(h) acts on the element (area ds per unit
+//! depth) along the line p–q, pushing the two apart. Both forces of an element
+//! lie on the same line, so each element conserves linear and angular momentum
+//! exactly. Every gap is integrated from both of its faces with half weight,
+//! which makes the law symmetric.
 //!
 //! As the angle between the platelets grows, fewer elements find a partner and
 //! the gaps grow toward the open ends: the force falls and its point of action
@@ -164,53 +165,89 @@ pub struct PairForce {
     pub torque_b: f64,
 }
 
-/// One side of the integration: elements of `a` against the midline of `b`.
-fn one_side(a: &Platelet, b: &Platelet, law: &SurfaceForces, segments: usize) -> PairForce {
-    let (ta, tb) = (a.axis(), b.axis());
-    let na = DVec2::new(-ta.y, ta.x);
-    let ds = a.length / segments as f64;
-    let mut out = PairForce::default();
-    let b0 = b.centre - 0.5 * b.length * tb;
-    // Line p + s n_a against segment b0 + r t_b, r ∈ [0, l_b]:
-    // s n_a − r t_b = b0 − p.
-    let det = -na.x * tb.y + na.y * tb.x;
+/// Where the line p + s n meets the midline of `b`: (s, point), if it does.
+#[inline]
+fn hit(p: DVec2, n: DVec2, b: &Platelet) -> Option<(f64, DVec2)> {
+    let tb = b.axis();
+    // s n − r t_b = b0 − p, r ∈ [0, l_b].
+    let det = -n.x * tb.y + n.y * tb.x;
     if det.abs() < 1e-12 {
-        return out; // B parallel to A's normal: no facing element
+        return None; // B parallel to the ray
     }
-    for k in 0..segments {
-        let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
-        let rhs = b0 - p;
-        let s = (rhs.x * -tb.y + tb.x * rhs.y) / det;
-        let r = (na.x * rhs.y - na.y * rhs.x) / det;
-        if r < 0.0 || r > b.length {
-            continue;
-        }
-        let h = s.abs() - law.thickness_m;
-        if h > law.cutoff_m {
-            continue;
-        }
-        let q = p + s * na;
-        // Pressure on A's element (area ds per unit depth), away from B.
-        let dir = -s.signum() * na;
-        let f = law.pressure(h) * ds * dir;
-        out.force_a += f;
-        out.torque_a += (p - a.centre).perp_dot(f);
-        out.force_b -= f;
-        out.torque_b += (q - b.centre).perp_dot(-f);
-    }
-    out
+    let rhs = b.centre - 0.5 * b.length * tb - p;
+    let s = (rhs.x * -tb.y + tb.x * rhs.y) / det;
+    let r = (n.x * rhs.y - n.y * rhs.x) / det;
+    (0.0..=b.length).contains(&r).then(|| (s, p + s * n))
 }
 
-/// The surface forces between platelets A and B, integrated from both sides
-/// with `segments` elements each and averaged.
+/// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`.
+///
+/// Each of the `segments` elements of every platelet looks along its normal to
+/// both sides and interacts only with the *nearest* platelet it meets there: a
+/// farther platelet's double layer is screened by the nearer one, so summing
+/// pairs would overcount it. The element's pressure acts on it and, reversed,
+/// on the point it meets, both on the same line; every gap is seen from both
+/// of its faces, so each element carries half (for two parallel platelets the
+/// two halves make F / l = P(h)).
+pub fn surface_forces(
+    plates: &[Platelet],
+    law: &SurfaceForces,
+    segments: usize,
+    force: &mut [DVec2],
+    torque: &mut [f64],
+) {
+    let reach = law.cutoff_m + law.thickness_m;
+    for (i, a) in plates.iter().enumerate() {
+        let ta = a.axis();
+        let na = DVec2::new(-ta.y, ta.x);
+        let ds = a.length / segments as f64;
+        // Candidates: platelets whose midline can come within reach of A's.
+        let near: Vec<usize> = (0..plates.len())
+            .filter(|&j| {
+                j != i
+                    && plates[j].centre.distance(a.centre)
+                        <= 0.5 * (a.length + plates[j].length) + reach
+            })
+            .collect();
+        for k in 0..segments {
+            let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
+            for side in [1.0, -1.0] {
+                let n = side * na;
+                let mut best: Option<(f64, DVec2, usize)> = None;
+                for &j in &near {
+                    if let Some((s, q)) = hit(p, n, &plates[j]) {
+                        if s > 0.0 && best.is_none_or(|b| s < b.0) {
+                            best = Some((s, q, j));
+                        }
+                    }
+                }
+                let Some((s, q, j)) = best else { continue };
+                let h = s - law.thickness_m;
+                if h > law.cutoff_m {
+                    continue;
+                }
+                // Half the element's pressure, pushing A away from B.
+                let f = -0.5 * law.pressure(h) * ds * n;
+                force[i] += f;
+                torque[i] += (p - a.centre).perp_dot(f);
+                force[j] -= f;
+                torque[j] += (q - plates[j].centre).perp_dot(-f);
+            }
+        }
+    }
+}
+
+/// The surface forces between platelets A and B alone ([`surface_forces`] for
+/// the pair).
 pub fn pair_force(a: &Platelet, b: &Platelet, law: &SurfaceForces, segments: usize) -> PairForce {
-    let ab = one_side(a, b, law, segments);
-    let ba = one_side(b, a, law, segments);
+    let mut f = [DVec2::ZERO; 2];
+    let mut t = [0.0; 2];
+    surface_forces(&[*a, *b], law, segments, &mut f, &mut t);
     PairForce {
-        force_a: 0.5 * (ab.force_a + ba.force_b),
-        torque_a: 0.5 * (ab.torque_a + ba.torque_b),
-        force_b: 0.5 * (ab.force_b + ba.force_a),
-        torque_b: 0.5 * (ab.torque_b + ba.torque_a),
+        force_a: f[0],
+        torque_a: t[0],
+        force_b: f[1],
+        torque_b: t[1],
     }
 }
 
@@ -268,6 +305,28 @@ mod tests {
             assert!(f.force_a.x.abs() < 1e-12 * f.force_a.y.abs());
             assert!(f.torque_a.abs() < 1e-9 * f.force_b.y.abs() * 200e-9);
         }
+    }
+
+    /// A third platelet behind the second is screened: with three parallel,
+    /// equally spaced platelets the outer ones feel only their neighbour
+    /// (F / l = P(h), 1e-9) and the middle one nothing.
+    #[test]
+    fn farther_platelets_are_screened() {
+        let l = law();
+        let h = 5e-9;
+        let plates: Vec<Platelet> = (0..3)
+            .map(|k| Platelet {
+                centre: DVec2::new(0.0, k as f64 * (h + 1e-9)),
+                angle: 0.0,
+                length: 200e-9,
+            })
+            .collect();
+        let mut f = [DVec2::ZERO; 3];
+        let mut t = [0.0; 3];
+        surface_forces(&plates, &l, 40, &mut f, &mut t);
+        assert!((f[2].y / 200e-9 / l.pressure(h) - 1.0).abs() < 1e-9);
+        assert!((f[0].y / 200e-9 / -l.pressure(h) - 1.0).abs() < 1e-9);
+        assert!(f[1].length() < 1e-9 * f[2].length());
     }
 
     /// Issue #4: an inclined pair — B hinged at the closest end of a parallel pair
