@@ -180,7 +180,9 @@ fn hit(p: DVec2, n: DVec2, b: &Platelet) -> Option<(f64, DVec2)> {
     (0.0..=b.length).contains(&r).then(|| (s, p + s * n))
 }
 
-/// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`.
+/// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`,
+/// the elements of the first `active` casting the rays (the rest are targets
+/// only: periodic images, whose forces the caller adds to their originals).
 ///
 /// Each of the `segments` elements of every platelet looks along its normal to
 /// both sides and interacts only with the *nearest* platelet it meets there: a
@@ -191,13 +193,14 @@ fn hit(p: DVec2, n: DVec2, b: &Platelet) -> Option<(f64, DVec2)> {
 /// two halves make F / l = P(h)).
 pub fn surface_forces(
     plates: &[Platelet],
+    active: usize,
     law: &SurfaceForces,
     segments: usize,
     force: &mut [DVec2],
     torque: &mut [f64],
 ) {
     let reach = law.cutoff_m + law.thickness_m;
-    for (i, a) in plates.iter().enumerate() {
+    for (i, a) in plates.iter().enumerate().take(active) {
         let ta = a.axis();
         let na = DVec2::new(-ta.y, ta.x);
         let ds = a.length / segments as f64;
@@ -242,7 +245,7 @@ pub fn surface_forces(
 pub fn pair_force(a: &Platelet, b: &Platelet, law: &SurfaceForces, segments: usize) -> PairForce {
     let mut f = [DVec2::ZERO; 2];
     let mut t = [0.0; 2];
-    surface_forces(&[*a, *b], law, segments, &mut f, &mut t);
+    surface_forces(&[*a, *b], 2, law, segments, &mut f, &mut t);
     PairForce {
         force_a: f[0],
         torque_a: t[0],
@@ -323,7 +326,7 @@ mod tests {
             .collect();
         let mut f = [DVec2::ZERO; 3];
         let mut t = [0.0; 3];
-        surface_forces(&plates, &l, 40, &mut f, &mut t);
+        surface_forces(&plates, 3, &l, 40, &mut f, &mut t);
         assert!((f[2].y / 200e-9 / l.pressure(h) - 1.0).abs() < 1e-9);
         assert!((f[0].y / 200e-9 / -l.pressure(h) - 1.0).abs() < 1e-9);
         assert!(f[1].length() < 1e-9 * f[2].length());
