@@ -8,10 +8,12 @@
 //! integrator touches is of order 1–10⁶.
 //!
 //! Forces on a platelet: mechanical contact with the others and with the base
-//! and platen (capsules of the platelet thickness; linear normal stiffness
-//! K_N per unit contact length; shear K_S with Coulomb friction), and the
-//! surface forces of [`interaction`](super::interaction) (double layer + van
-//! der Waals) with every platelet within the cutoff. Quasi-static: velocity
+//! and platen (capsules of the platelet thickness, linear normal stiffness
+//! K_N per unit depth; the tangential spring with Coulomb friction is not
+//! built yet), and the surface forces of [`interaction`](super::interaction)
+//! (double layer + van der Waals, nearest facing platelet per element,
+//! periodic images included). The pair loops are O(N²): a cell list comes
+//! with the full assembly. Quasi-static: velocity
 //! Verlet with local non-viscous damping (Cundall 1987: each force component is
 //! reduced by α |F| against the velocity), α = 0.7.
 //!
@@ -23,7 +25,7 @@
 //! Every pair interacts with the periodic images of its partner at −W, 0, +W.
 
 use super::contact::{capsule_contact, ends};
-use super::interaction::{pair_force, Platelet, SurfaceForces};
+use super::interaction::{surface_forces, Platelet, SurfaceForces};
 use glam::DVec2;
 
 /// Nanometres per metre.
@@ -36,12 +38,10 @@ pub struct PlateletProps {
     pub thickness_m: f64,
     /// Solid density (kg/m³).
     pub density_kg_m3: f64,
-    /// Normal contact stiffness per unit depth (N/m per m, i.e. Pa).
+    /// Normal contact stiffness per unit depth (N/m per m, i.e. Pa). Choose it
+    /// well above σ W / t (stress × cell width / thickness) so that the platen
+    /// and base contacts overlap by a small fraction of t.
     pub normal_stiffness_pa: f64,
-    /// Shear contact stiffness per unit depth (Pa).
-    pub shear_stiffness_pa: f64,
-    /// Coulomb friction coefficient.
-    pub friction: f64,
 }
 
 /// The assembly, in internal units.
@@ -69,7 +69,6 @@ pub struct Assembly {
     platen_mass: f64,
     thickness: f64,
     kn: f64,
-    friction: f64,
     law: SurfaceForces,
     segments: usize,
     /// Time step (ns).
@@ -133,7 +132,6 @@ impl Assembly {
             platen_mass: mass.iter().sum::<f64>() / mass.len().max(1) as f64,
             thickness: t,
             kn,
-            friction: props.friction,
             law,
             segments,
             dt,
@@ -197,40 +195,48 @@ impl Assembly {
         self.torque.iter_mut().for_each(|t| *t = 0.0);
         let mut sum_contact = 0.0;
         let mut count = 0usize;
-        let reach = self.law.cutoff_m * NM + self.thickness;
+        // Surface forces: the platelets (SI) and their images at ±W as targets.
+        let mut plates: Vec<Platelet> = (0..n).map(|i| self.platelet(i, 0.0)).collect();
+        let mut origin: Vec<usize> = (0..n).collect();
+        for image in [-1.0, 1.0] {
+            for i in 0..n {
+                plates.push(self.platelet(i, image * self.width));
+                origin.push(i);
+            }
+        }
+        let mut f = vec![DVec2::ZERO; plates.len()];
+        let mut t = vec![0.0; plates.len()];
+        surface_forces(&plates, n, &self.law, self.segments, &mut f, &mut t);
+        for (k, &i) in origin.iter().enumerate() {
+            // SI N/m and N m/m → nN/m and nN nm/m.
+            self.force[i] += f[k] * NM;
+            self.torque[i] += t[k] * NM * NM;
+        }
+        for fi in &self.force {
+            if fi.length() > 0.0 {
+                sum_contact += fi.length();
+                count += 1;
+            }
+        }
+        let reach = self.thickness;
         for i in 0..n {
             for j in i + 1..n {
                 for image in [-1.0, 0.0, 1.0] {
                     let shift = image * self.width;
                     let d = self.pos[j] + DVec2::new(shift, 0.0) - self.pos[i];
-                    if d.y.abs() > reach + 0.5 * (self.length[i] + self.length[j])
-                        || d.length() > 0.5 * (self.length[i] + self.length[j]) + reach
-                    {
+                    if d.length() > 0.5 * (self.length[i] + self.length[j]) + reach {
                         continue;
-                    }
-                    let a = self.platelet(i, 0.0);
-                    let b = self.platelet(j, shift);
-                    // Surface forces (SI N/m and N m/m → nN/m and nN nm/m).
-                    let s = pair_force(&a, &b, &self.law, self.segments);
-                    self.force[i] += s.force_a * NM;
-                    self.force[j] += s.force_b * NM;
-                    self.torque[i] += s.torque_a * NM * NM;
-                    self.torque[j] += s.torque_b * NM * NM;
-                    let fs = s.force_a.length() * NM;
-                    if fs > 0.0 {
-                        sum_contact += fs;
-                        count += 1;
                     }
                     // Mechanical contact, in nm: F = K_N δ per unit depth.
                     let ai = Platelet {
-                        centre: a.centre * NM,
-                        angle: a.angle,
-                        length: a.length * NM,
+                        centre: self.pos[i],
+                        angle: self.angle[i],
+                        length: self.length[i],
                     };
                     let bj = Platelet {
-                        centre: b.centre * NM,
-                        angle: b.angle,
-                        length: b.length * NM,
+                        centre: self.pos[j] + DVec2::new(shift, 0.0),
+                        angle: self.angle[j],
+                        length: self.length[j],
                     };
                     if let Some(c) = capsule_contact(&ai, &bj, self.thickness) {
                         let f = self.kn * c.overlap * c.normal;
@@ -365,9 +371,10 @@ mod tests {
 
     /// Issue #4: a stack of parallel platelets loaded in the oedometer reproduces
     /// the `clay ddl` void ratio at each pressure: platelets spanning the periodic
-    /// width (200 nm), t = 1 nm, 1e-3 mol/L NaCl, σ = 0.121 C/m², no van der Waals;
-    /// e between the midplanes of the end platelets against e = 2d/t (the ddl
-    /// void ratio with S = 2/(ρ_s t) and G_s ρ_w = ρ_s), within 3 %.
+    /// width (200 nm), t = 1 nm, 1e-3 mol/L NaCl, σ = 0.121 C/m², no van der Waals,
+    /// K_N = 1e9 Pa, loaded 20 → 200 → 1000 kPa from 19.5 nm spacing; e between
+    /// the midplanes of the end platelets against e = 2d/t (the ddl void ratio
+    /// with S = 2/(ρ_s t) and G_s ρ_w = ρ_s), within 3 %.
     #[test]
     fn parallel_stack_reproduces_the_double_layer_void_ratio() {
         let fluid = Electrolyte::nacl(1e-3);
@@ -376,14 +383,12 @@ mod tests {
         let props = PlateletProps {
             thickness_m: 1e-9,
             density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e8,
-            shear_stiffness_pa: 5e7,
-            friction: 0.3,
+            normal_stiffness_pa: 1e9,
         };
         let n = 6;
         let w = 200e-9;
         let pos: Vec<DVec2> = (0..n)
-            .map(|k| DVec2::new(100e-9, 1e-9 + k as f64 * 12e-9))
+            .map(|k| DVec2::new(100e-9, 0.5e-9 + k as f64 * 19.5e-9))
             .collect();
         let mut a = Assembly::new(
             &pos,
@@ -391,7 +396,7 @@ mod tests {
             &vec![w; n],
             &props,
             w,
-            1e-9 + (n as f64 - 1.0) * 12e-9 + 1e-9,
+            0.5e-9 + (n as f64 - 1.0) * 19.5e-9 + 0.5e-9,
             law,
             40,
         );
@@ -403,14 +408,10 @@ mod tests {
                 .half_spacing_m;
             let want = 2.0 * d / 1e-9;
             eprintln!("{p_kpa} kPa: e = {e:.4} (ddl {want:.4}), {steps:?} steps");
-            if std::env::var_os("CLAYDBG").is_some() {
-                let ys: Vec<f64> = a.pos.iter().map(|p| p.y).collect();
-                eprintln!("y {ys:?} platen {} angles {:?}", a.platen_y, a.angle);
-                let h = (ys[1] - ys[0] - 1.0) * 1e-9;
-                eprintln!("P(h0) = {}", a.law.pressure(h));
-            }
             assert!(steps.is_some());
             assert!((e / want - 1.0).abs() < 0.03, "{e} vs {want}");
+            // The base and platen contacts stay shallow (K_N ≫ σ W / t).
+            assert!(a.pos.iter().all(|p| p.y > 0.3), "{:?}", a.pos);
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Clay (issue #4, in progress): the diffuse double layer between
-//! montmorillonite platelets, and the surface forces between 2D platelets.
+//! montmorillonite platelets, the surface forces and mechanical contact of 2D
+//! platelets, their fabric, and a first 2D assembly loaded by a platen.
 
 pub mod assembly;
 pub mod contact;
