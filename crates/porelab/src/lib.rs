@@ -5,6 +5,8 @@
 //!
 //! ```text
 //! sieve curve ─► sampled diameters ─► DEM world ─► deposition (e_max) ─► vibration (e_min) ─► packing
+//!                                                                                        │
+//!                    permeability, K, tortuosity ◄─ Stokes / Navier–Stokes ◄─ voxel grid ◄┘
 //! ```
 //!
 //! * [`psd`]: mass-based sieve curves, number-based stratified sampling.
@@ -15,7 +17,12 @@
 //!   densification after ASTM D4253.
 //! * [`measure`]: void ratio of the sample (exact sphere–slab–cylinder
 //!   volumes), per slice and per radial shell.
-//! * [`io`]: packing CSV and VTK PolyData writers and readers.
+//! * [`io`]: packing CSV, VTK PolyData and ImageData, TIFF stacks.
+//! * [`voxel`]: voxel grids from sphere packings and segmented images.
+//! * [`flow`]: the permeameter — MAC grid, wall geometry, steady Stokes
+//!   (MINRES) and transient Navier–Stokes, permeability and tortuosity.
+//! * [`clay`]: the double layer between clay platelets, their surface forces,
+//!   contact and fabric, and a 2D platelet assembly.
 //!
 //! Units are SI everywhere inside the library. Results are deterministic:
 //! the same input and seed give bit-identical output for any thread count.

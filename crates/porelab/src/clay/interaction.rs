@@ -19,7 +19,7 @@
 //! F / l = P(h) exactly.
 //!
 //! * Double layer: p_DDL(h) from the exact plate–plate solution of
-//!   [`ddl`](super::ddl) at half-spacing h/2, tabulated once per chemistry
+//!   [`ddl`] at half-spacing h/2, tabulated once per chemistry
 //!   (log p against d, 1200 points, monotone, linear interpolation: < 1e-4
 //!   relative, tested) and extended beyond the table by the weak-overlap decay
 //!   e^{−κh}.

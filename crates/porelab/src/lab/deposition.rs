@@ -7,7 +7,7 @@
 //! highest sphere of the bed (solid fraction `placement_solid_fraction` in the
 //! slab), the arrangement rotated by 90° about the mould axis from that of the
 //! previous layer, and released from rest. The next layer is added only when
-//! the bed is steady ([`settle`](super::settle)). Layers continue until the
+//! the bed is steady ([`settle`](fn@super::settle)). Layers continue until the
 //! free surface is within d50/4 of the target height; the last layer carries
 //! just the volume still missing.
 
