@@ -215,22 +215,7 @@ pub fn face_distances_spheres(
     // Spheres (with periodic images) whose reach r + margin touches each z-plane.
     let mut by_plane: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); n[2]];
     for (&c, &r) in pos.iter().zip(radii) {
-        let mut images = vec![c - origin];
-        for a in 0..3 {
-            if periodic[a] {
-                let mut more = Vec::new();
-                for im in &images {
-                    for s in [-1.0, 1.0] {
-                        let mut q = *im;
-                        q[a] += s * len_box[a];
-                        if q[a] + r + margin > 0.0 && q[a] - r - margin < len_box[a] {
-                            more.push(q);
-                        }
-                    }
-                }
-                images.extend(more);
-            }
-        }
+        let images = crate::voxel::periodic_images(c - origin, r + margin, len_box, periodic);
         for q in images {
             let k0 = ((q.z - r - margin) / h).floor().max(0.0) as usize;
             let k1 = ((q.z + r + margin) / h).ceil().min(n[2] as f64) as usize;

@@ -25,6 +25,29 @@ pub struct VoxelGrid {
     pub solid: Vec<f32>,
 }
 
+/// A sphere centre `c` (relative to the box corner) and its periodic images
+/// across the `periodic` faces of the box `len_box` (m) that come within `reach`
+/// of the box.
+pub fn periodic_images(c: DVec3, reach: f64, len_box: DVec3, periodic: [bool; 3]) -> Vec<DVec3> {
+    let mut images = vec![c];
+    for a in 0..3 {
+        if periodic[a] {
+            let mut more = Vec::new();
+            for im in &images {
+                for s in [-1.0, 1.0] {
+                    let mut q = *im;
+                    q[a] += s * len_box[a];
+                    if q[a] + reach > 0.0 && q[a] - reach < len_box[a] {
+                        more.push(q);
+                    }
+                }
+            }
+            images.extend(more);
+        }
+    }
+    images
+}
+
 impl VoxelGrid {
     /// An all-pore grid.
     pub fn new(dims: [usize; 3], voxel_size: f64, origin: DVec3) -> Self {
@@ -113,23 +136,7 @@ impl VoxelGrid {
         // Spheres that touch each z-plane of cells, with periodic images shifted in.
         let mut by_plane: Vec<Vec<(DVec3, f64)>> = vec![Vec::new(); n[2]];
         for (&c, &r) in pos.iter().zip(radii) {
-            let c = c - self.origin;
-            let mut images = vec![c];
-            for a in 0..3 {
-                if periodic[a] {
-                    let mut more = Vec::new();
-                    for im in &images {
-                        for s in [-1.0, 1.0] {
-                            let mut q = *im;
-                            q[a] += s * len_box[a];
-                            if q[a] + r > 0.0 && q[a] - r < len_box[a] {
-                                more.push(q);
-                            }
-                        }
-                    }
-                    images.extend(more);
-                }
-            }
+            let images = periodic_images(c - self.origin, r, len_box, periodic);
             for q in images {
                 let k1 = ((q.z + r) / h).floor().min(n[2] as f64 - 1.0);
                 if k1 < 0.0 {
