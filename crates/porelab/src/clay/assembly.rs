@@ -9,8 +9,9 @@
 //!
 //! Forces on a platelet: mechanical contact with the others and with the base
 //! and platen (capsules of the platelet thickness, linear normal stiffness
-//! K_N per unit depth; the tangential spring with Coulomb friction is not
-//! built yet), and the surface forces of [`interaction`](super::interaction)
+//! K_N per unit depth; between platelets also a tangential spring K_S on the
+//! accumulated sliding, capped by Coulomb friction μ F_n; the walls are
+//! frictionless), and the surface forces of [`interaction`](super::interaction)
 //! (double layer + van der Waals, nearest facing platelet per element,
 //! periodic images included). The pair loops are O(N²): a cell list comes
 //! with the full assembly. Quasi-static: velocity
@@ -42,6 +43,10 @@ pub struct PlateletProps {
     /// well above σ W / t (stress × cell width / thickness) so that the platen
     /// and base contacts overlap by a small fraction of t.
     pub normal_stiffness_pa: f64,
+    /// Tangential contact stiffness per unit depth (Pa).
+    pub shear_stiffness_pa: f64,
+    /// Coulomb friction coefficient of platelet–platelet contacts.
+    pub friction: f64,
 }
 
 /// The assembly, in internal units.
@@ -69,6 +74,11 @@ pub struct Assembly {
     platen_mass: f64,
     thickness: f64,
     kn: f64,
+    ks: f64,
+    friction: f64,
+    /// Tangential spring elongation (nm) of each platelet–platelet contact,
+    /// keyed by (i, j, image); contacts that open are dropped.
+    shear: std::collections::BTreeMap<(usize, usize, i8), f64>,
     law: SurfaceForces,
     segments: usize,
     /// Time step (ns).
@@ -132,6 +142,9 @@ impl Assembly {
             platen_mass: mass.iter().sum::<f64>() / mass.len().max(1) as f64,
             thickness: t,
             kn,
+            ks: props.shear_stiffness_pa,
+            friction: props.friction,
+            shear: Default::default(),
             law,
             segments,
             dt,
@@ -219,9 +232,10 @@ impl Assembly {
             }
         }
         let reach = self.thickness;
+        let mut shear = std::collections::BTreeMap::new();
         for i in 0..n {
             for j in i + 1..n {
-                for image in [-1.0, 0.0, 1.0] {
+                for (im, image) in [(-1i8, -1.0), (0, 0.0), (1, 1.0)] {
                     let shift = image * self.width;
                     let d = self.pos[j] + DVec2::new(shift, 0.0) - self.pos[i];
                     if d.length() > 0.5 * (self.length[i] + self.length[j]) + reach {
@@ -239,7 +253,19 @@ impl Assembly {
                         length: self.length[j],
                     };
                     if let Some(c) = capsule_contact(&ai, &bj, self.thickness) {
-                        let f = self.kn * c.overlap * c.normal;
+                        // Normal spring, plus a tangential spring on the relative
+                        // sliding at the contact point, capped by Coulomb's μ F_n.
+                        let fn_ = self.kn * c.overlap;
+                        let t = c.normal.perp();
+                        let (ri, rj) = (c.point - ai.centre, c.point - bj.centre);
+                        let vi = self.vel[i] + self.omega[i] * ri.perp();
+                        let vj = self.vel[j] + self.omega[j] * rj.perp();
+                        let old = self.shear.get(&(i, j, im)).copied().unwrap_or(0.0);
+                        let cap = self.friction * fn_ / self.ks.max(f64::MIN_POSITIVE);
+                        let xi = (old + (vj - vi).dot(t) * self.dt).clamp(-cap, cap);
+                        shear.insert((i, j, im), xi);
+                        // Force on B; A gets the opposite.
+                        let f = fn_ * c.normal - self.ks * xi * t;
                         self.force[i] -= f;
                         self.force[j] += f;
                         self.torque[i] -= (c.point - ai.centre).perp_dot(f);
@@ -250,6 +276,7 @@ impl Assembly {
                 }
             }
         }
+        self.shear = shear;
         // Base (y = 0) and platen: capsule ends against the planes.
         let mut platen_force = 0.0;
         for i in 0..n {
@@ -367,6 +394,44 @@ impl Assembly {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two touching platelets, the upper one sliding at constant speed: the
+    /// tangential force grows as K_S × the sliding distance until it reaches
+    /// μ F_n, then stays there (1e-9), opposing the sliding.
+    #[test]
+    fn tangential_spring_is_capped_by_coulomb_friction() {
+        let law = SurfaceForces::new(
+            &Electrolyte::nacl(1e-1),
+            &Surface::ConstantCharge { charge_c_m2: 0.121 },
+            0.0,
+            1e-9,
+            0.2e-9,
+            1e-12,
+        )
+        .unwrap();
+        let props = PlateletProps {
+            thickness_m: 1e-9,
+            density_kg_m3: 2700.0,
+            normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.3,
+        };
+        // Overlap 0.1 nm, far from the periodic edges.
+        let pos = [DVec2::new(500e-9, 10e-9), DVec2::new(520e-9, 10.9e-9)];
+        let mut a = Assembly::new(&pos, &[0.0; 2], &[100e-9; 2], &props, 1e-6, 1e-6, law, 8);
+        a.vel[1] = DVec2::new(0.1, 0.0); // nm/ns
+        let fn_ = 1e9 * 0.1;
+        let mut last = 0.0;
+        for k in 1..=2000 {
+            a.forces();
+            let ft = a.force[1].x;
+            let want = -(5e8 * 0.1 * a.dt * k as f64).min(0.3 * fn_);
+            assert!((ft - want).abs() <= 1e-9 * fn_, "step {k}: {ft} vs {want}");
+            assert!(ft <= last + 1e-12);
+            last = ft;
+        }
+        assert!((last + 0.3 * fn_).abs() < 1e-9 * fn_);
+    }
     use crate::clay::ddl::{self, Electrolyte, Surface};
 
     /// Issue #4: a stack of parallel platelets loaded in the oedometer reproduces
@@ -384,6 +449,8 @@ mod tests {
             thickness_m: 1e-9,
             density_kg_m3: 2700.0,
             normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.3,
         };
         let n = 6;
         let w = 200e-9;
