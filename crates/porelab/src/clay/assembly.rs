@@ -394,6 +394,18 @@ impl Assembly {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::clay::ddl::{self, Electrolyte, Surface};
+
+    /// Montmorillonite-like platelets, 1 nm thick, stiff contacts.
+    fn props() -> PlateletProps {
+        PlateletProps {
+            thickness_m: 1e-9,
+            density_kg_m3: 2700.0,
+            normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.3,
+        }
+    }
 
     /// Two touching platelets, the upper one sliding at constant speed: the
     /// tangential force grows as K_S × the sliding distance until it reaches
@@ -409,13 +421,7 @@ mod tests {
             1e-12,
         )
         .unwrap();
-        let props = PlateletProps {
-            thickness_m: 1e-9,
-            density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
-            friction: 0.3,
-        };
+        let props = props();
         // Overlap 0.1 nm, far from the periodic edges.
         let pos = [DVec2::new(500e-9, 10e-9), DVec2::new(520e-9, 10.9e-9)];
         let mut a = Assembly::new(&pos, &[0.0; 2], &[100e-9; 2], &props, 1e-6, 1e-6, law, 8);
@@ -432,7 +438,6 @@ mod tests {
         }
         assert!((last + 0.3 * fn_).abs() < 1e-9 * fn_);
     }
-    use crate::clay::ddl::{self, Electrolyte, Surface};
 
     /// Issue #4: a stack of parallel platelets loaded in the oedometer reproduces
     /// the `clay ddl` void ratio at each pressure: platelets spanning the periodic
@@ -445,13 +450,7 @@ mod tests {
         let fluid = Electrolyte::nacl(1e-3);
         let surface = Surface::ConstantCharge { charge_c_m2: 0.121 };
         let law = SurfaceForces::new(&fluid, &surface, 0.0, 1e-9, 0.2e-9, 80e-9).unwrap();
-        let props = PlateletProps {
-            thickness_m: 1e-9,
-            density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
-            friction: 0.3,
-        };
+        let props = props();
         let n = 6;
         let w = 200e-9;
         let pos: Vec<DVec2> = (0..n)

@@ -105,6 +105,28 @@ impl FaceGeometry {
         Self::from_distances(grid.dims, grid.voxel_size, &face_distances_image(grid))
     }
 
+    /// Diagonal of the viscous stencil of every face, in units of 1/h²: the
+    /// number of fluid neighbours plus the wall term; 0 on solid faces.
+    pub fn viscous_diagonal(&self) -> [Vec<f32>; 3] {
+        let dims = self.dims;
+        std::array::from_fn(|a| {
+            (0..self.len())
+                .into_par_iter()
+                .map(|m| {
+                    if self.solid[a][m] {
+                        return 0.0;
+                    }
+                    let c = coords(dims, m);
+                    let fluid = (0..3)
+                        .flat_map(|b| [down(dims, c, b), up(dims, c, b)])
+                        .filter(|&q| !self.solid[a][q])
+                        .count();
+                    fluid as f32 + self.wall[a][m]
+                })
+                .collect()
+        })
+    }
+
     /// Number of cells.
     pub fn len(&self) -> usize {
         self.solid[0].len()

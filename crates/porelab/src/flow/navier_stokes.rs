@@ -108,26 +108,11 @@ pub fn solve(
     let nu = fluid.kinematic_viscosity_m2_s();
     let rho = fluid.density_kg_m3;
     // Diagonal of the viscous stencil (× 1/h²) per fluid face: fluid neighbours + wall.
-    let diag: [Vec<f64>; 3] = std::array::from_fn(|a| {
-        (0..len)
-            .into_par_iter()
-            .map(|m| {
-                if geo.solid[a][m] {
-                    return 0.0;
-                }
-                let c = coords(n, m);
-                let fluid = (0..3)
-                    .flat_map(|b| [down(n, c, b), up(n, c, b)])
-                    .filter(|&q| !geo.solid[a][q])
-                    .count();
-                fluid as f64 + geo.wall[a][m] as f64
-            })
-            .collect()
-    });
+    let diag = geo.viscous_diagonal();
     let lambda = diag
         .iter()
         .flat_map(|d| d.iter())
-        .fold(6.0f64, |x, &d| x.max(d))
+        .fold(6.0f64, |x, &d| x.max(d as f64))
         + 6.0;
     let dt_viscous = 0.9 * 2.0 * h * h / (nu * lambda);
     let mut dt = dt_viscous;
@@ -170,7 +155,7 @@ pub fn solve(
                         }
                     }
                 }
-                let lap = (s - wall_diag[m] * ua[m]) / (h * h);
+                let lap = (s - wall_diag[m] as f64 * ua[m]) / (h * h);
                 let adv = if params.inertia {
                     advection(u, n, c, m, a, h)
                 } else {

@@ -418,7 +418,7 @@ impl FlowSetup {
             field.p.par_iter_mut().for_each(|p| *p *= s);
             self.physical_pressure(&mut field, f * s);
         }
-        let m = self.measure(&field, fluid, drive)?;
+        let m = self.measure(&field, fluid, drive);
         Ok((field, info, m))
     }
 
@@ -465,13 +465,13 @@ impl FlowSetup {
                 dp
             }
         };
-        let m = self.measure(&field, fluid, dp)?;
+        let m = self.measure(&field, fluid, dp);
         Ok((field, info, m))
     }
 
     /// The measurements on a solved field; `drive` is the body force (periodic)
     /// or the pressure drop across the sample (permeameter).
-    fn measure(&self, field: &FlowField, fluid: &Fluid, drive: f64) -> Result<Measurement> {
+    fn measure(&self, field: &FlowField, fluid: &Fluid, drive: f64) -> Measurement {
         let (n, h) = (self.geo.dims, self.geo.h);
         let length = self.sample_length_m();
         let (dp, body) = match self.mode {
@@ -490,7 +490,7 @@ impl FlowSetup {
         } else {
             (k.sqrt(), self.reynolds_length.1)
         };
-        Ok(Measurement {
+        Measurement {
             mode: self.mode,
             permeability_m2: k,
             hydraulic_conductivity_m_s: cond,
@@ -508,7 +508,7 @@ impl FlowSetup {
             hydraulic_tortuosity: field
                 .hydraulic_tortuosity(self.axis, self.sample_planes[0]..self.sample_planes[1]),
             max_speed_m_s: field.max_speed(),
-        })
+        }
     }
 }
 

@@ -24,7 +24,7 @@
 //! `tolerance` and the superficial velocity changed by less than
 //! `flux_tolerance` (relative) over the last `window` iterations.
 
-use super::geometry::{coords, down, up, FaceGeometry};
+use super::geometry::FaceGeometry;
 use super::multigrid::{Boundary, Multigrid};
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use super::stencil::Stencil;
@@ -86,22 +86,7 @@ impl<'a> System<'a> {
     fn new(geo: &'a FaceGeometry, mu: f64) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
-        let diag: [Vec<f32>; 3] = std::array::from_fn(|a| {
-            (0..geo.len())
-                .into_par_iter()
-                .map(|m| {
-                    if geo.solid[a][m] {
-                        return 0.0;
-                    }
-                    let c = coords(dims, m);
-                    let fluid = (0..3)
-                        .flat_map(|b| [down(dims, c, b), up(dims, c, b)])
-                        .filter(|&q| !geo.solid[a][q])
-                        .count();
-                    fluid as f32 + geo.wall[a][m]
-                })
-                .collect()
-        });
+        let diag = geo.viscous_diagonal();
         let mg = std::array::from_fn(|a| {
             let sigma = (0..geo.len())
                 .map(|m| {
