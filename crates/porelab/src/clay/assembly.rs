@@ -1,11 +1,11 @@
-//! A 2D assembly of clay platelets between a rigid base and a servo-controlled
-//! top platen, periodic across (x): the oedometer of the clay model.
+//! A 2D assembly of clay platelets between a rigid base and a top platen,
+//! periodic across (x): the oedometer of the clay model.
 //!
 //! Internal units: lengths in nanometres, forces per unit depth in nN/m
-//! (1e-9 N per metre of depth, i.e. pressures in Pa × nm), masses per unit
-//! depth in the unit that makes the time unit 1 ns. The SI inputs are
-//! converted at the boundary ([`Assembly::new`]) so that every quantity the
-//! integrator touches is of order 1–10⁶.
+//! (1e-9 N per metre of depth, i.e. pressures in Pa × nm), stiffnesses in Pa
+//! (nN/m per nm). The SI inputs are converted at the boundary
+//! ([`Assembly::new`]) so that every quantity the integrator touches is of
+//! order 1–10⁹.
 //!
 //! Forces on a platelet: mechanical contact with the others and with the base
 //! and platen (capsules of the platelet thickness, linear normal stiffness
@@ -13,40 +13,120 @@
 //! accumulated sliding, capped by Coulomb friction μ F_n; the walls are
 //! frictionless), and the surface forces of [`interaction`](super::interaction)
 //! (double layer + van der Waals, nearest facing platelet per element,
-//! periodic images included). The pair loops are O(N²): a cell list comes
-//! with the full assembly. Quasi-static: velocity
-//! Verlet with local non-viscous damping (Cundall 1987: each force component is
-//! reduced by α |F| against the velocity), α = 0.7.
+//! periodic images included). Candidate pairs come from a Verlet list (centre
+//! distance ≤ ½(l_i + l_j) + t + cutoff + skin, periodic images at ±W),
+//! rebuilt when an end of a platelet has moved by half the skin; the forces
+//! of each platelet are computed in parallel and applied in index order, so
+//! the result is bit-identical for any thread count.
 //!
-//! The platen is a free rigid body loaded by the target stress × width (a dead
-//! load, the stress-controlled limit of a servo), with the same local damping;
-//! a load step is in equilibrium when the mean unbalanced force on the
-//! platelets is below `tolerance` × the mean interaction force and the stress
-//! the platelets exert on the platen is within `tolerance` of its target.
-//! Every pair interacts with the periodic images of its partner at −W, 0, +W.
+//! Quasi-static relaxation (drained consolidation: inertia plays no role):
+//! velocity Verlet in pseudo-time with Δt = 1, each platelet's mass and moment
+//! of inertia set every step from its current stiffness (density scaling:
+//! m = 2 Σ k, I = 2 Σ k r², Σ over its contacts and surface-force elements, so
+//! that every platelet is stable at Δt = 1 whatever its contacts), local
+//! non-viscous damping (Cundall 1987: each force component is reduced by
+//! α |F| against the velocity, α = 0.7), and no platelet end moving more than
+//! `max_step_nm` per step; a scaled mass follows a falling stiffness only
+//! gradually ([`MASS_MEMORY`]). The platen is a rigid body under the dead load
+//! σ W, its mass scaled the same way from its contacts, with the same damping
+//! and step cap: stress-controlled, the servo's limit. A load step is in
+//! equilibrium when Σ|F_net| over the platelets is below `tolerance` × the
+//! sum of the magnitudes of all the forces acting on them, and the stress the
+//! platelets exert on the platen is within `tolerance` of its target.
+//!
+//! Stress: the virial over all interactions, compression positive,
+//! σ = (1 / W H) Σ (c_B − c_A) ⊗ f_B (centres c, platen and base as bodies at
+//! y = H and y = 0; images shifted): in equilibrium σ_yy equals the platen
+//! stress (tested), and K₀ = σ_xx / σ_yy.
 
 use super::contact::{capsule_contact, ends};
-use super::interaction::{surface_forces, Platelet, SurfaceForces};
+use super::interaction::{element_hits, Platelet, SurfaceForces};
 use glam::DVec2;
+use rayon::prelude::*;
 
 /// Nanometres per metre.
 const NM: f64 = 1e9;
+
+/// Local damping coefficient α.
+const DAMPING: f64 = 0.7;
+
+/// A scaled mass follows a rising stiffness at once and a falling one by this
+/// factor per step: a platelet that rattles between a stiff contact and the
+/// soft double layer keeps the mass of the contact (switching the mass every
+/// step pumps energy into it).
+const MASS_MEMORY: f64 = 0.99;
 
 /// Mechanical and inertial properties of the platelets.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct PlateletProps {
     /// Thickness (m).
     pub thickness_m: f64,
-    /// Solid density (kg/m³).
+    /// Solid density (kg/m³): specific surface and void ratio; the dynamics
+    /// are quasi-static (density-scaled).
     pub density_kg_m3: f64,
     /// Normal contact stiffness per unit depth (N/m per m, i.e. Pa). Choose it
-    /// well above σ W / t (stress × cell width / thickness) so that the platen
-    /// and base contacts overlap by a small fraction of t.
+    /// well above σ l / t (stress × platelet length / thickness) so that
+    /// contacts overlap by a small fraction of t.
     pub normal_stiffness_pa: f64,
     /// Tangential contact stiffness per unit depth (Pa).
     pub shear_stiffness_pa: f64,
     /// Coulomb friction coefficient of platelet–platelet contacts.
     pub friction: f64,
+}
+
+/// A candidate pair of the Verlet list: platelet i and the image of j shifted
+/// by `image` × W.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    i: u32,
+    j: u32,
+    image: i8,
+    /// Tangential spring elongation (nm) while in contact.
+    shear: f64,
+    /// Contact this step: force on j (nN/m) at `point`, its stiffness.
+    contact: Option<(DVec2, DVec2)>,
+    /// Interacting through the double layer this step.
+    surface: bool,
+}
+
+/// A surface-force element's reaction on a target platelet.
+#[derive(Clone, Copy, Debug)]
+struct Reaction {
+    j: u32,
+    pair: u32,
+    force: DVec2,
+    torque: f64,
+    stiffness: f64,
+    stiffness_rot: f64,
+}
+
+/// One platelet's share of a step: its own force, torque and stiffness, the
+/// reactions it causes on others.
+#[derive(Clone, Debug, Default)]
+struct Accum {
+    force: DVec2,
+    torque: f64,
+    stiffness: f64,
+    stiffness_rot: f64,
+    magnitude: f64,
+    virial: [f64; 3],
+    reactions: Vec<Reaction>,
+}
+
+/// What the last force evaluation measured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Forces {
+    /// Stress the platelets exert on the platen (Pa).
+    pub platen_stress_pa: f64,
+    /// Virial stress σ_xx, σ_yy, σ_xy (Pa, compression positive).
+    pub stress_pa: [f64; 3],
+    /// Platelet–platelet pairs in mechanical contact.
+    pub mechanical_contacts: usize,
+    /// Platelet–platelet pairs interacting through the double layer (some
+    /// element of one within the cutoff of the other), in contact or not.
+    pub double_layer_contacts: usize,
+    /// Σ |F_net| / Σ |f| over the platelets.
+    pub unbalanced_ratio: f64,
 }
 
 /// The assembly, in internal units.
@@ -56,35 +136,48 @@ pub struct Assembly {
     pub pos: Vec<DVec2>,
     /// Axis angles (rad).
     pub angle: Vec<f64>,
-    /// Velocities (nm/ns).
+    /// Velocities (nm per step).
     pub vel: Vec<DVec2>,
-    /// Angular velocities (1/ns).
+    /// Angular velocities (rad per step).
     pub omega: Vec<f64>,
     /// Lengths (nm).
     pub length: Vec<f64>,
-    mass: Vec<f64>,
-    inertia: Vec<f64>,
     force: Vec<DVec2>,
     torque: Vec<f64>,
+    stiffness: Vec<[f64; 2]>,
     /// Periodic width (nm).
     pub width: f64,
     /// Platen height (nm); the base is at y = 0.
     pub platen_y: f64,
     platen_v: f64,
+    platen_stiffness: f64,
     platen_mass: f64,
+    /// Scaled mass and moment of inertia of each platelet.
+    inertia: Vec<[f64; 2]>,
     thickness: f64,
     kn: f64,
     ks: f64,
     friction: f64,
-    /// Tangential spring elongation (nm) of each platelet–platelet contact,
-    /// keyed by (i, j, image); contacts that open are dropped.
-    shear: std::collections::BTreeMap<(usize, usize, i8), f64>,
     law: SurfaceForces,
     segments: usize,
-    /// Time step (ns).
-    pub dt: f64,
-    /// Stress the platelets exert on the platen in the last step (Pa).
-    pub platen_stress_pa: f64,
+    pairs: Vec<Pair>,
+    /// Candidates of each platelet (CSR): target, shift (nm), pair index.
+    adj_start: Vec<usize>,
+    adj: Vec<(u32, f64, u32)>,
+    skin: f64,
+    ref_pos: Vec<DVec2>,
+    ref_angle: Vec<f64>,
+    scratch: Vec<Accum>,
+    /// Σ |f| of the forces on each platelet (scratch).
+    magnitude: Vec<f64>,
+    /// Largest displacement of a platelet end or the platen per step (nm).
+    pub max_step_nm: f64,
+    /// What the last force evaluation measured.
+    pub last: Forces,
+    /// Steps taken since creation.
+    pub steps: usize,
+    /// Verlet-list rebuilds since creation.
+    pub rebuilds: usize,
 }
 
 impl Assembly {
@@ -103,261 +196,385 @@ impl Assembly {
         segments: usize,
     ) -> Self {
         let t = props.thickness_m * NM;
-        // Mass per unit depth in units where force (nN/m) / mass = nm/ns²:
-        // kg/m × (m/s²) = N/m → 1 nN/m = 1e-9 N/m; 1 nm/ns² = 1e9 m/s².
-        // m_int = m_SI × 1e9 / 1e-9 = m_SI × 1e18.
-        let mass: Vec<f64> = length
-            .iter()
-            .map(|l| props.density_kg_m3 * l * props.thickness_m * 1e18)
-            .collect();
-        let inertia: Vec<f64> = mass
-            .iter()
-            .zip(length)
-            .map(|(m, l)| m * ((l * NM).powi(2) + t * t) / 12.0)
-            .collect();
-        // K_N per unit contact length: Pa → nN/m per nm = Pa (1 Pa = 1 nN/m / nm).
-        // Normal stiffness per unit depth: Pa = (nN/m) / nm.
-        let kn = props.normal_stiffness_pa;
-        let m_min = mass.iter().cloned().fold(f64::INFINITY, f64::min);
-        let l_max = length.iter().cloned().fold(0.0, f64::max) * NM;
-        // Stiffness of the surface forces at the minimum gap: l |dP/dh| (h in nm).
-        let h0 = law.min_gap_m;
-        let dp = (law.pressure(h0) - law.pressure(h0 + 0.05e-9)).abs() / 0.05;
-        let k_max = kn.max(l_max * dp);
-        let dt = 0.1 * (m_min / k_max).sqrt();
         let n = pos.len();
-        Assembly {
+        let mut a = Assembly {
             pos: pos.iter().map(|p| *p * NM).collect(),
             angle: angle.to_vec(),
             vel: vec![DVec2::ZERO; n],
             omega: vec![0.0; n],
             length: length.iter().map(|l| l * NM).collect(),
-            mass: mass.clone(),
-            inertia,
             force: vec![DVec2::ZERO; n],
             torque: vec![0.0; n],
+            stiffness: vec![[0.0; 2]; n],
             width: width_m * NM,
             platen_y: platen_m * NM,
             platen_v: 0.0,
-            platen_mass: mass.iter().sum::<f64>() / mass.len().max(1) as f64,
+            platen_stiffness: 0.0,
+            platen_mass: 0.0,
+            inertia: vec![[0.0; 2]; n],
             thickness: t,
-            kn,
+            // Pa = (nN/m) / nm: the SI value is the internal one.
+            kn: props.normal_stiffness_pa,
             ks: props.shear_stiffness_pa,
             friction: props.friction,
-            shear: Default::default(),
+            skin: 2.0 * t,
             law,
-            segments,
-            dt,
-            platen_stress_pa: 0.0,
-        }
+            segments: segments.max(1),
+            pairs: Vec::new(),
+            adj_start: vec![0; n + 1],
+            adj: Vec::new(),
+            ref_pos: Vec::new(),
+            ref_angle: Vec::new(),
+            scratch: vec![Accum::default(); n],
+            magnitude: vec![0.0; n],
+            max_step_nm: 0.05 * t,
+            last: Forces::default(),
+            steps: 0,
+            rebuilds: 0,
+        };
+        a.rebuild();
+        a
     }
 
-    fn platelet(&self, i: usize, shift: f64) -> Platelet {
+    /// Platelet `i` in internal units, shifted by `shift` along x.
+    #[inline]
+    fn plate(&self, i: usize, shift: f64) -> Platelet {
         Platelet {
-            centre: (self.pos[i] + DVec2::new(shift, 0.0)) / NM,
+            centre: self.pos[i] + DVec2::new(shift, 0.0),
             angle: self.angle[i],
-            length: self.length[i] / NM,
+            length: self.length[i],
         }
     }
 
-    /// Largest current stiffness (Pa = nN/m per nm): K_N where platelets touch,
-    /// l |dP/dh| of the surface forces at each pair's smallest gap.
-    fn stiffness(&self) -> f64 {
+    /// Rebuilds the Verlet list (all pairs and images, O(N²), only when the
+    /// platelets have moved by half the skin), carrying over the tangential
+    /// springs of the pairs that persist.
+    fn rebuild(&mut self) {
         let n = self.pos.len();
-        let mut k: f64 = 0.0;
+        let reach = self.thickness + self.law.cutoff_m * NM + self.skin;
+        let mut pairs = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
-                for image in [-1.0, 0.0, 1.0] {
-                    let b = Platelet {
-                        centre: self.pos[j] + DVec2::new(image * self.width, 0.0),
-                        angle: self.angle[j],
-                        length: self.length[j],
-                    };
-                    let a = Platelet {
-                        centre: self.pos[i],
-                        angle: self.angle[i],
-                        length: self.length[i],
-                    };
-                    let (a0, a1) = ends(&a);
-                    let (b0, b1) = ends(&b);
-                    let (pa, pb) = super::contact::closest_points(a0, a1, b0, b1);
-                    let h = pa.distance(pb) - self.thickness;
-                    if h <= 0.0 {
-                        k = k.max(self.kn);
-                        continue;
+                for image in [-1i8, 0, 1] {
+                    let d = self.pos[j] + DVec2::new(image as f64 * self.width, 0.0) - self.pos[i];
+                    if d.length() <= 0.5 * (self.length[i] + self.length[j]) + reach {
+                        pairs.push(Pair {
+                            i: i as u32,
+                            j: j as u32,
+                            image,
+                            shear: 0.0,
+                            contact: None,
+                            surface: false,
+                        });
                     }
-                    if h > self.law.cutoff_m * NM {
-                        continue;
-                    }
-                    let (p0, p1) = (
-                        self.law.pressure(h / NM),
-                        self.law.pressure((h + 0.01) / NM),
-                    );
-                    let l = self.length[i].min(self.length[j]);
-                    k = k.max(l * (p0 - p1).abs() / 0.01);
                 }
             }
         }
-        k.max(f64::MIN_POSITIVE)
+        // Both lists are in (i, j, image) order: merge to carry the springs.
+        let key = |p: &Pair| (p.i, p.j, p.image);
+        let mut k = 0;
+        for p in pairs.iter_mut() {
+            while k < self.pairs.len() && key(&self.pairs[k]) < key(p) {
+                k += 1;
+            }
+            if k < self.pairs.len() && key(&self.pairs[k]) == key(p) {
+                p.shear = self.pairs[k].shear;
+            }
+        }
+        self.pairs = pairs;
+        // Candidates per platelet, in pair order.
+        let mut count = vec![0usize; n + 1];
+        for p in &self.pairs {
+            count[p.i as usize + 1] += 1;
+            count[p.j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        self.adj_start = count.clone();
+        self.adj = vec![(0, 0.0, 0); count[n]];
+        for (k, p) in self.pairs.iter().enumerate() {
+            let shift = p.image as f64 * self.width;
+            let (i, j) = (p.i as usize, p.j as usize);
+            self.adj[count[i]] = (p.j, shift, k as u32);
+            count[i] += 1;
+            self.adj[count[j]] = (p.i, -shift, k as u32);
+            count[j] += 1;
+        }
+        self.ref_pos = self.pos.clone();
+        self.ref_angle = self.angle.clone();
+        self.rebuilds += 1;
     }
 
-    /// Forces and torques; returns the mean magnitude of the interaction forces.
-    fn forces(&mut self) -> f64 {
+    /// True when some platelet end has moved by half the skin since the last
+    /// rebuild.
+    fn needs_rebuild(&self) -> bool {
+        (0..self.pos.len()).any(|i| {
+            let d = self.pos[i] - self.ref_pos[i];
+            // Undo periodic wrapping.
+            let dx = d.x - self.width * (d.x / self.width).round();
+            let moved = DVec2::new(dx, d.y).length()
+                + 0.5 * self.length[i] * (self.angle[i] - self.ref_angle[i]).abs();
+            moved > 0.5 * self.skin
+        })
+    }
+
+    /// Evaluates all forces and torques, the platelets' stiffnesses and the
+    /// measurements of [`Forces`].
+    fn forces(&mut self) -> Forces {
+        if self.needs_rebuild() {
+            self.rebuild();
+        }
         let n = self.pos.len();
-        self.force.iter_mut().for_each(|f| *f = DVec2::ZERO);
-        self.torque.iter_mut().for_each(|t| *t = 0.0);
-        let mut sum_contact = 0.0;
-        let mut count = 0usize;
-        // Surface forces: the platelets (SI) and their images at ±W as targets.
-        let mut plates: Vec<Platelet> = (0..n).map(|i| self.platelet(i, 0.0)).collect();
-        let mut origin: Vec<usize> = (0..n).collect();
-        for image in [-1.0, 1.0] {
-            for i in 0..n {
-                plates.push(self.platelet(i, image * self.width));
-                origin.push(i);
-            }
+        // Surface forces, one platelet per task.
+        let mut scratch = std::mem::take(&mut self.scratch);
+        {
+            let this = &*self;
+            scratch.par_iter_mut().enumerate().for_each(|(i, acc)| {
+                this.surface_forces_of(i, acc);
+            });
         }
-        let mut f = vec![DVec2::ZERO; plates.len()];
-        let mut t = vec![0.0; plates.len()];
-        surface_forces(&plates, n, &self.law, self.segments, &mut f, &mut t);
-        for (k, &i) in origin.iter().enumerate() {
-            // SI N/m and N m/m → nN/m and nN nm/m.
-            self.force[i] += f[k] * NM;
-            self.torque[i] += t[k] * NM * NM;
-        }
-        for fi in &self.force {
-            if fi.length() > 0.0 {
-                sum_contact += fi.length();
-                count += 1;
-            }
-        }
-        let reach = self.thickness;
-        let mut shear = std::collections::BTreeMap::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                for (im, image) in [(-1i8, -1.0), (0, 0.0), (1, 1.0)] {
-                    let shift = image * self.width;
-                    let d = self.pos[j] + DVec2::new(shift, 0.0) - self.pos[i];
-                    if d.length() > 0.5 * (self.length[i] + self.length[j]) + reach {
-                        continue;
-                    }
-                    // Mechanical contact, in nm: F = K_N δ per unit depth.
-                    let ai = Platelet {
-                        centre: self.pos[i],
-                        angle: self.angle[i],
-                        length: self.length[i],
-                    };
-                    let bj = Platelet {
-                        centre: self.pos[j] + DVec2::new(shift, 0.0),
-                        angle: self.angle[j],
-                        length: self.length[j],
-                    };
-                    if let Some(c) = capsule_contact(&ai, &bj, self.thickness) {
+        self.scratch = scratch;
+        // Contacts, one pair per task.
+        {
+            let (pos, angle, length, vel, omega) =
+                (&self.pos, &self.angle, &self.length, &self.vel, &self.omega);
+            let (t, kn, ks, mu, w) = (self.thickness, self.kn, self.ks, self.friction, self.width);
+            self.pairs.par_iter_mut().for_each(|p| {
+                let (i, j) = (p.i as usize, p.j as usize);
+                let shift = p.image as f64 * w;
+                let plate = |k: usize, s: f64| Platelet {
+                    centre: pos[k] + DVec2::new(s, 0.0),
+                    angle: angle[k],
+                    length: length[k],
+                };
+                let (a, b) = (plate(i, 0.0), plate(j, shift));
+                p.surface = false;
+                match capsule_contact(&a, &b, t) {
+                    Some(c) => {
                         // Normal spring, plus a tangential spring on the relative
                         // sliding at the contact point, capped by Coulomb's μ F_n.
-                        let fn_ = self.kn * c.overlap;
-                        let t = c.normal.perp();
-                        let (ri, rj) = (c.point - ai.centre, c.point - bj.centre);
-                        let vi = self.vel[i] + self.omega[i] * ri.perp();
-                        let vj = self.vel[j] + self.omega[j] * rj.perp();
-                        let old = self.shear.get(&(i, j, im)).copied().unwrap_or(0.0);
-                        let cap = self.friction * fn_ / self.ks.max(f64::MIN_POSITIVE);
-                        let xi = (old + (vj - vi).dot(t) * self.dt).clamp(-cap, cap);
-                        shear.insert((i, j, im), xi);
-                        // Force on B; A gets the opposite.
-                        let f = fn_ * c.normal - self.ks * xi * t;
-                        self.force[i] -= f;
-                        self.force[j] += f;
-                        self.torque[i] -= (c.point - ai.centre).perp_dot(f);
-                        self.torque[j] += (c.point - bj.centre).perp_dot(f);
-                        sum_contact += f.length();
-                        count += 1;
+                        let fn_ = kn * c.overlap;
+                        let tan = c.normal.perp();
+                        let vi = vel[i] + omega[i] * (c.point - a.centre).perp();
+                        let vj = vel[j] + omega[j] * (c.point - b.centre).perp();
+                        let cap = mu * fn_ / ks.max(f64::MIN_POSITIVE);
+                        p.shear = (p.shear + (vj - vi).dot(tan)).clamp(-cap, cap);
+                        p.contact = Some((fn_ * c.normal - ks * p.shear * tan, c.point));
+                    }
+                    None => {
+                        p.shear = 0.0;
+                        p.contact = None;
+                    }
+                }
+            });
+        }
+        // Apply in a fixed order.
+        let mut virial = [0.0; 3];
+        let mut magnitude = std::mem::take(&mut self.magnitude);
+        for (i, acc) in self.scratch.iter().enumerate() {
+            self.force[i] = acc.force;
+            self.torque[i] = acc.torque;
+            self.stiffness[i] = [acc.stiffness, acc.stiffness_rot];
+            magnitude[i] = acc.magnitude;
+            for (v, a) in virial.iter_mut().zip(acc.virial) {
+                *v += a;
+            }
+        }
+        for i in 0..n {
+            for r in 0..self.scratch[i].reactions.len() {
+                let r = self.scratch[i].reactions[r];
+                let j = r.j as usize;
+                self.force[j] += r.force;
+                self.torque[j] += r.torque;
+                self.stiffness[j][0] += r.stiffness;
+                self.stiffness[j][1] += r.stiffness_rot;
+                magnitude[j] += r.force.length();
+                self.pairs[r.pair as usize].surface = true;
+            }
+        }
+        let mut mechanical = 0;
+        let mut surface = 0;
+        for k in 0..self.pairs.len() {
+            let p = self.pairs[k];
+            surface += p.surface as usize;
+            let Some((f, point)) = p.contact else {
+                continue;
+            };
+            mechanical += 1;
+            let (i, j) = (p.i as usize, p.j as usize);
+            let cj = self.pos[j] + DVec2::new(p.image as f64 * self.width, 0.0);
+            let (ri, rj) = (point - self.pos[i], point - cj);
+            self.force[i] -= f;
+            self.force[j] += f;
+            self.torque[i] -= ri.perp_dot(f);
+            self.torque[j] += rj.perp_dot(f);
+            self.stiffness[i][0] += self.kn;
+            self.stiffness[j][0] += self.kn;
+            self.stiffness[i][1] += self.kn * ri.length_squared();
+            self.stiffness[j][1] += self.kn * rj.length_squared();
+            magnitude[i] += f.length();
+            magnitude[j] += f.length();
+            add_virial(&mut virial, cj - self.pos[i], f);
+        }
+        // Base (y = 0) and platen: capsule ends against the planes.
+        let mut platen_force = 0.0;
+        self.platen_stiffness = 0.0;
+        let r = 0.5 * self.thickness;
+        for (i, mag) in magnitude.iter_mut().enumerate() {
+            let (e0, e1) = ends(&self.plate(i, 0.0));
+            for e in [e0, e1] {
+                let arm = e - self.pos[i];
+                for (overlap, sign, wall_y) in [
+                    (r - e.y, 1.0, 0.0),
+                    (e.y + r - self.platen_y, -1.0, self.platen_y),
+                ] {
+                    if overlap <= 0.0 {
+                        continue;
+                    }
+                    let f = DVec2::new(0.0, sign * self.kn * overlap);
+                    self.force[i] += f;
+                    self.torque[i] += arm.perp_dot(f);
+                    self.stiffness[i][0] += self.kn;
+                    self.stiffness[i][1] += self.kn * arm.length_squared();
+                    *mag += f.length();
+                    // The wall as a body at (x_i, wall_y), receiving −f.
+                    add_virial(&mut virial, DVec2::new(0.0, wall_y - self.pos[i].y), -f);
+                    if sign < 0.0 {
+                        platen_force -= f.y;
+                        self.platen_stiffness += self.kn;
                     }
                 }
             }
         }
-        self.shear = shear;
-        // Base (y = 0) and platen: capsule ends against the planes.
-        let mut platen_force = 0.0;
-        for i in 0..n {
-            let (e0, e1) = ends(&Platelet {
-                centre: self.pos[i],
-                angle: self.angle[i],
-                length: self.length[i],
-            });
-            for e in [e0, e1] {
-                let r = 0.5 * self.thickness;
-                let below = r - e.y;
-                if below > 0.0 {
-                    let f = DVec2::new(0.0, self.kn * below);
-                    self.force[i] += f;
-                    self.torque[i] += (e - self.pos[i]).perp_dot(f);
-                    sum_contact += f.length();
-                    count += 1;
-                }
-                let above = e.y + r - self.platen_y;
-                if above > 0.0 {
-                    let f = DVec2::new(0.0, -self.kn * above);
-                    self.force[i] += f;
-                    self.torque[i] += (e - self.pos[i]).perp_dot(f);
-                    platen_force -= f.y;
-                    sum_contact += f.length();
-                    count += 1;
-                }
+        let area = self.width * self.platen_y;
+        let unbalanced: f64 = self.force.iter().map(|f| f.length()).sum();
+        let total: f64 = magnitude.iter().sum();
+        self.magnitude = magnitude;
+        self.last = Forces {
+            // nN/m over nm → Pa.
+            platen_stress_pa: platen_force / self.width,
+            stress_pa: virial.map(|v| v / area),
+            mechanical_contacts: mechanical,
+            double_layer_contacts: surface,
+            unbalanced_ratio: if total > 0.0 { unbalanced / total } else { 0.0 },
+        };
+        self.last
+    }
+
+    /// The surface-force elements of platelet `i` against its candidates.
+    fn surface_forces_of(&self, i: usize, acc: &mut Accum) {
+        let a = self.plate(i, 0.0);
+        let cands = &self.adj[self.adj_start[i]..self.adj_start[i + 1]];
+        acc.force = DVec2::ZERO;
+        acc.torque = 0.0;
+        acc.stiffness = 0.0;
+        acc.stiffness_rot = 0.0;
+        acc.magnitude = 0.0;
+        acc.virial = [0.0; 3];
+        acc.reactions.clear();
+        element_hits(
+            &a,
+            cands.len(),
+            |k| self.plate(cands[k].0 as usize, cands[k].1),
+            &self.law,
+            self.segments,
+            1.0 / NM,
+            |e| {
+                let (j, shift, pair) = cands[e.target];
+                let cj = self.pos[j as usize] + DVec2::new(shift, 0.0);
+                let (ri, rj) = (e.p - a.centre, e.q - cj);
+                acc.force += e.force;
+                acc.torque += ri.perp_dot(e.force);
+                acc.stiffness += e.stiffness;
+                acc.stiffness_rot += e.stiffness * ri.length_squared();
+                acc.magnitude += e.force.length();
+                add_virial(&mut acc.virial, cj - a.centre, -e.force);
+                acc.reactions.push(Reaction {
+                    j,
+                    pair,
+                    force: -e.force,
+                    torque: rj.perp_dot(-e.force),
+                    stiffness: e.stiffness,
+                    stiffness_rot: e.stiffness * rj.length_squared(),
+                });
+            },
+        );
+    }
+
+    /// One relaxation step under the platen stress `target_pa` (Pa).
+    pub fn step(&mut self, target_pa: f64) -> Forces {
+        let measured = self.forces();
+        let damp = |f: f64, v: f64| f - DAMPING * f.abs() * v.signum();
+        let t = self.thickness;
+        let cap = self.max_step_nm;
+        for i in 0..self.pos.len() {
+            // Density scaling: stable at Δt = 1 for the current stiffness; a
+            // free platelet gets the mass of one contact.
+            let [k, kr] = self.stiffness[i];
+            let half = 0.5 * self.length[i];
+            let [m0, i0] = self.inertia[i];
+            let m = (2.0 * k.max(1e-6 * self.kn)).max(MASS_MEMORY * m0);
+            let inertia =
+                (2.0 * kr.max(1e-6 * self.kn * (half * half + t * t))).max(MASS_MEMORY * i0);
+            self.inertia[i] = [m, inertia];
+            let f = self.force[i];
+            let f = DVec2::new(damp(f.x, self.vel[i].x), damp(f.y, self.vel[i].y));
+            let mut v = self.vel[i] + f / m;
+            let mut w = self.omega[i] + damp(self.torque[i], self.omega[i]) / inertia;
+            let speed = v.length();
+            if speed > cap {
+                v *= cap / speed;
             }
+            if w.abs() * half > cap {
+                w = cap / half * w.signum();
+            }
+            self.vel[i] = v;
+            self.omega[i] = w;
+            self.pos[i] += v;
+            self.pos[i].x = self.pos[i].x.rem_euclid(self.width);
+            self.angle[i] += w;
         }
-        // nN/m over nm → Pa.
-        self.platen_stress_pa = platen_force / self.width;
-        if count > 0 {
-            sum_contact / count as f64
-        } else {
-            0.0
-        }
+        // The platen: dead load σ W (nN/m) down, the platelets' push up.
+        let mp = (2.0 * self.platen_stiffness.max(self.kn)).max(MASS_MEMORY * self.platen_mass);
+        self.platen_mass = mp;
+        let fp = damp(
+            (measured.platen_stress_pa - target_pa) * self.width,
+            self.platen_v,
+        );
+        self.platen_v = (self.platen_v + fp / mp).clamp(-cap, cap);
+        self.platen_y += self.platen_v;
+        self.steps += 1;
+        measured
     }
 
     /// Relaxes to equilibrium under the platen stress `target_pa` (Pa): returns
-    /// the steps taken, or None if `max_steps` did not suffice.
-    pub fn relax(&mut self, target_pa: f64, tolerance: f64, max_steps: usize) -> Option<usize> {
-        let alpha = 0.7;
-        let n = self.pos.len();
-        let damp = |f: f64, v: f64| f - alpha * f.abs() * v.signum();
-        let m_min = self.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    /// the steps taken, or None if `max_steps` did not suffice. `observe` sees
+    /// every step's measurements (progress, interruption: return false to stop,
+    /// which also returns None).
+    pub fn relax(
+        &mut self,
+        target_pa: f64,
+        tolerance: f64,
+        max_steps: usize,
+        observe: &mut dyn FnMut(usize, &Forces) -> bool,
+    ) -> Option<usize> {
         for step in 0..max_steps {
-            // Quasi-static: the step follows the current stiffness (0.1 of the
-            // smallest platelet's period), re-evaluated every 100 steps.
-            if step % 100 == 0 {
-                self.dt = 0.1 * (m_min / self.stiffness().max(self.kn)).sqrt();
-            }
-            let mean_force = self.forces();
-            let mut unbalanced = 0.0;
-            for i in 0..n {
-                let f = self.force[i];
-                unbalanced += f.length();
-                let f = DVec2::new(damp(f.x, self.vel[i].x), damp(f.y, self.vel[i].y));
-                let t = damp(self.torque[i], self.omega[i]);
-                self.vel[i] += self.dt * f / self.mass[i];
-                self.omega[i] += self.dt * t / self.inertia[i];
-                self.pos[i] += self.dt * self.vel[i];
-                self.angle[i] += self.dt * self.omega[i];
-                self.pos[i].x = self.pos[i].x.rem_euclid(self.width);
-            }
-            // The platen: dead load σ W (nN/m) down, the platelets' push up.
-            let fp = damp(
-                (self.platen_stress_pa - target_pa) * self.width,
-                self.platen_v,
-            );
-            self.platen_v += self.dt * fp / self.platen_mass;
-            self.platen_y += self.dt * self.platen_v;
-            let err = (self.platen_stress_pa - target_pa) / target_pa;
-            let ratio = unbalanced / (n as f64 * mean_force.max(f64::MIN_POSITIVE));
-            if step % 20000 == 0 && std::env::var_os("CLAYDBG").is_some() {
+            let f = self.step(target_pa);
+            if step % 1000 == 0 && std::env::var_os("CLAYDBG").is_some() {
                 eprintln!(
-                    "step {step}: dt {:.3e} ratio {ratio:.3e} err {err:.3e} platen {:.3}",
-                    self.dt, self.platen_y
+                    "step {step}: {f:?} platen {:.3} v {:.3e} y {:?}",
+                    self.platen_y,
+                    self.platen_v,
+                    self.pos.iter().map(|p| p.y).collect::<Vec<_>>()
                 );
             }
-            if step > 100 && ratio < tolerance && err.abs() < tolerance {
-                return Some(step);
+            if !observe(step, &f) {
+                return None;
+            }
+            let err = (f.platen_stress_pa - target_pa) / target_pa;
+            if step > 100 && f.unbalanced_ratio < tolerance && err.abs() < tolerance {
+                return Some(step + 1);
             }
         }
         None
@@ -374,10 +591,36 @@ impl Assembly {
                 (a.min(p.y), b.max(p.y))
             });
         let n = self.pos.len() as f64;
-        let solid: f64 =
-            self.length.iter().map(|l| l * self.thickness).sum::<f64>() * (n - 1.0) / n;
+        let solid = self.solid_area() * (n - 1.0) / n;
         let total = self.width * (hi - lo);
         (total - solid) / solid
+    }
+
+    /// Void ratio of the cell between base and platen, e = (W H − solid) / solid.
+    pub fn void_ratio(&self) -> f64 {
+        let solid = self.solid_area();
+        (self.width * self.platen_y - solid) / solid
+    }
+
+    /// Solid area per unit depth (nm²): Σ l t.
+    pub fn solid_area(&self) -> f64 {
+        self.length.iter().map(|l| l * self.thickness).sum()
+    }
+
+    /// Platelet thickness (nm).
+    pub fn thickness_nm(&self) -> f64 {
+        self.thickness
+    }
+
+    /// The platelets in SI units (m).
+    pub fn platelets_si(&self) -> Vec<Platelet> {
+        (0..self.pos.len())
+            .map(|i| Platelet {
+                centre: self.pos[i] / NM,
+                angle: self.angle[i],
+                length: self.length[i] / NM,
+            })
+            .collect()
     }
 
     /// Number of platelets.
@@ -389,6 +632,14 @@ impl Assembly {
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
     }
+}
+
+/// σ += branch ⊗ f (xx, yy, symmetric xy).
+#[inline]
+fn add_virial(v: &mut [f64; 3], branch: DVec2, f: DVec2) {
+    v[0] += branch.x * f.x;
+    v[1] += branch.y * f.y;
+    v[2] += 0.5 * (branch.x * f.y + branch.y * f.x);
 }
 
 #[cfg(test)]
@@ -418,20 +669,20 @@ mod tests {
             0.0,
             1e-9,
             0.2e-9,
-            1e-12,
+            1e-12 + 0.2e-9,
         )
         .unwrap();
         let props = props();
         // Overlap 0.1 nm, far from the periodic edges.
         let pos = [DVec2::new(500e-9, 10e-9), DVec2::new(520e-9, 10.9e-9)];
         let mut a = Assembly::new(&pos, &[0.0; 2], &[100e-9; 2], &props, 1e-6, 1e-6, law, 8);
-        a.vel[1] = DVec2::new(0.1, 0.0); // nm/ns
+        a.vel[1] = DVec2::new(0.001, 0.0); // nm per step
         let fn_ = 1e9 * 0.1;
         let mut last = 0.0;
         for k in 1..=2000 {
             a.forces();
             let ft = a.force[1].x;
-            let want = -(5e8 * 0.1 * a.dt * k as f64).min(0.3 * fn_);
+            let want = -(5e8 * 0.001 * k as f64).min(0.3 * fn_);
             assert!((ft - want).abs() <= 1e-9 * fn_, "step {k}: {ft} vs {want}");
             assert!(ft <= last + 1e-12);
             last = ft;
@@ -444,7 +695,10 @@ mod tests {
     /// width (200 nm), t = 1 nm, 1e-3 mol/L NaCl, σ = 0.121 C/m², no van der Waals,
     /// K_N = 1e9 Pa, loaded 20 → 200 → 1000 kPa from 19.5 nm spacing; e between
     /// the midplanes of the end platelets against e = 2d/t (the ddl void ratio
-    /// with S = 2/(ρ_s t) and G_s ρ_w = ρ_s), within 3 %.
+    /// with S = 2/(ρ_s t) and G_s ρ_w = ρ_s), within 1 % (measured −0.05 %,
+    /// −0.03 %, −0.04 % at a relaxation tolerance of 1e-4). The virial stress
+    /// σ_yy equals the platen stress (0.5 %; measured ≤ 0.12 %), and with no
+    /// shear forces σ_xx = 0.
     #[test]
     fn parallel_stack_reproduces_the_double_layer_void_ratio() {
         let fluid = Electrolyte::nacl(1e-3);
@@ -467,15 +721,18 @@ mod tests {
             40,
         );
         for p_kpa in [20.0, 200.0, 1000.0] {
-            let steps = a.relax(p_kpa * 1e3, 1e-3, 400_000);
+            let steps = a.relax(p_kpa * 1e3, 1e-4, 100_000, &mut |_, _| true);
             let e = a.void_ratio_between_midplanes();
             let d = ddl::at_pressure(&fluid, &surface, p_kpa * 1e3)
                 .unwrap()
                 .half_spacing_m;
             let want = 2.0 * d / 1e-9;
-            eprintln!("{p_kpa} kPa: e = {e:.4} (ddl {want:.4}), {steps:?} steps");
+            let s = a.last.stress_pa;
+            eprintln!("{p_kpa} kPa: e = {e:.4} (ddl {want:.4}), {steps:?} steps, σ = {s:?}");
             assert!(steps.is_some());
-            assert!((e / want - 1.0).abs() < 0.03, "{e} vs {want}");
+            assert!((e / want - 1.0).abs() < 0.01, "{e} vs {want}");
+            assert!((s[1] / (p_kpa * 1e3) - 1.0).abs() < 0.005, "{s:?}");
+            assert!(s[0].abs() < 1e-6 * s[1]);
             // The base and platen contacts stay shallow (K_N ≫ σ W / t).
             assert!(a.pos.iter().all(|p| p.y > 0.3), "{:?}", a.pos);
         }

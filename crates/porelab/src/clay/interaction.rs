@@ -19,10 +19,10 @@
 //! F / l = P(h) exactly.
 //!
 //! * Double layer: p_DDL(h) from the exact plate–plate solution of
-//!   [`ddl`] at half-spacing h/2, tabulated once per chemistry
-//!   (log p against d, 1200 points, monotone, linear interpolation: < 1e-4
-//!   relative, tested) and extended beyond the table by the weak-overlap decay
-//!   e^{−κh}.
+//!   [`ddl`] at half-spacing h/2, tabulated once per chemistry (ln p on
+//!   4096 nodes uniform in d from the minimum gap to the cutoff, linear
+//!   interpolation: < 1e-4 relative, tested) and extended beyond the table by
+//!   the weak-overlap decay e^{−κh}.
 //! * Van der Waals between plates of thickness t (Hamaker constant A):
 //!   p_vdW = −(A / 6π) [1/h³ − 2/(h + t)³ + 1/(h + 2t)³], gaps below `min_gap_m`
 //!   evaluated at the minimum gap (the hydration / Stern layer the continuum
@@ -50,12 +50,17 @@ impl Platelet {
     }
 }
 
+/// Nodes of the uniform double-layer table.
+const TABLE_NODES: usize = 4096;
+
 /// The pressure law between facing platelet surfaces.
 #[derive(Clone, Debug)]
 pub struct SurfaceForces {
-    /// Half-spacing d (m), increasing.
-    table_d: Vec<f64>,
-    /// ln p_DDL (Pa) at `table_d`.
+    /// Half-spacing of the first node (m) and node spacing (m): the table is
+    /// uniform in d, so a lookup is one multiplication.
+    d0: f64,
+    dd: f64,
+    /// ln p_DDL (Pa) at d0 + k dd.
     table_ln_p: Vec<f64>,
     /// κ (1/m), for the decay beyond the table.
     kappa: f64,
@@ -91,24 +96,49 @@ impl SurfaceForces {
                 "must be ≥ 0 (J), of order 2e-20",
             ));
         }
-        // Pressures from 1e-6 × 2nkT to the pressure at the minimum gap, log-spaced.
-        let scale = fluid.pressure_scale_pa();
-        let mut table_d = Vec::new();
-        let mut table_ln_p = Vec::new();
-        let n = 1200;
-        for k in 0..n {
-            let p = scale * 10f64.powf(-6.0 + 12.0 * k as f64 / (n - 1) as f64);
-            let pt = ddl::at_pressure(fluid, surface, p)?;
-            table_d.push(pt.half_spacing_m);
-            table_ln_p.push(p.ln());
+        if cutoff_m <= min_gap_m {
+            return Err(crate::error::Error::invalid(
+                "cutoff_m",
+                cutoff_m,
+                "must exceed the minimum gap",
+            ));
         }
-        // Increasing d.
-        table_d.reverse();
-        table_ln_p.reverse();
+        // Exact solution at pressures from 1e-9 × 2nkT up, log-spaced, then
+        // resampled (ln p linear in d between exact nodes) onto a uniform d grid
+        // from the minimum to the cutoff half-spacing.
+        let scale = fluid.pressure_scale_pa();
+        let n = 1600;
+        let mut exact_d = Vec::with_capacity(n);
+        let mut exact_ln_p = Vec::with_capacity(n);
+        for k in 0..n {
+            let p = scale * 10f64.powf(7.0 - 16.0 * k as f64 / (n - 1) as f64);
+            exact_d.push(ddl::at_pressure(fluid, surface, p)?.half_spacing_m);
+            exact_ln_p.push(p.ln());
+        }
+        let kappa = 1.0 / fluid.debye_length_m();
+        let (d0, d1) = (0.5 * min_gap_m, 0.5 * cutoff_m);
+        let dd = (d1 - d0) / (TABLE_NODES - 1) as f64;
+        let last = n - 1;
+        let table_ln_p = (0..TABLE_NODES)
+            .map(|k| {
+                let d = d0 + k as f64 * dd;
+                if d <= exact_d[0] {
+                    let s = (exact_ln_p[1] - exact_ln_p[0]) / (exact_d[1] - exact_d[0]);
+                    exact_ln_p[0] + s * (d - exact_d[0])
+                } else if d >= exact_d[last] {
+                    exact_ln_p[last] - 2.0 * kappa * (d - exact_d[last])
+                } else {
+                    let k = exact_d.partition_point(|&x| x <= d) - 1;
+                    let w = (d - exact_d[k]) / (exact_d[k + 1] - exact_d[k]);
+                    exact_ln_p[k] + w * (exact_ln_p[k + 1] - exact_ln_p[k])
+                }
+            })
+            .collect();
         Ok(SurfaceForces {
-            table_d,
+            d0,
+            dd,
             table_ln_p,
-            kappa: 1.0 / fluid.debye_length_m(),
+            kappa,
             hamaker_j,
             thickness_m,
             min_gap_m,
@@ -116,38 +146,66 @@ impl SurfaceForces {
         })
     }
 
+    /// Double-layer pressure (Pa) at clear gap `h` (m) and its derivative dp/dh
+    /// (Pa/m).
+    pub fn ddl_pressure_and_slope(&self, h: f64) -> (f64, f64) {
+        let d = 0.5 * h.max(self.min_gap_m);
+        let x = ((d - self.d0) / self.dd).max(0.0);
+        let last = self.table_ln_p.len() - 1;
+        if x >= last as f64 {
+            let p = (self.table_ln_p[last]
+                - 2.0 * self.kappa * (d - self.d0 - last as f64 * self.dd))
+                .exp();
+            return (p, -self.kappa * p);
+        }
+        let k = x as usize;
+        let w = x - k as f64;
+        let (a, b) = (self.table_ln_p[k], self.table_ln_p[k + 1]);
+        let p = (a + w * (b - a)).exp();
+        // d ln p / dh = (b − a) / dd × ½.
+        (p, 0.5 * p * (b - a) / self.dd)
+    }
+
     /// Double-layer pressure (Pa) at clear gap `h` (m).
     pub fn ddl_pressure(&self, h: f64) -> f64 {
-        let d = 0.5 * h.max(self.min_gap_m);
-        let (td, tp) = (&self.table_d, &self.table_ln_p);
-        if d <= td[0] {
-            // Closer than the table: extrapolate its first interval.
-            let s = (tp[1] - tp[0]) / (td[1] - td[0]);
-            return (tp[0] + s * (d - td[0])).exp();
-        }
-        let last = td.len() - 1;
-        if d >= td[last] {
-            return (tp[last] - 2.0 * self.kappa * (d - td[last])).exp();
-        }
-        let k = td.partition_point(|&x| x <= d) - 1;
-        let w = (d - td[k]) / (td[k + 1] - td[k]);
-        (tp[k] + w * (tp[k + 1] - tp[k])).exp()
+        self.ddl_pressure_and_slope(h).0
+    }
+
+    /// Van der Waals pressure (Pa, negative: attraction) at clear gap `h` (m)
+    /// and its derivative (Pa/m).
+    pub fn vdw_pressure_and_slope(&self, h: f64) -> (f64, f64) {
+        let clamped = h < self.min_gap_m;
+        let h = h.max(self.min_gap_m);
+        let t = self.thickness_m;
+        let c = self.hamaker_j / (6.0 * std::f64::consts::PI);
+        let p = -c * (h.powi(-3) - 2.0 * (h + t).powi(-3) + (h + 2.0 * t).powi(-3));
+        let slope = if clamped {
+            0.0
+        } else {
+            3.0 * c * (h.powi(-4) - 2.0 * (h + t).powi(-4) + (h + 2.0 * t).powi(-4))
+        };
+        (p, slope)
     }
 
     /// Van der Waals pressure (Pa, negative: attraction) at clear gap `h` (m).
     pub fn vdw_pressure(&self, h: f64) -> f64 {
-        let h = h.max(self.min_gap_m);
-        let t = self.thickness_m;
-        -self.hamaker_j / (6.0 * std::f64::consts::PI)
-            * (h.powi(-3) - 2.0 * (h + t).powi(-3) + (h + 2.0 * t).powi(-3))
+        self.vdw_pressure_and_slope(h).0
     }
 
     /// Net pressure (Pa, positive: repulsion) at clear gap `h`; zero beyond the cutoff.
     pub fn pressure(&self, h: f64) -> f64 {
+        self.pressure_and_slope(h).0
+    }
+
+    /// Net pressure (Pa) and its stiffness |dp/dh| (Pa/m) at clear gap `h`.
+    #[inline]
+    pub fn pressure_and_slope(&self, h: f64) -> (f64, f64) {
         if h > self.cutoff_m {
-            0.0
+            (0.0, 0.0)
         } else {
-            self.ddl_pressure(h) + self.vdw_pressure(h)
+            let (p, s) = self.ddl_pressure_and_slope(h);
+            let (q, r) = self.vdw_pressure_and_slope(h);
+            (p + q, (s + r).abs())
         }
     }
 }
@@ -180,17 +238,78 @@ fn hit(p: DVec2, n: DVec2, b: &Platelet) -> Option<(f64, DVec2)> {
     (0.0..=b.length).contains(&r).then(|| (s, p + s * n))
 }
 
+/// One surface-force element of platelet A that meets a target platelet.
+#[derive(Clone, Copy, Debug)]
+pub struct ElementHit {
+    /// Index of the target (as given to [`element_hits`]).
+    pub target: usize,
+    /// Element centre on A's midline.
+    pub p: DVec2,
+    /// Where the element's normal line meets the target's midline.
+    pub q: DVec2,
+    /// Force on A (half the element's pressure × its length, along q → p);
+    /// the target gets −force at q.
+    pub force: DVec2,
+    /// Half the element's |dp/dh| × its length: its stiffness.
+    pub stiffness: f64,
+}
+
+/// The interacting elements of platelet `a` against `n_targets` candidates
+/// `target(k)`: each of A's `segments` elements looks along its normal to both
+/// sides and interacts only with the *nearest* candidate it meets there (a
+/// farther platelet's double layer is screened by the nearer one). Lengths are
+/// in units of `unit_m` metres (1 for SI, 1e-9 for nanometres); forces come out
+/// in Pa × unit per unit depth (N/m for SI, nN/m for nm) and stiffnesses in
+/// Pa. Every gap is seen from both of its faces, so each element carries half
+/// (for two parallel platelets the two halves make F / l = P(h)).
+#[inline]
+pub fn element_hits(
+    a: &Platelet,
+    n_targets: usize,
+    target: impl Fn(usize) -> Platelet,
+    law: &SurfaceForces,
+    segments: usize,
+    unit_m: f64,
+    mut emit: impl FnMut(ElementHit),
+) {
+    let ta = a.axis();
+    let na = DVec2::new(-ta.y, ta.x);
+    let ds = a.length / segments as f64;
+    let t = law.thickness_m / unit_m;
+    let cutoff = law.cutoff_m / unit_m;
+    for k in 0..segments {
+        let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
+        for side in [1.0, -1.0] {
+            let n = side * na;
+            let mut best: Option<(f64, DVec2, usize)> = None;
+            for j in 0..n_targets {
+                if let Some((s, q)) = hit(p, n, &target(j)) {
+                    if s > 0.0 && best.is_none_or(|b| s < b.0) {
+                        best = Some((s, q, j));
+                    }
+                }
+            }
+            let Some((s, q, j)) = best else { continue };
+            let h = s - t;
+            if h > cutoff {
+                continue;
+            }
+            let (pressure, slope) = law.pressure_and_slope(h * unit_m);
+            emit(ElementHit {
+                target: j,
+                p,
+                q,
+                force: -0.5 * pressure * ds * n,
+                stiffness: 0.5 * slope * unit_m * ds,
+            });
+        }
+    }
+}
+
 /// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`,
 /// the elements of the first `active` casting the rays (the rest are targets
-/// only: periodic images, whose forces the caller adds to their originals).
-///
-/// Each of the `segments` elements of every platelet looks along its normal to
-/// both sides and interacts only with the *nearest* platelet it meets there: a
-/// farther platelet's double layer is screened by the nearer one, so summing
-/// pairs would overcount it. The element's pressure acts on it and, reversed,
-/// on the point it meets, both on the same line; every gap is seen from both
-/// of its faces, so each element carries half (for two parallel platelets the
-/// two halves make F / l = P(h)).
+/// only: periodic images, whose forces the caller adds to their originals);
+/// see [`element_hits`].
 pub fn surface_forces(
     plates: &[Platelet],
     active: usize,
@@ -201,9 +320,6 @@ pub fn surface_forces(
 ) {
     let reach = law.cutoff_m + law.thickness_m;
     for (i, a) in plates.iter().enumerate().take(active) {
-        let ta = a.axis();
-        let na = DVec2::new(-ta.y, ta.x);
-        let ds = a.length / segments as f64;
         // Candidates: platelets whose midline can come within reach of A's.
         let near: Vec<usize> = (0..plates.len())
             .filter(|&j| {
@@ -212,31 +328,21 @@ pub fn surface_forces(
                         <= 0.5 * (a.length + plates[j].length) + reach
             })
             .collect();
-        for k in 0..segments {
-            let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
-            for side in [1.0, -1.0] {
-                let n = side * na;
-                let mut best: Option<(f64, DVec2, usize)> = None;
-                for &j in &near {
-                    if let Some((s, q)) = hit(p, n, &plates[j]) {
-                        if s > 0.0 && best.is_none_or(|b| s < b.0) {
-                            best = Some((s, q, j));
-                        }
-                    }
-                }
-                let Some((s, q, j)) = best else { continue };
-                let h = s - law.thickness_m;
-                if h > law.cutoff_m {
-                    continue;
-                }
-                // Half the element's pressure, pushing A away from B.
-                let f = -0.5 * law.pressure(h) * ds * n;
-                force[i] += f;
-                torque[i] += (p - a.centre).perp_dot(f);
-                force[j] -= f;
-                torque[j] += (q - plates[j].centre).perp_dot(-f);
-            }
-        }
+        element_hits(
+            a,
+            near.len(),
+            |k| plates[near[k]],
+            law,
+            segments,
+            1.0,
+            |e| {
+                let j = near[e.target];
+                force[i] += e.force;
+                torque[i] += (e.p - a.centre).perp_dot(e.force);
+                force[j] -= e.force;
+                torque[j] += (e.q - plates[j].centre).perp_dot(-e.force);
+            },
+        );
     }
 }
 
