@@ -7,3 +7,4 @@ pub mod contact;
 pub mod ddl;
 pub mod fabric;
 pub mod interaction;
+pub mod permeability;

@@ -183,7 +183,7 @@ impl FaceGeometry {
 
 /// Centre of face `a` of cell `c` relative to the grid origin (m).
 #[inline]
-fn face_centre(c: [usize; 3], a: usize, h: f64) -> DVec3 {
+pub fn face_centre(c: [usize; 3], a: usize, h: f64) -> DVec3 {
     let mut x = DVec3::new(
         (c[0] as f64 + 0.5) * h,
         (c[1] as f64 + 0.5) * h,

@@ -9,7 +9,8 @@
 //! zero mean. Coarse levels take the mean σ of their 8 children.
 //!
 //! V-cycles with red–black Gauss–Seidel smoothing (ν₁ = ν₂ = 2), trilinear (¾, ¼) prolongation, and coarsening
-//! while every dimension stays even and ≥ 8. Restriction averages the 8 children
+//! while every dimension stays even and ≥ 8 (an axis of one cell stays flat: a
+//! 2D problem on a one-cell-thick grid coarsens in its plane). Restriction averages the 8 children
 //! for [`Multigrid::solve`] (factor ≈ 0.11 per cycle); the preconditioner
 //! hierarchy ([`Multigrid::with_sigma`]) uses full weighting instead, the
 //! transpose of the prolongation over 8, and post-sweeps in the reverse colour
@@ -140,23 +141,24 @@ impl Multigrid {
         let (mut n, mut h, mut sigma) = (n, h, sigma);
         loop {
             let len = n[0] * n[1] * n[2];
-            let coarsen = n.iter().all(|&m| m.is_multiple_of(2) && m >= 8);
-            let nc = [n[0] / 2, n[1] / 2, n[2] / 2];
+            // An axis of one cell (a 2D problem as a one-cell-thick grid) stays
+            // flat; the others halve.
+            let coarsen = n.iter().any(|&m| m > 1)
+                && n.iter().all(|&m| m == 1 || (m.is_multiple_of(2) && m >= 8));
+            let ratio = n.map(|m| if m == 1 { 1 } else { 2 });
+            let nc = [n[0] / ratio[0], n[1] / ratio[1], n[2] / ratio[2]];
             let coarse_sigma = if coarsen && !sigma.is_empty() {
                 let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
+                let children = children(ratio);
                 for (m, x) in c.iter_mut().enumerate() {
                     let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
-                    *x = 0.125
-                        * (0..8)
-                            .map(|q| {
-                                sigma[idx(
-                                    n,
-                                    2 * i + (q & 1),
-                                    2 * j + ((q >> 1) & 1),
-                                    2 * k + (q >> 2),
-                                )]
-                            })
-                            .sum::<f64>();
+                    *x = children
+                        .iter()
+                        .map(|&(di, dj, dk)| {
+                            sigma[idx(n, ratio[0] * i + di, ratio[1] * j + dj, ratio[2] * k + dk)]
+                        })
+                        .sum::<f64>()
+                        / children.len() as f64;
                 }
                 c
             } else {
@@ -417,6 +419,10 @@ fn residual(l: &mut Level) -> f64 {
 /// Fine cells that receive coarse cell `c` in the 1D prolongation, with their
 /// weights: the transpose of [`prolong_add`]'s (¾, ¼) rule; each set sums to 2.
 fn restriction_stencil(c: usize, nf: usize, b: Boundary) -> [(usize, f64); 4] {
+    if nf == 1 {
+        // A flat axis: the one cell, with the same total weight 2.
+        return [(0, 0.5); 4];
+    }
     let x = 2 * c;
     match b {
         Boundary::Periodic => [
@@ -438,9 +444,27 @@ fn restriction_stencil(c: usize, nf: usize, b: Boundary) -> [(usize, f64); 4] {
     }
 }
 
-/// Coarse right-hand side = mean of the 8 fine residuals.
+/// Offsets of the fine children of a coarse cell for coarsening `ratio` (1 or
+/// 2 per axis).
+fn children(ratio: [usize; 3]) -> Vec<(usize, usize, usize)> {
+    let mut v = Vec::with_capacity(8);
+    for dk in 0..ratio[2] {
+        for dj in 0..ratio[1] {
+            for di in 0..ratio[0] {
+                v.push((di, dj, dk));
+            }
+        }
+    }
+    v
+}
+
+/// Coarse right-hand side = mean of the fine residuals of the children (8, or
+/// 4 with a flat axis).
 fn restrict_average(fine: &Level, coarse: &mut Level) {
     let (nf, nc) = (fine.n, coarse.n);
+    let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
+    let children = children(ratio);
+    let w = 1.0 / children.len() as f64;
     let plane = nc[0] * nc[1];
     coarse
         .f
@@ -450,10 +474,11 @@ fn restrict_average(fine: &Level, coarse: &mut Level) {
             for j in 0..nc[1] {
                 for i in 0..nc[0] {
                     let mut s = 0.0;
-                    for (dk, dj, di) in (0..8).map(|q| (q >> 2, (q >> 1) & 1, q & 1)) {
-                        s += fine.r[idx(nf, 2 * i + di, 2 * j + dj, 2 * k + dk)];
+                    for &(di, dj, dk) in &children {
+                        s += fine.r
+                            [idx(nf, ratio[0] * i + di, ratio[1] * j + dj, ratio[2] * k + dk)];
                     }
-                    f[i + nc[0] * j] = 0.125 * s;
+                    f[i + nc[0] * j] = w * s;
                 }
             }
         });
@@ -563,6 +588,49 @@ mod tests {
                 .fold(0.0, f64::max);
             eprintln!(
                 "multigrid {n}³: {} cycles, last factor {:.3}, max error {err:.3e}",
+                info.cycles, info.last_factor
+            );
+            errors.push(err);
+            cycles.push(info.cycles);
+        }
+        let ratio = errors[0] / errors[1];
+        assert!((3.6..4.4).contains(&ratio), "error ratio {ratio}");
+        assert!(cycles[1] <= cycles[0] + 1, "cycles {cycles:?}");
+    }
+
+    /// A 2D problem on a one-cell-thick grid (x, z; y flat): −∇²p = 2 (2π)²
+    /// sin 2πx sin 2πz. The hierarchy coarsens in the plane only; second order
+    /// (error ratio 4 ± 10 %), cycles to 1e-10 differ by at most 1 between 64²
+    /// and 128² and each cycle reduces the residual at least 4× (measured 0.19).
+    #[test]
+    fn flat_axis_two_dimensional_problem_coarsens_in_its_plane() {
+        let mut errors = Vec::new();
+        let mut cycles = Vec::new();
+        for n in [64usize, 128] {
+            let h = 1.0 / n as f64;
+            let dims = [n, 1, n];
+            let at = |i: usize| (i as f64 + 0.5) * h;
+            let mut f = vec![0.0; n * n];
+            let mut exact = vec![0.0; n * n];
+            for k in 0..n {
+                for i in 0..n {
+                    let s = (TAU * at(i)).sin() * (TAU * at(k)).sin();
+                    exact[idx(dims, i, 0, k)] = s;
+                    f[idx(dims, i, 0, k)] = 2.0 * TAU * TAU * s;
+                }
+            }
+            let mut mg = Multigrid::new(dims, h, [Boundary::Periodic; 3]);
+            assert!(mg.levels.len() >= 4, "{} levels", mg.levels.len());
+            let mut p = vec![0.0; n * n];
+            let info = mg.solve(&f, &mut p, &MgParams::default());
+            assert!(info.converged && info.last_factor < 0.25, "{n}: {info:?}");
+            let err = p
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "multigrid {n}² (flat y): {} cycles, last factor {:.3}, max error {err:.3e}",
                 info.cycles, info.last_factor
             );
             errors.push(err);
