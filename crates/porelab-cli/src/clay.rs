@@ -1,4 +1,4 @@
-//! `porelab clay`: the double-layer calculator (and, later, the platelet oedometer).
+//! `porelab clay`: the double-layer calculator and the platelet oedometer.
 
 use anyhow::{anyhow, Result};
 use porelab::clay::ddl::{self, Electrolyte, Surface};
@@ -15,6 +15,25 @@ pub enum ClayCommand {
     /// keeps the surface potential fixed instead (from --surface-potential-mv, or
     /// the isolated plate's potential for --surface-charge).
     Ddl(DdlArgs),
+    /// DEM oedometer test of a 2D platelet assembly (consolidation, fabric, permeability).
+    ///
+    /// Prepares a dispersed random assembly of montmorillonite platelets (double-layer
+    /// repulsion and van der Waals attraction set by the pore fluid, mechanical contact
+    /// with friction), loads it step by step in one-dimensional compression and
+    /// unloads it. Without CONFIG the built-in default (examples/clay_na_1e-3.toml).
+    /// Sections: [sample] platelets, length_min_nm, length_max_nm, thickness_nm,
+    /// width_nm, initial_void_ratio, min_clearance_nm, density_kg_m3, seed; [fluid]
+    /// salt_molar, valence, temperature_k, dielectric, surface_charge_c_m2, hamaker_j,
+    /// min_gap_nm, cutoff_debye_lengths, element_nm, water_density_kg_m3,
+    /// water_viscosity_pa_s; [contact] normal_stiffness_pa, shear_stiffness_pa,
+    /// friction; [loading] loading_kpa, unloading_kpa, tolerance, max_steps_per_load;
+    /// [flow] enabled, voxel_nm, reservoir_cells, tolerance. Unknown keys are errors.
+    ///
+    /// Writes under --out, after every load step (each file whole or not at all):
+    /// steps.csv (one row per step), fabric_step_NN.vtp/.png (and fabric_start);
+    /// at the end e_log_stress.png (with the clay ddl curve), e_log_k.png,
+    /// anisotropy.png and summary.json (all records, the ddl curve, timings).
+    Consolidate(crate::consolidate::ConsolidateArgs),
 }
 
 /// Which surface condition holds while the platelets approach.
@@ -74,6 +93,7 @@ pub struct DdlArgs {
 pub fn run(cmd: ClayCommand) -> Result<()> {
     match cmd {
         ClayCommand::Ddl(a) => run_ddl(a),
+        ClayCommand::Consolidate(a) => crate::consolidate::run(a),
     }
 }
 

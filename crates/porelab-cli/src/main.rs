@@ -3,6 +3,7 @@
 mod bench;
 mod clay;
 mod config;
+mod consolidate;
 mod flow;
 mod pack;
 mod plot;
@@ -30,7 +31,7 @@ enum Command {
     /// Pore-scale flow: permeability, hydraulic conductivity and tortuosity of a packing or an image.
     #[command(long_about = FLOW_HELP)]
     Flow(flow::FlowArgs),
-    /// Clay: the double-layer calculator.
+    /// Clay: the double-layer calculator and the platelet oedometer.
     #[command(subcommand)]
     Clay(clay::ClayCommand),
     /// Benchmarks that print throughput.

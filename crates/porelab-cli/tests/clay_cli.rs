@@ -118,3 +118,161 @@ fn ddl_bad_input_gets_a_clear_error() {
         assert!(!err.contains("panicked"));
     }
 }
+
+/// A small consolidation experiment (unknown keys are what the bad-input tests
+/// add to it).
+const SMALL: &str = r#"
+[sample]
+platelets = 16
+length_min_nm = 50.0
+length_max_nm = 80.0
+width_nm = 200.0
+initial_void_ratio = 12.0
+seed = 3
+
+[fluid]
+salt_molar = 1e-2
+valence = 1
+
+[loading]
+loading_kpa = [50, 500]
+unloading_kpa = [100]
+tolerance = 1e-2
+max_steps_per_load = 4000
+
+[flow]
+enabled = true
+voxel_nm = 1.0
+reservoir_cells = 8
+"#;
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("porelab-clay-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `clay consolidate` end to end: every output of the issue exists; steps.csv
+/// has one row per load step with the named columns; summary.json holds the
+/// records (void ratio falls on loading and rises on unloading), the ddl curve
+/// and the throughput; the fabric .vtp opens in VTK with one polygon per
+/// platelet.
+#[test]
+fn consolidate_writes_every_output() {
+    let dir = scratch("run");
+    let cfg = dir.join("small.toml");
+    std::fs::write(&cfg, SMALL).unwrap();
+    let out = dir.join("out");
+    let o = porelab()
+        .args(["clay", "consolidate", cfg.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "steps.csv",
+        "summary.json",
+        "e_log_stress.png",
+        "e_log_k.png",
+        "anisotropy.png",
+        "fabric_start.png",
+        "fabric_start.vtp",
+        "fabric_step_00.png",
+        "fabric_step_02.vtp",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "void_ratio",
+        "vertical_stress_kpa",
+        "mechanical_contacts",
+        "double_layer_contacts",
+        "fabric_f1",
+        "principal_direction_deg",
+        "fourier_anisotropy",
+        "eigenvalue_difference",
+        "mean_normal_angle_to_load_deg",
+        "specific_surface_m2_g",
+        "hydraulic_tortuosity",
+        "kozeny_carman_m2",
+        "permeability_m2",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "{col} missing");
+    }
+    assert_eq!(csv.lines().count(), 4);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = v["records"].as_array().unwrap();
+    let e: Vec<f64> = r
+        .iter()
+        .map(|s| s["void_ratio"].as_f64().unwrap())
+        .collect();
+    assert!(e[1] < e[0] && e[2] > e[1], "{e:?}");
+    assert!(v["ddl_theory"].as_array().unwrap().len() > 10);
+    assert!(v["platelet_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["complete"].as_bool().unwrap());
+    // Specific surface of 1 nm platelets ≈ 2 / (ρ_s t) = 741 m²/g plus the ends.
+    let s = r[0]["specific_surface_m2_g"].as_f64().unwrap();
+    assert!((741.0..800.0).contains(&s), "{s}");
+    if std::env::var_os("PORELAB_SKIP_VTK").is_none() {
+        let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/vtk_read.py");
+        let o = Command::new("python3")
+            .arg(script)
+            .arg(out.join("fabric_step_02.vtp"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("polys=16") && text.contains("angle_deg"),
+            "{text}"
+        );
+    }
+}
+
+/// Bad experiments are refused before any work, naming the file and key.
+#[test]
+fn consolidate_rejects_bad_experiments() {
+    let dir = scratch("bad");
+    let cases = [
+        (
+            SMALL.replace("seed = 3", "seed = 3\nspeed_nm = 4"),
+            "unknown field `speed_nm`",
+        ),
+        (
+            SMALL.replace("length_max_nm = 80.0", "length_max_nm = 150.0"),
+            "do not fit",
+        ),
+        (SMALL.replace("valence = 1", "valence = 0"), "valence"),
+        (
+            SMALL.replace("salt_molar = 1e-2", "salt_molar = -1e-2"),
+            "salt_molar",
+        ),
+        (
+            SMALL.replace("initial_void_ratio = 12.0", "initial_void_ratio = 0.1"),
+            "initial_void_ratio",
+        ),
+    ];
+    for (k, (text, want)) in cases.iter().enumerate() {
+        let cfg = dir.join(format!("bad{k}.toml"));
+        std::fs::write(&cfg, text).unwrap();
+        let o = porelab()
+            .args([
+                "clay",
+                "consolidate",
+                cfg.to_str().unwrap(),
+                "--quiet",
+                "--out",
+            ])
+            .arg(dir.join("out"))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want) && err.contains("bad"), "{want}: {err}");
+    }
+}

@@ -1,6 +1,7 @@
 """Reads porelab VTK files with the VTK library (the reader ParaView uses).
 
-.vtp (packings): prints points, point-array names and the radius range.
+.vtp (packings): prints points, point-array names and the radius range;
+.vtp (platelet fabrics): points, polygons, cell-array names, the angle range.
 .vti (flow fields): prints the cell dimensions, cell-array names, the number of
 cells of each array, and the range of the z velocity and of the solid fraction.
 Exits 1 on any file VTK cannot read."""
@@ -33,6 +34,14 @@ for path in sys.argv[1:]:
     if r.GetErrorCode() != 0 or out is None or out.GetNumberOfPoints() == 0:
         print(f"{path}: VTK could not read it", file=sys.stderr)
         sys.exit(1)
+    if out.GetNumberOfPolys() > 0:
+        # Platelet fabrics: one quadrilateral per platelet, cell arrays.
+        cd = out.GetCellData()
+        names = [cd.GetArrayName(k) for k in range(cd.GetNumberOfArrays())]
+        lo, hi = cd.GetArray("angle_deg").GetRange()
+        print(f"{path} points={out.GetNumberOfPoints()} polys={out.GetNumberOfPolys()} "
+              f"arrays={','.join(names)} angle={lo!r},{hi!r}")
+        continue
     pd = out.GetPointData()
     names = [pd.GetArrayName(k) for k in range(pd.GetNumberOfArrays())]
     lo, hi = pd.GetArray("radius").GetRange()

@@ -13,8 +13,8 @@
 //! accumulated sliding, capped by Coulomb friction μ F_n; the walls are
 //! frictionless), and the surface forces of [`interaction`](super::interaction)
 //! (double layer + van der Waals, nearest facing platelet per element,
-//! periodic images included). Candidate pairs come from a Verlet list (centre
-//! distance ≤ ½(l_i + l_j) + t + cutoff + skin, periodic images at ±W),
+//! periodic images included). Candidate pairs come from a Verlet list (midlines
+//! closer than t + cutoff + skin, periodic images at ±W),
 //! rebuilt when an end of a platelet has moved by half the skin; the forces
 //! of each platelet are computed in parallel and applied in index order, so
 //! the result is bit-identical for any thread count.
@@ -39,16 +39,25 @@
 //! y = H and y = 0; images shifted): in equilibrium σ_yy equals the platen
 //! stress (tested), and K₀ = σ_xx / σ_yy.
 
-use super::contact::{capsule_contact, ends};
-use super::interaction::{element_hits, Platelet, SurfaceForces};
+use super::contact::{capsule_contact, closest_points, ends};
+use super::interaction::{element_hits, Platelet, Segment, SurfaceForces};
 use glam::DVec2;
 use rayon::prelude::*;
 
 /// Nanometres per metre.
 const NM: f64 = 1e9;
 
-/// Local damping coefficient α.
-const DAMPING: f64 = 0.7;
+/// FIRE: steps of positive power before the step grows; initial mixing.
+const FIRE_DELAY: usize = 5;
+const FIRE_ALPHA: f64 = 0.1;
+
+/// State of the FIRE minimiser.
+#[derive(Clone, Copy, Debug)]
+struct Fire {
+    dt: f64,
+    alpha: f64,
+    positive: usize,
+}
 
 /// A scaled mass follows a rising stiffness at once and a falling one by this
 /// factor per step: a platelet that rattles between a stiff contact and the
@@ -159,7 +168,10 @@ pub struct Assembly {
     ks: f64,
     friction: f64,
     law: SurfaceForces,
-    segments: usize,
+    /// Largest surface-force element (nm).
+    element: f64,
+    /// Midlines of this step (scratch).
+    segments: Vec<Segment>,
     pairs: Vec<Pair>,
     /// Candidates of each platelet (CSR): target, shift (nm), pair index.
     adj_start: Vec<usize>,
@@ -170,6 +182,7 @@ pub struct Assembly {
     scratch: Vec<Accum>,
     /// Σ |f| of the forces on each platelet (scratch).
     magnitude: Vec<f64>,
+    fire: Fire,
     /// Largest displacement of a platelet end or the platen per step (nm).
     pub max_step_nm: f64,
     /// What the last force evaluation measured.
@@ -183,7 +196,8 @@ pub struct Assembly {
 impl Assembly {
     /// An assembly of platelets at `pos` (m), `angle`, `length` (m), in a
     /// periodic cell of width `width_m`, platen at `platen_m`, with surface
-    /// forces `law` (SI) integrated over `segments` elements per platelet.
+    /// forces `law` (SI) integrated over elements of at most `element_m` (each
+    /// platelet gets ⌈l / element⌉ equal elements).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         pos: &[DVec2],
@@ -193,7 +207,7 @@ impl Assembly {
         width_m: f64,
         platen_m: f64,
         law: SurfaceForces,
-        segments: usize,
+        element_m: f64,
     ) -> Self {
         let t = props.thickness_m * NM;
         let n = pos.len();
@@ -219,7 +233,8 @@ impl Assembly {
             friction: props.friction,
             skin: 2.0 * t,
             law,
-            segments: segments.max(1),
+            element: element_m * NM,
+            segments: Vec::new(),
             pairs: Vec::new(),
             adj_start: vec![0; n + 1],
             adj: Vec::new(),
@@ -227,6 +242,11 @@ impl Assembly {
             ref_angle: Vec::new(),
             scratch: vec![Accum::default(); n],
             magnitude: vec![0.0; n],
+            fire: Fire {
+                dt: 0.5,
+                alpha: FIRE_ALPHA,
+                positive: 0,
+            },
             max_step_nm: 0.05 * t,
             last: Forces::default(),
             steps: 0,
@@ -256,8 +276,16 @@ impl Assembly {
         for i in 0..n {
             for j in i + 1..n {
                 for image in [-1i8, 0, 1] {
-                    let d = self.pos[j] + DVec2::new(image as f64 * self.width, 0.0) - self.pos[i];
-                    if d.length() <= 0.5 * (self.length[i] + self.length[j]) + reach {
+                    let shift = image as f64 * self.width;
+                    let d = self.pos[j] + DVec2::new(shift, 0.0) - self.pos[i];
+                    if d.length() > 0.5 * (self.length[i] + self.length[j]) + reach {
+                        continue;
+                    }
+                    // The midlines themselves within reach.
+                    let (a0, a1) = ends(&self.plate(i, 0.0));
+                    let (b0, b1) = ends(&self.plate(j, shift));
+                    let (pa, pb) = closest_points(a0, a1, b0, b1);
+                    if pa.distance(pb) <= reach {
                         pairs.push(Pair {
                             i: i as u32,
                             j: j as u32,
@@ -326,6 +354,13 @@ impl Assembly {
             self.rebuild();
         }
         let n = self.pos.len();
+        let mut segments = std::mem::take(&mut self.segments);
+        segments.clear();
+        segments.extend((0..n).map(|i| Segment {
+            endless: self.length[i] >= self.width * (1.0 - 1e-9),
+            ..Segment::of(&self.plate(i, 0.0))
+        }));
+        self.segments = segments;
         // Surface forces, one platelet per task.
         let mut scratch = std::mem::take(&mut self.scratch);
         {
@@ -476,9 +511,9 @@ impl Assembly {
         element_hits(
             &a,
             cands.len(),
-            |k| self.plate(cands[k].0 as usize, cands[k].1),
+            |k| self.segments[cands[k].0 as usize].shifted(DVec2::new(cands[k].1, 0.0)),
             &self.law,
-            self.segments,
+            (a.length / self.element).ceil().max(1.0) as usize,
             1.0 / NM,
             |e| {
                 let (j, shift, pair) = cands[e.target];
@@ -502,15 +537,16 @@ impl Assembly {
         );
     }
 
-    /// One relaxation step under the platen stress `target_pa` (Pa).
+    /// One relaxation step under the platen stress `target_pa` (Pa): FIRE
+    /// (Bitzek et al. 2006; Guénolé et al. 2020) on the density-scaled masses.
     pub fn step(&mut self, target_pa: f64) -> Forces {
         let measured = self.forces();
-        let damp = |f: f64, v: f64| f - DAMPING * f.abs() * v.signum();
         let t = self.thickness;
         let cap = self.max_step_nm;
-        for i in 0..self.pos.len() {
-            // Density scaling: stable at Δt = 1 for the current stiffness; a
-            // free platelet gets the mass of one contact.
+        let n = self.pos.len();
+        // Density scaling: stable at Δt = 1 for the current stiffness; a free
+        // platelet gets a millionth of a contact's.
+        for i in 0..n {
             let [k, kr] = self.stiffness[i];
             let half = 0.5 * self.length[i];
             let [m0, i0] = self.inertia[i];
@@ -518,32 +554,77 @@ impl Assembly {
             let inertia =
                 (2.0 * kr.max(1e-6 * self.kn * (half * half + t * t))).max(MASS_MEMORY * i0);
             self.inertia[i] = [m, inertia];
-            let f = self.force[i];
-            let f = DVec2::new(damp(f.x, self.vel[i].x), damp(f.y, self.vel[i].y));
-            let mut v = self.vel[i] + f / m;
-            let mut w = self.omega[i] + damp(self.torque[i], self.omega[i]) / inertia;
-            let speed = v.length();
+        }
+        let mp = (2.0 * self.platen_stiffness.max(self.kn)).max(MASS_MEMORY * self.platen_mass);
+        self.platen_mass = mp;
+        let fp = (measured.platen_stress_pa - target_pa) * self.width;
+        // Power of the forces on the current velocities (rotations as the
+        // speed of the platelet ends).
+        let mut power = fp * self.platen_v;
+        for i in 0..n {
+            power += self.force[i].dot(self.vel[i]) + self.torque[i] * self.omega[i];
+        }
+        let fire = &mut self.fire;
+        if power > 0.0 {
+            fire.positive += 1;
+            if fire.positive > FIRE_DELAY {
+                fire.dt = (fire.dt * 1.1).min(1.0);
+                fire.alpha *= 0.99;
+            }
+        } else {
+            fire.positive = 0;
+            fire.dt = (fire.dt * 0.5).max(0.02);
+            fire.alpha = FIRE_ALPHA;
+            // Back half a step and stop.
+            for i in 0..n {
+                self.pos[i] -= 0.5 * fire.dt * self.vel[i];
+                self.angle[i] -= 0.5 * fire.dt * self.omega[i];
+                self.vel[i] = DVec2::ZERO;
+                self.omega[i] = 0.0;
+            }
+            self.platen_y -= 0.5 * fire.dt * self.platen_v;
+            self.platen_v = 0.0;
+        }
+        let (dt, alpha) = (fire.dt, fire.alpha);
+        // Semi-implicit Euler, then the FIRE mixing v ← (1 − α) v + α |v| â
+        // with global norms (rotations scaled by the half-length).
+        let (mut v2, mut a2) = (0.0, 0.0);
+        for i in 0..n {
+            let [m, inertia] = self.inertia[i];
+            let half = 0.5 * self.length[i];
+            self.vel[i] += dt * self.force[i] / m;
+            self.omega[i] += dt * self.torque[i] / inertia;
+            v2 += self.vel[i].length_squared() + (self.omega[i] * half).powi(2);
+            a2 += (self.force[i] / m).length_squared() + (self.torque[i] / inertia * half).powi(2);
+        }
+        self.platen_v += dt * fp / mp;
+        v2 += self.platen_v * self.platen_v;
+        a2 += (fp / mp).powi(2);
+        let mix = if a2 > 0.0 {
+            alpha * (v2 / a2).sqrt()
+        } else {
+            0.0
+        };
+        for i in 0..n {
+            let [m, inertia] = self.inertia[i];
+            let half = 0.5 * self.length[i];
+            let mut v = (1.0 - alpha) * self.vel[i] + mix * self.force[i] / m;
+            let mut w = (1.0 - alpha) * self.omega[i] + mix * self.torque[i] / inertia;
+            let speed = v.length() * dt;
             if speed > cap {
                 v *= cap / speed;
             }
-            if w.abs() * half > cap {
-                w = cap / half * w.signum();
+            if w.abs() * half * dt > cap {
+                w = cap / (half * dt) * w.signum();
             }
             self.vel[i] = v;
             self.omega[i] = w;
-            self.pos[i] += v;
+            self.pos[i] += dt * v;
             self.pos[i].x = self.pos[i].x.rem_euclid(self.width);
-            self.angle[i] += w;
+            self.angle[i] += dt * w;
         }
-        // The platen: dead load σ W (nN/m) down, the platelets' push up.
-        let mp = (2.0 * self.platen_stiffness.max(self.kn)).max(MASS_MEMORY * self.platen_mass);
-        self.platen_mass = mp;
-        let fp = damp(
-            (measured.platen_stress_pa - target_pa) * self.width,
-            self.platen_v,
-        );
-        self.platen_v = (self.platen_v + fp / mp).clamp(-cap, cap);
-        self.platen_y += self.platen_v;
+        self.platen_v = ((1.0 - alpha) * self.platen_v + mix * fp / mp).clamp(-cap / dt, cap / dt);
+        self.platen_y += dt * self.platen_v;
         self.steps += 1;
         measured
     }
@@ -561,12 +642,10 @@ impl Assembly {
     ) -> Option<usize> {
         for step in 0..max_steps {
             let f = self.step(target_pa);
-            if step % 1000 == 0 && std::env::var_os("CLAYDBG").is_some() {
+            if step % 5000 == 0 && std::env::var_os("CLAYDBG").is_some() {
                 eprintln!(
-                    "step {step}: {f:?} platen {:.3} v {:.3e} y {:?}",
-                    self.platen_y,
-                    self.platen_v,
-                    self.pos.iter().map(|p| p.y).collect::<Vec<_>>()
+                    "step {step}: {f:?} platen {:.3} v {:.3e}",
+                    self.platen_y, self.platen_v,
                 );
             }
             if !observe(step, &f) {
@@ -675,7 +754,16 @@ mod tests {
         let props = props();
         // Overlap 0.1 nm, far from the periodic edges.
         let pos = [DVec2::new(500e-9, 10e-9), DVec2::new(520e-9, 10.9e-9)];
-        let mut a = Assembly::new(&pos, &[0.0; 2], &[100e-9; 2], &props, 1e-6, 1e-6, law, 8);
+        let mut a = Assembly::new(
+            &pos,
+            &[0.0; 2],
+            &[100e-9; 2],
+            &props,
+            1e-6,
+            1e-6,
+            law,
+            12.5e-9,
+        );
         a.vel[1] = DVec2::new(0.001, 0.0); // nm per step
         let fn_ = 1e9 * 0.1;
         let mut last = 0.0;
@@ -718,7 +806,7 @@ mod tests {
             w,
             0.5e-9 + (n as f64 - 1.0) * 19.5e-9 + 0.5e-9,
             law,
-            40,
+            5e-9,
         );
         for p_kpa in [20.0, 200.0, 1000.0] {
             let steps = a.relax(p_kpa * 1e3, 1e-4, 100_000, &mut |_, _| true);

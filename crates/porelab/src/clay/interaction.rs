@@ -23,6 +23,10 @@
 //!   4096 nodes uniform in d from the minimum gap to the cutoff, linear
 //!   interpolation: < 1e-4 relative, tested) and extended beyond the table by
 //!   the weak-overlap decay e^{−κh}.
+//! * Near a target's ends an element's weight falls linearly to zero over half
+//!   an element, and the pressure is switched smoothly to zero over the last
+//!   fifth of the cutoff: the forces are continuous, so an assembly can reach
+//!   a true equilibrium.
 //! * Van der Waals between plates of thickness t (Hamaker constant A):
 //!   p_vdW = −(A / 6π) [1/h³ − 2/(h + t)³ + 1/(h + 2t)³], gaps below `min_gap_m`
 //!   evaluated at the minimum gap (the hydration / Stern layer the continuum
@@ -197,16 +201,19 @@ impl SurfaceForces {
         self.pressure_and_slope(h).0
     }
 
-    /// Net pressure (Pa) and its stiffness |dp/dh| (Pa/m) at clear gap `h`.
+    /// Net pressure (Pa) and its stiffness |dp/dh| (Pa/m) at clear gap `h`,
+    /// switched smoothly to zero over the last fifth of the cutoff
+    /// (S = 1 − smoothstep), so that no force jumps as a gap crosses it.
     #[inline]
     pub fn pressure_and_slope(&self, h: f64) -> (f64, f64) {
         if h > self.cutoff_m {
-            (0.0, 0.0)
-        } else {
-            let (p, s) = self.ddl_pressure_and_slope(h);
-            let (q, r) = self.vdw_pressure_and_slope(h);
-            (p + q, (s + r).abs())
+            return (0.0, 0.0);
         }
+        let (p, s) = self.ddl_pressure_and_slope(h);
+        let (q, r) = self.vdw_pressure_and_slope(h);
+        let x = ((h - 0.8 * self.cutoff_m) / (0.2 * self.cutoff_m)).clamp(0.0, 1.0);
+        let switch = 1.0 - x * x * (3.0 - 2.0 * x);
+        (switch * (p + q), switch * (s + r).abs())
     }
 }
 
@@ -223,19 +230,67 @@ pub struct PairForce {
     pub torque_b: f64,
 }
 
-/// Where the line p + s n meets the midline of `b`: (s, point), if it does.
+/// A platelet's midline as a segment: start point, unit axis, length (the
+/// axis precomputed once per step, not per ray).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    /// One end of the midline.
+    pub start: DVec2,
+    /// Unit vector along the axis.
+    pub axis: DVec2,
+    /// Length.
+    pub length: f64,
+    /// A platelet as long as the periodic width joins its images into an
+    /// endless sheet: it has no ends to taper.
+    pub endless: bool,
+}
+
+impl Segment {
+    /// The midline of `p`.
+    pub fn of(p: &Platelet) -> Self {
+        let axis = p.axis();
+        Segment {
+            start: p.centre - 0.5 * p.length * axis,
+            axis,
+            length: p.length,
+            endless: false,
+        }
+    }
+
+    /// The midline shifted by `d`.
+    pub fn shifted(&self, d: DVec2) -> Self {
+        Segment {
+            start: self.start + d,
+            ..*self
+        }
+    }
+}
+
+/// Where the line p + s n meets the midline of `b`: (s, point, position along
+/// b from its start), if it does.
 #[inline]
-fn hit(p: DVec2, n: DVec2, b: &Platelet) -> Option<(f64, DVec2)> {
-    let tb = b.axis();
+fn hit(p: DVec2, n: DVec2, b: &Segment) -> Option<(f64, DVec2, f64)> {
+    let tb = b.axis;
     // s n − r t_b = b0 − p, r ∈ [0, l_b].
     let det = -n.x * tb.y + n.y * tb.x;
     if det.abs() < 1e-12 {
         return None; // B parallel to the ray
     }
-    let rhs = b.centre - 0.5 * b.length * tb - p;
-    let s = (rhs.x * -tb.y + tb.x * rhs.y) / det;
+    let rhs = b.start - p;
     let r = (n.x * rhs.y - n.y * rhs.x) / det;
-    (0.0..=b.length).contains(&r).then(|| (s, p + s * n))
+    if !(0.0..=b.length).contains(&r) {
+        return None;
+    }
+    let s = (rhs.x * -tb.y + tb.x * rhs.y) / det;
+    Some((s, p + s * n, r))
+}
+
+/// Weight of an element whose ray meets a target at `r` from its start (length
+/// `l`): 1 except within half an element `ds` of the target's ends, where it
+/// falls linearly to 0 — the force stays continuous as an end passes.
+#[inline]
+fn end_weight(r: f64, l: f64, ds: f64) -> f64 {
+    (2.0 * r.min(l - r) / ds).clamp(0.0, 1.0)
 }
 
 /// One surface-force element of platelet A that meets a target platelet.
@@ -266,7 +321,7 @@ pub struct ElementHit {
 pub fn element_hits(
     a: &Platelet,
     n_targets: usize,
-    target: impl Fn(usize) -> Platelet,
+    target: impl Fn(usize) -> Segment,
     law: &SurfaceForces,
     segments: usize,
     unit_m: f64,
@@ -281,26 +336,32 @@ pub fn element_hits(
         let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
         for side in [1.0, -1.0] {
             let n = side * na;
-            let mut best: Option<(f64, DVec2, usize)> = None;
+            let mut best: Option<(f64, DVec2, usize, f64)> = None;
             for j in 0..n_targets {
-                if let Some((s, q)) = hit(p, n, &target(j)) {
+                if let Some((s, q, r)) = hit(p, n, &target(j)) {
                     if s > 0.0 && best.is_none_or(|b| s < b.0) {
-                        best = Some((s, q, j));
+                        best = Some((s, q, j, r));
                     }
                 }
             }
-            let Some((s, q, j)) = best else { continue };
+            let Some((s, q, j, r)) = best else { continue };
             let h = s - t;
             if h > cutoff {
                 continue;
             }
+            let b = target(j);
+            let w = if b.endless {
+                0.5 * ds
+            } else {
+                0.5 * ds * end_weight(r, b.length, ds)
+            };
             let (pressure, slope) = law.pressure_and_slope(h * unit_m);
             emit(ElementHit {
                 target: j,
                 p,
                 q,
-                force: -0.5 * pressure * ds * n,
-                stiffness: 0.5 * slope * unit_m * ds,
+                force: -w * pressure * n,
+                stiffness: w * slope * unit_m,
             });
         }
     }
@@ -331,7 +392,7 @@ pub fn surface_forces(
         element_hits(
             a,
             near.len(),
-            |k| plates[near[k]],
+            |k| Segment::of(&plates[near[k]]),
             law,
             segments,
             1.0,

@@ -7,4 +7,5 @@ pub mod contact;
 pub mod ddl;
 pub mod fabric;
 pub mod interaction;
+pub mod oedometer;
 pub mod permeability;

@@ -140,3 +140,47 @@ pub fn image_data_cells(
     out.extend_from_slice(b"\n</AppendedData>\n</VTKFile>\n");
     out
 }
+
+/// The text of a `.vtp` file with one quadrilateral per 2D platelet (the
+/// rectangle of length l and thickness t in the x–y plane, z = 0, m) and cell
+/// arrays `angle_deg` (axis from x) and `length_nm`.
+pub fn platelets_polydata(
+    plates: &[crate::clay::interaction::Platelet],
+    thickness_m: f64,
+) -> String {
+    let n = plates.len();
+    let mut s = String::with_capacity(200 * n + 1024);
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{n}\">", 4 * n).unwrap();
+    s.push_str("<CellData Scalars=\"angle_deg\">\n<DataArray type=\"Float64\" Name=\"angle_deg\" format=\"ascii\">\n");
+    for p in plates {
+        writeln!(s, "{}", p.angle.to_degrees().rem_euclid(180.0)).unwrap();
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Float64\" Name=\"length_nm\" format=\"ascii\">\n");
+    for p in plates {
+        writeln!(s, "{}", p.length * 1e9).unwrap();
+    }
+    s.push_str("</DataArray>\n</CellData>\n<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
+    for p in plates {
+        let a = 0.5 * p.length * p.axis();
+        let b = 0.5 * thickness_m * p.axis().perp();
+        for c in [
+            p.centre - a - b,
+            p.centre + a - b,
+            p.centre + a + b,
+            p.centre - a + b,
+        ] {
+            writeln!(s, "{:e} {:e} 0", c.x, c.y).unwrap();
+        }
+    }
+    s.push_str("</DataArray>\n</Points>\n<Polys>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    for i in 0..n {
+        writeln!(s, "{} {} {} {}", 4 * i, 4 * i + 1, 4 * i + 2, 4 * i + 3).unwrap();
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
+    for i in 1..=n {
+        writeln!(s, "{}", 4 * i).unwrap();
+    }
+    s.push_str("</DataArray>\n</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n");
+    s
+}

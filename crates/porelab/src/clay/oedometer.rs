@@ -1,0 +1,543 @@
+//! The clay oedometer: a dispersed random start, load steps relaxed to
+//! equilibrium, and what each step measures.
+//!
+//! Preparation: platelets of lengths uniform in [l_min, l_max] (or one length),
+//! random centres and orientations (angles uniform in [0, π)) placed one by one
+//! in the periodic cell of width W between base and platen at the height that
+//! gives the initial void ratio e₀, each kept at least `min_clearance` from the
+//! others (random sequential addition; periodic images included): a dispersed
+//! suspension. Every random number comes from the seed (streams keyed by
+//! platelet), so the sample does not depend on the thread count.
+//!
+//! Loading: for each target vertical stress σ′ (the double-layer and contact
+//! forces carry all of it: the pore water is drained) the assembly relaxes to
+//! equilibrium ([`Assembly::relax`]); then the step is measured: void ratio
+//! of the cell between base and platen, stresses (platen and virial; K₀ =
+//! σ_xx / σ_yy), contacts, fabric, specific surface, and optionally the flow
+//! solver's permeability and hydraulic tortuosity on the rasterised fabric
+//! with Kozeny–Carman beside it ([`super::permeability`]).
+
+use super::assembly::{Assembly, Forces, PlateletProps};
+use super::contact::capsule_contact;
+use super::fabric::{fabric, Fabric};
+use super::interaction::Platelet;
+use super::permeability::{flow_setup, kozeny_carman, KOZENY_CARMAN_2D_SLIT};
+use crate::error::{require_positive, Error, Result};
+use crate::flow::permeameter::GRAVITY_M_S2;
+use crate::flow::stokes::StokesParams;
+use crate::material::Fluid;
+use crate::rng::Rng;
+use glam::DVec2;
+use serde::Serialize;
+
+/// Random stream of the platelet placement.
+const STREAM_PLACEMENT: u64 = 0x434c4159; // "CLAY"
+
+/// Tries per platelet before the placement gives up.
+const PLACEMENT_TRIES: usize = 20_000;
+
+/// The sample to prepare.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SampleSpec {
+    /// Number of platelets.
+    pub platelets: usize,
+    /// Shortest and longest platelet (m), lengths uniform between.
+    pub length_m: [f64; 2],
+    /// Periodic width of the cell (m).
+    pub width_m: f64,
+    /// Void ratio of the dispersed start.
+    pub initial_void_ratio: f64,
+    /// Smallest clear gap between platelets at placement (m).
+    pub min_clearance_m: f64,
+    /// Seed of the random placement.
+    pub seed: u64,
+}
+
+/// Platelets and platen height of a prepared sample (SI).
+#[derive(Clone, Debug)]
+pub struct Start {
+    /// Centres, angles and lengths.
+    pub platelets: Vec<Platelet>,
+    /// Platen height (m).
+    pub height_m: f64,
+}
+
+/// Places the platelets of `spec` (thickness `thickness_m`) at random without
+/// overlap: the dispersed start.
+pub fn dispersed_start(spec: &SampleSpec, thickness_m: f64) -> Result<Start> {
+    if spec.platelets == 0 {
+        return Err(Error::invalid("platelets", 0, "must be at least 1"));
+    }
+    require_positive("length_min_nm", spec.length_m[0])?;
+    require_positive("width_nm", spec.width_m)?;
+    require_positive("initial_void_ratio", spec.initial_void_ratio)?;
+    if spec.length_m[1] < spec.length_m[0] {
+        return Err(Error::invalid(
+            "length_max_nm",
+            spec.length_m[1] * 1e9,
+            "must be ≥ length_min_nm",
+        ));
+    }
+    if spec.length_m[1] > 0.5 * spec.width_m {
+        return Err(Error::invalid(
+            "length_max_nm",
+            spec.length_m[1] * 1e9,
+            &format!(
+                "the platelets do not fit the box: the longest must be at most half the \
+                 periodic width ({} nm)",
+                spec.width_m * 1e9
+            ),
+        ));
+    }
+    if spec.min_clearance_m < 0.0 || !spec.min_clearance_m.is_finite() {
+        return Err(Error::invalid(
+            "min_clearance_nm",
+            spec.min_clearance_m * 1e9,
+            "must be ≥ 0",
+        ));
+    }
+    let mut lengths = Vec::with_capacity(spec.platelets);
+    for k in 0..spec.platelets {
+        let mut rng = Rng::new(spec.seed, (STREAM_PLACEMENT << 32) | (2 * k as u64));
+        lengths.push(rng.range(spec.length_m[0], spec.length_m[1].max(spec.length_m[0])));
+    }
+    let solid: f64 = lengths.iter().map(|l| l * thickness_m).sum();
+    let height = (1.0 + spec.initial_void_ratio) * solid / spec.width_m;
+    let r = 0.5 * thickness_m;
+    let gap = thickness_m + spec.min_clearance_m;
+    let mut placed: Vec<Platelet> = Vec::with_capacity(spec.platelets);
+    for (k, &l) in lengths.iter().enumerate() {
+        let mut rng = Rng::new(spec.seed, (STREAM_PLACEMENT << 32) | (2 * k as u64 + 1));
+        let mut ok = None;
+        for _ in 0..PLACEMENT_TRIES {
+            let angle = rng.range(0.0, std::f64::consts::PI);
+            let half_y = 0.5 * l * angle.sin().abs() + r + spec.min_clearance_m;
+            let y = rng.range(half_y, (height - half_y).max(half_y));
+            let x = rng.range(0.0, spec.width_m);
+            let p = Platelet {
+                centre: DVec2::new(x, y),
+                angle,
+                length: l,
+            };
+            if height - half_y < half_y {
+                continue;
+            }
+            let clear = placed.iter().all(|q| {
+                [-1.0, 0.0, 1.0].iter().all(|&image| {
+                    let q = Platelet {
+                        centre: q.centre + DVec2::new(image * spec.width_m, 0.0),
+                        ..*q
+                    };
+                    q.centre.distance(p.centre) > 0.5 * (p.length + q.length) + gap
+                        || capsule_contact(&p, &q, gap).is_none()
+                })
+            });
+            if clear {
+                ok = Some(p);
+                break;
+            }
+        }
+        match ok {
+            Some(p) => placed.push(p),
+            None => {
+                return Err(Error::Procedure(format!(
+                    "could not place platelet {} of {} without overlap in {} tries: the \
+                     platelets do not fit a {:.0} nm × {:.0} nm cell at e₀ = {}; raise \
+                     initial_void_ratio or width_nm, or lower platelets",
+                    k + 1,
+                    spec.platelets,
+                    PLACEMENT_TRIES,
+                    spec.width_m * 1e9,
+                    height * 1e9,
+                    spec.initial_void_ratio
+                )))
+            }
+        }
+    }
+    Ok(Start {
+        platelets: placed,
+        height_m: height,
+    })
+}
+
+/// Flow measurement settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FlowParams {
+    /// Cell edge of the rasterised fabric (m).
+    pub voxel_m: f64,
+    /// Fluid cells below and above the sample.
+    pub reservoir_cells: usize,
+}
+
+/// The flow solver's answer for one step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FlowRecord {
+    /// Intrinsic permeability k (m²), vertical; 0 when no pore path percolates.
+    pub permeability_m2: f64,
+    /// Darcy hydraulic conductivity K = k ρ g / μ (m/s).
+    pub hydraulic_conductivity_m_s: f64,
+    /// Hydraulic tortuosity Σ|u| / Σ u_z over the sample (NaN without flow).
+    pub hydraulic_tortuosity: f64,
+    /// MINRES iterations.
+    pub iterations: usize,
+    /// Cells of the grid.
+    pub cells: usize,
+    /// Cell edge (m).
+    pub voxel_m: f64,
+    /// Whether a pore path joins the porous stones at this resolution.
+    pub percolates: bool,
+}
+
+/// What one load step measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct StepRecord {
+    /// Index of the step in the schedule.
+    pub index: usize,
+    /// "loading" or "unloading".
+    pub branch: &'static str,
+    /// Target vertical effective stress σ′ (kPa).
+    pub target_stress_kpa: f64,
+    /// Relaxation steps taken.
+    pub relaxation_steps: usize,
+    /// Whether the equilibrium criterion was met.
+    pub converged: bool,
+    /// Σ|F_net| / Σ|f| at the end.
+    pub unbalanced_ratio: f64,
+    /// Void ratio between base and platen.
+    pub void_ratio: f64,
+    /// Porosity n = e / (1 + e).
+    pub porosity: f64,
+    /// Sample height (m).
+    pub height_m: f64,
+    /// Stress on the platen (kPa).
+    pub platen_stress_kpa: f64,
+    /// Virial stresses σ_yy (vertical), σ_xx (horizontal), σ_xy (kPa).
+    pub vertical_stress_kpa: f64,
+    /// Horizontal virial stress (kPa).
+    pub horizontal_stress_kpa: f64,
+    /// Shear virial stress (kPa).
+    pub shear_stress_kpa: f64,
+    /// K₀ = σ_xx / σ_yy.
+    pub k0: f64,
+    /// Pairs in mechanical contact.
+    pub mechanical_contacts: usize,
+    /// Pairs interacting through the double layer.
+    pub double_layer_contacts: usize,
+    /// Fabric of the platelet normals (length-weighted).
+    pub fabric: Fabric,
+    /// Specific surface of the 2D assembly: perimeter per solid mass (m²/g
+    /// per unit depth: both faces and both ends of every platelet).
+    pub specific_surface_m2_g: f64,
+    /// Kozeny–Carman permeability (m²) with C = 3 and the flow's tortuosity
+    /// (τ = 1 when flow is off).
+    pub kozeny_carman_m2: f64,
+    /// Flow solver on the rasterised fabric.
+    pub flow: Option<FlowRecord>,
+    /// Wall time of the relaxation (s).
+    pub relaxation_s: f64,
+    /// Wall time of the flow solve (s).
+    pub flow_s: f64,
+}
+
+/// Measures the assembly after a load step.
+#[allow(clippy::too_many_arguments)]
+pub fn measure(
+    a: &Assembly,
+    props: &PlateletProps,
+    index: usize,
+    branch: &'static str,
+    target_pa: f64,
+    relaxation: Option<usize>,
+    steps_taken: usize,
+    flow: Option<(&FlowParams, &Fluid, &StokesParams)>,
+) -> Result<StepRecord> {
+    let f: Forces = a.last;
+    let plates = a.platelets_si();
+    let e = a.void_ratio();
+    let n = e / (1.0 + e);
+    let t = props.thickness_m;
+    let weights: Vec<f64> = plates.iter().map(|p| p.length).collect();
+    let angles: Vec<f64> = plates.iter().map(|p| p.angle).collect();
+    let perimeter: f64 = plates.iter().map(|p| 2.0 * (p.length + t)).sum();
+    let solid: f64 = plates.iter().map(|p| p.length * t).sum();
+    let s_per_m = perimeter / solid;
+    let height = a.platen_y * 1e-9;
+    let clock = std::time::Instant::now();
+    let flow_record = match flow {
+        None => None,
+        Some((fp, fluid, stokes)) => {
+            let setup = flow_setup(
+                &plates,
+                t,
+                a.width * 1e-9,
+                height,
+                fp.voxel_m,
+                fp.reservoir_cells,
+            )?;
+            let cells = setup.geo.len();
+            if setup.geo.percolates(2) {
+                let (_, info, m) = setup.solve_stokes(fluid, 1.0, stokes, &mut |_| {})?;
+                Some(FlowRecord {
+                    permeability_m2: m.permeability_m2,
+                    hydraulic_conductivity_m_s: m.permeability_m2
+                        * fluid.density_kg_m3
+                        * GRAVITY_M_S2
+                        / fluid.viscosity_pa_s,
+                    hydraulic_tortuosity: m.hydraulic_tortuosity,
+                    iterations: info.iterations,
+                    cells,
+                    voxel_m: setup.geo.h,
+                    percolates: true,
+                })
+            } else {
+                Some(FlowRecord {
+                    permeability_m2: 0.0,
+                    hydraulic_conductivity_m_s: 0.0,
+                    hydraulic_tortuosity: f64::NAN,
+                    iterations: 0,
+                    cells,
+                    voxel_m: setup.geo.h,
+                    percolates: false,
+                })
+            }
+        }
+    };
+    let tau = flow_record
+        .map(|r| r.hydraulic_tortuosity)
+        .filter(|t| t.is_finite())
+        .unwrap_or(1.0);
+    Ok(StepRecord {
+        index,
+        branch,
+        target_stress_kpa: target_pa * 1e-3,
+        relaxation_steps: relaxation.unwrap_or(steps_taken),
+        converged: relaxation.is_some(),
+        unbalanced_ratio: f.unbalanced_ratio,
+        void_ratio: e,
+        porosity: n,
+        height_m: height,
+        platen_stress_kpa: f.platen_stress_pa * 1e-3,
+        vertical_stress_kpa: f.stress_pa[1] * 1e-3,
+        horizontal_stress_kpa: f.stress_pa[0] * 1e-3,
+        shear_stress_kpa: f.stress_pa[2] * 1e-3,
+        k0: f.stress_pa[0] / f.stress_pa[1],
+        mechanical_contacts: f.mechanical_contacts,
+        double_layer_contacts: f.double_layer_contacts,
+        fabric: fabric(&angles, &weights, std::f64::consts::FRAC_PI_2),
+        specific_surface_m2_g: perimeter / (props.density_kg_m3 * solid) * 1e-3,
+        kozeny_carman_m2: kozeny_carman(n, s_per_m, tau, KOZENY_CARMAN_2D_SLIT),
+        flow: flow_record,
+        relaxation_s: 0.0,
+        flow_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// Settings of a consolidation test.
+#[derive(Clone, Copy, Debug)]
+pub struct OedometerParams {
+    /// Equilibrium tolerance of each load step (see [`Assembly::relax`]).
+    pub tolerance: f64,
+    /// Most relaxation steps per load step.
+    pub max_steps: usize,
+    /// The flow measurement, if any.
+    pub flow: Option<FlowParams>,
+    /// The pore fluid's density and viscosity, for the flow.
+    pub fluid: Fluid,
+    /// The Stokes solver.
+    pub stokes: StokesParams,
+}
+
+/// Runs the load `schedule` (target σ′ in kPa and branch) on `a`. After each
+/// step `on_step` sees the record and the assembly (write outputs there);
+/// `progress` sees every relaxation step (load index, step, forces) and may
+/// stop the test by returning false — the steps already recorded stand.
+pub fn consolidate(
+    a: &mut Assembly,
+    props: &PlateletProps,
+    schedule: &[(f64, &'static str)],
+    params: &OedometerParams,
+    on_step: &mut dyn FnMut(&StepRecord, &Assembly) -> Result<()>,
+    progress: &mut dyn FnMut(usize, usize, &Forces) -> bool,
+) -> Result<Vec<StepRecord>> {
+    let mut records = Vec::with_capacity(schedule.len());
+    for (index, &(kpa, branch)) in schedule.iter().enumerate() {
+        require_positive("load step stress (kPa)", kpa)?;
+        let mut stopped = false;
+        let mut taken = 0;
+        let clock = std::time::Instant::now();
+        let relaxed = a.relax(
+            kpa * 1e3,
+            params.tolerance,
+            params.max_steps,
+            &mut |s, f| {
+                taken = s + 1;
+                let go = progress(index, s, f);
+                stopped |= !go;
+                go
+            },
+        );
+        if stopped {
+            break;
+        }
+        let flow = params
+            .flow
+            .as_ref()
+            .map(|f| (f, &params.fluid, &params.stokes));
+        let relaxation_s = clock.elapsed().as_secs_f64();
+        let mut r = measure(a, props, index, branch, kpa * 1e3, relaxed, taken, flow)?;
+        r.relaxation_s = relaxation_s;
+        on_step(&r, a)?;
+        records.push(r);
+    }
+    Ok(records)
+}
+
+/// The default schedule of the issue: loading 10 … 2000 kPa, unloading to 10.
+pub const DEFAULT_LOADING_KPA: [f64; 8] = [10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0];
+/// The default unloading branch (kPa).
+pub const DEFAULT_UNLOADING_KPA: [f64; 3] = [500.0, 100.0, 20.0];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clay::assembly::PlateletProps;
+
+    fn spec() -> SampleSpec {
+        SampleSpec {
+            platelets: 60,
+            length_m: [60e-9, 100e-9],
+            width_m: 400e-9,
+            initial_void_ratio: 30.0,
+            min_clearance_m: 2e-9,
+            seed: 7,
+        }
+    }
+
+    /// The dispersed start has the requested void ratio, no two platelets (or
+    /// images) closer than the clearance, every platelet inside the cell, and
+    /// the same sample for the same seed.
+    #[test]
+    fn dispersed_start_is_clear_and_reproducible() {
+        let s = dispersed_start(&spec(), 1e-9).unwrap();
+        let solid: f64 = s.platelets.iter().map(|p| p.length * 1e-9).sum();
+        let e = 400e-9 * s.height_m / solid - 1.0;
+        assert!((e - 30.0).abs() < 1e-9);
+        for (i, p) in s.platelets.iter().enumerate() {
+            let half_y = 0.5 * p.length * p.angle.sin().abs() + 0.5e-9;
+            assert!(p.centre.y >= half_y && p.centre.y <= s.height_m - half_y);
+            for q in &s.platelets[i + 1..] {
+                for image in [-1.0, 0.0, 1.0] {
+                    let q = Platelet {
+                        centre: q.centre + DVec2::new(image * 400e-9, 0.0),
+                        ..*q
+                    };
+                    assert!(capsule_contact(p, &q, 3e-9 * (1.0 - 1e-9)).is_none());
+                }
+            }
+        }
+        let again = dispersed_start(&spec(), 1e-9).unwrap();
+        assert_eq!(s.platelets, again.platelets);
+    }
+
+    /// Issue #4 trends of the full assembly: 60 platelets (60–100 nm, t = 1 nm)
+    /// from a dispersed start (e₀ = 30) in 1e-3 mol/L NaCl, loaded 10 → 100 →
+    /// 1000 kPa (tolerance 1e-2): the void ratio falls at every step, and the orientation
+    /// anisotropy a = 2(F₁ − F₂) grows with stress by at least 0.1 between the
+    /// first and the last step (platelets turn perpendicular to the load: the
+    /// mean normal angle to the load falls).
+    #[test]
+    fn void_ratio_falls_and_anisotropy_grows_with_stress() {
+        use crate::clay::ddl::{Electrolyte, Surface};
+        use crate::clay::interaction::SurfaceForces;
+        let props = PlateletProps {
+            thickness_m: 1e-9,
+            density_kg_m3: 2700.0,
+            normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.3,
+        };
+        let fluid = Electrolyte::nacl(1e-3);
+        let law = SurfaceForces::new(
+            &fluid,
+            &Surface::ConstantCharge { charge_c_m2: 0.121 },
+            2.2e-20,
+            1e-9,
+            0.5e-9,
+            5.0 * fluid.debye_length_m(),
+        )
+        .unwrap();
+        let start = dispersed_start(&spec(), 1e-9).unwrap();
+        let p = &start.platelets;
+        let mut a = Assembly::new(
+            &p.iter().map(|p| p.centre).collect::<Vec<_>>(),
+            &p.iter().map(|p| p.angle).collect::<Vec<_>>(),
+            &p.iter().map(|p| p.length).collect::<Vec<_>>(),
+            &props,
+            400e-9,
+            start.height_m,
+            law,
+            5e-9,
+        );
+        let params = OedometerParams {
+            tolerance: 1e-2,
+            max_steps: 100_000,
+            flow: None,
+            fluid: Fluid::water_20c(),
+            stokes: StokesParams::default(),
+        };
+        let schedule = [(10.0, "loading"), (100.0, "loading"), (1000.0, "loading")];
+        let t0 = std::time::Instant::now();
+        let r = consolidate(
+            &mut a,
+            &props,
+            &schedule,
+            &params,
+            &mut |_, _| Ok(()),
+            &mut |_, _, _| true,
+        )
+        .unwrap();
+        for s in &r {
+            eprintln!(
+                "{} kPa: e {:.3}, a {:.3}, angle {:.1}°, K0 {:.3}, contacts {} / {}, {} steps {}",
+                s.target_stress_kpa,
+                s.void_ratio,
+                s.fabric.fourier_anisotropy,
+                s.fabric.mean_normal_angle_to_load_deg,
+                s.k0,
+                s.mechanical_contacts,
+                s.double_layer_contacts,
+                s.relaxation_steps,
+                s.converged
+            );
+        }
+        eprintln!(
+            "{:.1} s, {} rebuilds",
+            t0.elapsed().as_secs_f64(),
+            a.rebuilds
+        );
+        // The first step starts from the suspension and may use its whole
+        // budget; the later ones reach equilibrium.
+        assert!(r[1..].iter().all(|s| s.converged));
+        assert!(r.windows(2).all(|w| w[1].void_ratio < w[0].void_ratio));
+        let (first, last) = (&r[0].fabric, &r[2].fabric);
+        assert!(last.fourier_anisotropy > first.fourier_anisotropy + 0.1);
+        assert!(last.mean_normal_angle_to_load_deg < first.mean_normal_angle_to_load_deg);
+    }
+
+    /// Platelets longer than half the periodic width, and a start too dense to
+    /// place, are refused with the key named.
+    #[test]
+    fn platelets_that_do_not_fit_are_refused() {
+        let mut s = spec();
+        s.length_m = [60e-9, 250e-9];
+        let e = dispersed_start(&s, 1e-9).unwrap_err().to_string();
+        assert!(
+            e.contains("length_max_nm") && e.contains("do not fit"),
+            "{e}"
+        );
+        let mut s = spec();
+        s.initial_void_ratio = 0.05;
+        let e = dispersed_start(&s, 1e-9).unwrap_err().to_string();
+        assert!(e.contains("initial_void_ratio"), "{e}");
+    }
+}
