@@ -437,7 +437,7 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
         Ok(())
     };
     let mut progress = |load: usize, step: usize, f: &porelab::clay::assembly::Forces| {
-        if step % 500 == 0 {
+        if step.is_multiple_of(500) {
             bar.set_message(format!(
                 "load step {}/{} ({:.0} kPa): relaxation step {step}, platen {:.1} kPa, unbalanced {:.2e}",
                 load + 1,

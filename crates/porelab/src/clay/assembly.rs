@@ -642,12 +642,6 @@ impl Assembly {
     ) -> Option<usize> {
         for step in 0..max_steps {
             let f = self.step(target_pa);
-            if step % 5000 == 0 && std::env::var_os("CLAYDBG").is_some() {
-                eprintln!(
-                    "step {step}: {f:?} platen {:.3} v {:.3e}",
-                    self.platen_y, self.platen_v,
-                );
-            }
             if !observe(step, &f) {
                 return None;
             }
