@@ -412,12 +412,13 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
     };
     let mut records_so_far: Vec<StepRecord> = Vec::new();
     let out = args.out.clone();
+    let quiet = args.quiet;
     let mut on_step = |r: &StepRecord, a: &Assembly| -> Result<(), porelab::error::Error> {
         records_so_far.push(r.clone());
         let io = |e: anyhow::Error| porelab::error::Error::Procedure(format!("{e:#}"));
         write_snapshot(&out, &format!("step_{:02}", r.index), a, t).map_err(io)?;
         write_steps_csv(&out, &records_so_far).map_err(io)?;
-        bar.println(format!(
+        let line = format!(
             "σ′ {:>7.1} kPa ({}): e {:.3}, a {:.3}, normals {:.1}° from the load, K₀ {:.3}, \
              contacts {} mech / {} ddl, k {} m², {} steps{}",
             r.target_stress_kpa,
@@ -433,7 +434,13 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
                 .unwrap_or_else(|| "-".into()),
             r.relaxation_steps,
             if r.converged { "" } else { " (not converged)" }
-        ));
+        );
+        // Without a terminal the bar is hidden and would swallow the line.
+        match (quiet, bar.is_hidden()) {
+            (true, _) => {}
+            (false, true) => eprintln!("{line}"),
+            (false, false) => bar.println(line),
+        }
         Ok(())
     };
     let mut progress = |load: usize, step: usize, f: &porelab::clay::assembly::Forces| {
@@ -607,10 +614,32 @@ fn write_snapshot(out: &Path, name: &str, a: &Assembly, t: f64) -> Result<()> {
         for p in &plates {
             let d = 0.5 * p.length * p.axis();
             for image in [-1.0, 0.0, 1.0] {
+                // The periodic copy, clipped to the cell (the backend would
+                // clamp points outside it onto the edge).
                 let shift = glam::DVec2::new(image * w * 1e-9, 0.0);
+                let (a, b) = (p.centre - d + shift, p.centre + d + shift);
+                let (mut t0, mut t1) = (0.0f64, 1.0f64);
+                let dx = b.x - a.x;
+                for (edge, inside_above) in [(0.0, true), (w * 1e-9, false)] {
+                    if dx.abs() < 1e-30 {
+                        if (a.x < edge) == inside_above {
+                            t1 = -1.0;
+                        }
+                        continue;
+                    }
+                    let t = (edge - a.x) / dx;
+                    if (dx > 0.0) == inside_above {
+                        t0 = t0.max(t);
+                    } else {
+                        t1 = t1.min(t);
+                    }
+                }
+                if t1 <= t0 {
+                    continue;
+                }
                 let style = ShapeStyle::from(&plot::PALETTE[0]).stroke_width(2);
                 root.draw(&PathElement::new(
-                    vec![map(p.centre - d + shift), map(p.centre + d + shift)],
+                    vec![map(a + t0 * (b - a)), map(a + t1 * (b - a))],
                     style,
                 ))
                 .map_err(|e| anyhow!("plot: {e}"))?;

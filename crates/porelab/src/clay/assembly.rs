@@ -20,19 +20,22 @@
 //! the result is bit-identical for any thread count.
 //!
 //! Quasi-static relaxation (drained consolidation: inertia plays no role):
-//! velocity Verlet in pseudo-time with Δt = 1, each platelet's mass and moment
-//! of inertia set every step from its current stiffness (density scaling:
-//! m = 2 Σ k, I = 2 Σ k r², Σ over its contacts and surface-force elements, so
-//! that every platelet is stable at Δt = 1 whatever its contacts), local
-//! non-viscous damping (Cundall 1987: each force component is reduced by
-//! α |F| against the velocity, α = 0.7), and no platelet end moving more than
-//! `max_step_nm` per step; a scaled mass follows a falling stiffness only
-//! gradually ([`MASS_MEMORY`]). The platen is a rigid body under the dead load
-//! σ W, its mass scaled the same way from its contacts, with the same damping
-//! and step cap: stress-controlled, the servo's limit. A load step is in
-//! equilibrium when Σ|F_net| over the platelets is below `tolerance` × the
-//! sum of the magnitudes of all the forces acting on them, and the stress the
-//! platelets exert on the platen is within `tolerance` of its target.
+//! FIRE (Bitzek et al. 2006, with the half-step back-off of Guénolé et al.
+//! 2020) in pseudo-time, Δt ≤ 1, each platelet's mass and moment of inertia
+//! set every step from its current stiffness (density scaling: m = 2 Σ k,
+//! I = 2 Σ k r², Σ over its contacts and surface-force elements, so that every
+//! platelet is stable at Δt = 1 whatever its contacts); a scaled mass follows
+//! a falling stiffness only gradually ([`MASS_MEMORY`]); no platelet end moves
+//! more than `max_step_nm` per step. FIRE mixes the velocities toward the
+//! forces and stops everything when the power F·v turns negative; against
+//! the local damping of Cundall (1987) it halved the steps of the parallel
+//! stack (1.3k → 0.55k at 20 kPa). The platen
+//! is a rigid body under the dead load σ W (the stress-controlled limit of a
+//! servo), its mass scaled the same way from its contacts, part of the same
+//! minimisation and step cap. A load step is in equilibrium when Σ|F_net| over
+//! the platelets is below `tolerance` × the sum of the magnitudes of all the
+//! forces acting on them, and the stress the platelets exert on the platen is
+//! within `tolerance` of its target.
 //!
 //! Stress: the virial over all interactions, compression positive,
 //! σ = (1 / W H) Σ (c_B − c_A) ⊗ f_B (centres c, platen and base as bodies at

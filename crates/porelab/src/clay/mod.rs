@@ -1,6 +1,6 @@
-//! Clay (issue #4, in progress): the diffuse double layer between
-//! montmorillonite platelets, the surface forces and mechanical contact of 2D
-//! platelets, their fabric, and a first 2D assembly loaded by a platen.
+//! Clay: the diffuse double layer between montmorillonite platelets, the
+//! surface forces and mechanical contact of 2D platelets, their fabric, the 2D
+//! assembly and its oedometer test, and the permeability of a fabric.
 
 pub mod assembly;
 pub mod contact;

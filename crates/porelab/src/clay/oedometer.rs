@@ -229,7 +229,7 @@ pub struct StepRecord {
     /// per unit depth: both faces and both ends of every platelet).
     pub specific_surface_m2_g: f64,
     /// Kozeny–Carman permeability (m²) with C = 3 and the flow's tortuosity
-    /// (τ = 1 when flow is off).
+    /// (τ = 1 when the flow is off or finds no open path).
     pub kozeny_carman_m2: f64,
     /// Flow solver on the rasterised fabric.
     pub flow: Option<FlowRecord>,
