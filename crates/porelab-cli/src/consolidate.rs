@@ -134,7 +134,8 @@ impl Default for ContactCfg {
         ContactCfg {
             normal_stiffness_pa: 1e9,
             shear_stiffness_pa: 5e8,
-            friction: 0.3,
+            // Residual friction of montmorillonite, φ_r ≈ 4–10° (Kenney 1967).
+            friction: 0.1,
         }
     }
 }

@@ -186,6 +186,8 @@ pub struct Assembly {
     /// Σ |f| of the forces on each platelet (scratch).
     magnitude: Vec<f64>,
     fire: Fire,
+    /// Pseudo-time step of the last position update (1 before the first).
+    moved_dt: f64,
     /// Largest displacement of a platelet end or the platen per step (nm).
     pub max_step_nm: f64,
     /// What the last force evaluation measured.
@@ -250,6 +252,7 @@ impl Assembly {
                 alpha: FIRE_ALPHA,
                 positive: 0,
             },
+            moved_dt: 1.0,
             max_step_nm: 0.05 * t,
             last: Forces::default(),
             steps: 0,
@@ -378,6 +381,8 @@ impl Assembly {
             let (pos, angle, length, vel, omega) =
                 (&self.pos, &self.angle, &self.length, &self.vel, &self.omega);
             let (t, kn, ks, mu, w) = (self.thickness, self.kn, self.ks, self.friction, self.width);
+            // The velocities moved the platelets by v × Δt in the last step.
+            let dt = self.moved_dt;
             self.pairs.par_iter_mut().for_each(|p| {
                 let (i, j) = (p.i as usize, p.j as usize);
                 let shift = p.image as f64 * w;
@@ -397,7 +402,7 @@ impl Assembly {
                         let vi = vel[i] + omega[i] * (c.point - a.centre).perp();
                         let vj = vel[j] + omega[j] * (c.point - b.centre).perp();
                         let cap = mu * fn_ / ks.max(f64::MIN_POSITIVE);
-                        p.shear = (p.shear + (vj - vi).dot(tan)).clamp(-cap, cap);
+                        p.shear = (p.shear + dt * (vj - vi).dot(tan)).clamp(-cap, cap);
                         p.contact = Some((fn_ * c.normal - ks * p.shear * tan, c.point));
                     }
                     None => {
@@ -628,6 +633,7 @@ impl Assembly {
         }
         self.platen_v = ((1.0 - alpha) * self.platen_v + mix * fp / mp).clamp(-cap / dt, cap / dt);
         self.platen_y += dt * self.platen_v;
+        self.moved_dt = dt;
         self.steps += 1;
         measured
     }

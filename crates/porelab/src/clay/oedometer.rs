@@ -439,7 +439,8 @@ mod tests {
         assert_eq!(s.platelets, again.platelets);
     }
 
-    /// Issue #4 trends of the full assembly: 60 platelets (60–100 nm, t = 1 nm)
+    /// Issue #4 trends of the full assembly: 60 platelets (60–100 nm, t = 1 nm,
+    /// μ = 0.1, the residual friction of smectites)
     /// from a dispersed start (e₀ = 30) in 1e-3 mol/L NaCl, loaded 10 → 100 →
     /// 1000 kPa (tolerance 1e-2): the void ratio falls at every step, and the orientation
     /// anisotropy a = 2(F₁ − F₂) grows with stress by at least 0.1 between the
@@ -454,7 +455,7 @@ mod tests {
             density_kg_m3: 2700.0,
             normal_stiffness_pa: 1e9,
             shear_stiffness_pa: 5e8,
-            friction: 0.3,
+            friction: 0.1,
         };
         let fluid = Electrolyte::nacl(1e-3);
         let law = SurfaceForces::new(
