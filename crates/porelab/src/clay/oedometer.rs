@@ -525,6 +525,61 @@ mod tests {
         assert!(last.mean_normal_angle_to_load_deg < first.mean_normal_angle_to_load_deg);
     }
 
+    /// The relaxation is bit-identical on 1 and 2 threads (forces per platelet
+    /// in parallel, applied in index order).
+    #[test]
+    fn relaxation_is_identical_for_any_thread_count() {
+        use crate::clay::ddl::{Electrolyte, Surface};
+        use crate::clay::interaction::SurfaceForces;
+        let props = PlateletProps {
+            thickness_m: 1e-9,
+            density_kg_m3: 2700.0,
+            normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.1,
+        };
+        let fluid = Electrolyte::nacl(1e-2);
+        let run = |threads: usize| {
+            let law = SurfaceForces::new(
+                &fluid,
+                &Surface::ConstantCharge { charge_c_m2: 0.121 },
+                2.2e-20,
+                1e-9,
+                0.5e-9,
+                5.0 * fluid.debye_length_m(),
+            )
+            .unwrap();
+            let start = dispersed_start(&spec(), 1e-9).unwrap();
+            let p = &start.platelets;
+            let mut a = Assembly::new(
+                &p.iter().map(|p| p.centre).collect::<Vec<_>>(),
+                &p.iter().map(|p| p.angle).collect::<Vec<_>>(),
+                &p.iter().map(|p| p.length).collect::<Vec<_>>(),
+                &props,
+                400e-9,
+                0.6 * start.height_m,
+                law,
+                5e-9,
+            );
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                for _ in 0..2000 {
+                    a.step(50e3);
+                }
+            });
+            (a.pos.clone(), a.angle.clone(), a.platen_y, a.last)
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(one.3.mechanical_contacts + one.3.double_layer_contacts > 0);
+        assert_eq!(one.0, two.0);
+        assert_eq!(one.1, two.1);
+        assert_eq!(one.2, two.2);
+        assert_eq!(one.3, two.3);
+    }
+
     /// Platelets longer than half the periodic width, and a start too dense to
     /// place, are refused with the key named.
     #[test]
