@@ -351,11 +351,8 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
         shear_stiffness_pa: cfg.contact.shear_stiffness_pa,
         friction: cfg.contact.friction,
     };
-    let p = &start.platelets;
-    let mut a = Assembly::new(
-        &p.iter().map(|p| p.centre).collect::<Vec<_>>(),
-        &p.iter().map(|p| p.angle).collect::<Vec<_>>(),
-        &p.iter().map(|p| p.length).collect::<Vec<_>>(),
+    let mut a = Assembly::from_platelets(
+        &start.platelets,
         &props,
         spec.width_m,
         start.height_m,

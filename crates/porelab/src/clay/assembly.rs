@@ -262,6 +262,27 @@ impl Assembly {
         a
     }
 
+    /// [`Assembly::new`] from platelets (SI).
+    pub fn from_platelets(
+        plates: &[Platelet],
+        props: &PlateletProps,
+        width_m: f64,
+        platen_m: f64,
+        law: SurfaceForces,
+        element_m: f64,
+    ) -> Self {
+        Self::new(
+            &plates.iter().map(|p| p.centre).collect::<Vec<_>>(),
+            &plates.iter().map(|p| p.angle).collect::<Vec<_>>(),
+            &plates.iter().map(|p| p.length).collect::<Vec<_>>(),
+            props,
+            width_m,
+            platen_m,
+            law,
+            element_m,
+        )
+    }
+
     /// Platelet `i` in internal units, shifted by `shift` along x.
     #[inline]
     fn plate(&self, i: usize, shift: f64) -> Platelet {

@@ -401,6 +401,34 @@ pub const DEFAULT_UNLOADING_KPA: [f64; 3] = [500.0, 100.0, 20.0];
 mod tests {
     use super::*;
     use crate::clay::assembly::PlateletProps;
+    use crate::clay::ddl::{Electrolyte, Surface};
+    use crate::clay::interaction::SurfaceForces;
+
+    /// 1 nm platelets, stiff contacts, μ = 0.1 (the residual friction of smectites).
+    fn smectite() -> PlateletProps {
+        PlateletProps {
+            thickness_m: 1e-9,
+            density_kg_m3: 2700.0,
+            normal_stiffness_pa: 1e9,
+            shear_stiffness_pa: 5e8,
+            friction: 0.1,
+        }
+    }
+
+    /// Surface forces of NaCl at `molar`, σ = 0.121 C/m², A = 2.2e-20 J, minimum
+    /// gap 0.5 nm, cutoff 5 Debye lengths.
+    fn nacl_law(molar: f64) -> SurfaceForces {
+        let fluid = Electrolyte::nacl(molar);
+        SurfaceForces::new(
+            &fluid,
+            &Surface::ConstantCharge { charge_c_m2: 0.121 },
+            2.2e-20,
+            1e-9,
+            0.5e-9,
+            5.0 * fluid.debye_length_m(),
+        )
+        .unwrap()
+    }
 
     fn spec() -> SampleSpec {
         SampleSpec {
@@ -448,35 +476,14 @@ mod tests {
     /// mean normal angle to the load falls).
     #[test]
     fn void_ratio_falls_and_anisotropy_grows_with_stress() {
-        use crate::clay::ddl::{Electrolyte, Surface};
-        use crate::clay::interaction::SurfaceForces;
-        let props = PlateletProps {
-            thickness_m: 1e-9,
-            density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
-            friction: 0.1,
-        };
-        let fluid = Electrolyte::nacl(1e-3);
-        let law = SurfaceForces::new(
-            &fluid,
-            &Surface::ConstantCharge { charge_c_m2: 0.121 },
-            2.2e-20,
-            1e-9,
-            0.5e-9,
-            5.0 * fluid.debye_length_m(),
-        )
-        .unwrap();
+        let props = smectite();
         let start = dispersed_start(&spec(), 1e-9).unwrap();
-        let p = &start.platelets;
-        let mut a = Assembly::new(
-            &p.iter().map(|p| p.centre).collect::<Vec<_>>(),
-            &p.iter().map(|p| p.angle).collect::<Vec<_>>(),
-            &p.iter().map(|p| p.length).collect::<Vec<_>>(),
+        let mut a = Assembly::from_platelets(
+            &start.platelets,
             &props,
             400e-9,
             start.height_m,
-            law,
+            nacl_law(1e-3),
             5e-9,
         );
         let params = OedometerParams {
@@ -529,36 +536,15 @@ mod tests {
     /// in parallel, applied in index order).
     #[test]
     fn relaxation_is_identical_for_any_thread_count() {
-        use crate::clay::ddl::{Electrolyte, Surface};
-        use crate::clay::interaction::SurfaceForces;
-        let props = PlateletProps {
-            thickness_m: 1e-9,
-            density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
-            friction: 0.1,
-        };
-        let fluid = Electrolyte::nacl(1e-2);
+        let props = smectite();
         let run = |threads: usize| {
-            let law = SurfaceForces::new(
-                &fluid,
-                &Surface::ConstantCharge { charge_c_m2: 0.121 },
-                2.2e-20,
-                1e-9,
-                0.5e-9,
-                5.0 * fluid.debye_length_m(),
-            )
-            .unwrap();
             let start = dispersed_start(&spec(), 1e-9).unwrap();
-            let p = &start.platelets;
-            let mut a = Assembly::new(
-                &p.iter().map(|p| p.centre).collect::<Vec<_>>(),
-                &p.iter().map(|p| p.angle).collect::<Vec<_>>(),
-                &p.iter().map(|p| p.length).collect::<Vec<_>>(),
+            let mut a = Assembly::from_platelets(
+                &start.platelets,
                 &props,
                 400e-9,
                 0.6 * start.height_m,
-                law,
+                nacl_law(1e-2),
                 5e-9,
             );
             let pool = rayon::ThreadPoolBuilder::new()
