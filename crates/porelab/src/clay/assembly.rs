@@ -95,7 +95,7 @@ struct Pair {
     image: i8,
     /// Tangential spring elongation (nm) while in contact.
     shear: f64,
-    /// Contact this step: force on j (nN/m) at `point`, its stiffness.
+    /// Contact this step: force on j (nN/m) and the contact point (nm).
     contact: Option<(DVec2, DVec2)>,
     /// Interacting through the double layer this step.
     surface: bool,
@@ -708,11 +708,6 @@ impl Assembly {
     /// Solid area per unit depth (nm²): Σ l t.
     pub fn solid_area(&self) -> f64 {
         self.length.iter().map(|l| l * self.thickness).sum()
-    }
-
-    /// Platelet thickness (nm).
-    pub fn thickness_nm(&self) -> f64 {
-        self.thickness
     }
 
     /// The platelets in SI units (m).

@@ -23,7 +23,6 @@ use super::fabric::{fabric, Fabric};
 use super::interaction::Platelet;
 use super::permeability::{flow_setup, kozeny_carman, KOZENY_CARMAN_2D_SLIT};
 use crate::error::{require_positive, Error, Result};
-use crate::flow::permeameter::GRAVITY_M_S2;
 use crate::flow::stokes::StokesParams;
 use crate::material::Fluid;
 use crate::rng::Rng;
@@ -279,10 +278,7 @@ pub fn measure(
                 let (_, info, m) = setup.solve_stokes(fluid, 1.0, stokes, &mut |_| {})?;
                 Some(FlowRecord {
                     permeability_m2: m.permeability_m2,
-                    hydraulic_conductivity_m_s: m.permeability_m2
-                        * fluid.density_kg_m3
-                        * GRAVITY_M_S2
-                        / fluid.viscosity_pa_s,
+                    hydraulic_conductivity_m_s: m.hydraulic_conductivity_m_s,
                     hydraulic_tortuosity: m.hydraulic_tortuosity,
                     iterations: info.iterations,
                     cells,
