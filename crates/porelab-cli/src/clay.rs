@@ -25,7 +25,7 @@ pub enum ClayCommand {
     /// width_nm, initial_void_ratio, min_clearance_nm, density_kg_m3, seed; [fluid]
     /// salt_molar, valence, temperature_k, dielectric, surface_charge_c_m2, hamaker_j,
     /// min_gap_nm, cutoff_debye_lengths, element_nm, water_density_kg_m3,
-    /// water_viscosity_pa_s; [contact] normal_stiffness_pa, shear_stiffness_pa,
+    /// water_viscosity_pa_s; [contact] stiffness_number, shear_to_normal,
     /// friction; [loading] loading_kpa, unloading_kpa, tolerance, max_steps_per_load;
     /// [flow] enabled, voxel_nm, reservoir_cells, tolerance. Unknown keys are errors.
     ///

@@ -121,10 +121,11 @@ pub struct FluidCfg {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactCfg {
-    /// Normal stiffness per unit depth (Pa).
-    pub normal_stiffness_pa: f64,
-    /// Tangential stiffness per unit depth (Pa).
-    pub shear_stiffness_pa: f64,
+    /// Contact stiffness number κ = K_N / σ′ (the normal stiffness per unit
+    /// depth follows the load step's stress).
+    pub stiffness_number: f64,
+    /// K_S / K_N.
+    pub shear_to_normal: f64,
     /// Coulomb friction coefficient.
     pub friction: f64,
 }
@@ -132,8 +133,9 @@ pub struct ContactCfg {
 impl Default for ContactCfg {
     fn default() -> Self {
         ContactCfg {
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
+            // Contacts overlap by ≈ l / κ ≈ 0.03 nm for 60–100 nm platelets.
+            stiffness_number: 3000.0,
+            shear_to_normal: 0.5,
             // Residual friction of montmorillonite, φ_r ≈ 4–10° (Kenney 1967).
             friction: 0.1,
         }
@@ -252,8 +254,8 @@ pub fn parse(text: &str, file: &str) -> Result<ClayConfig> {
     positive("fluid.element_nm", c.fluid.element_nm)?;
     positive("fluid.water_density_kg_m3", c.fluid.water_density_kg_m3)?;
     positive("fluid.water_viscosity_pa_s", c.fluid.water_viscosity_pa_s)?;
-    positive("contact.normal_stiffness_pa", c.contact.normal_stiffness_pa)?;
-    positive("contact.shear_stiffness_pa", c.contact.shear_stiffness_pa)?;
+    positive("contact.stiffness_number", c.contact.stiffness_number)?;
+    positive("contact.shear_to_normal", c.contact.shear_to_normal)?;
     positive("loading.tolerance", c.loading.tolerance)?;
     if c.contact.friction < 0.0 || !c.contact.friction.is_finite() {
         return Err(anyhow!(
@@ -347,8 +349,8 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
     let props = PlateletProps {
         thickness_m: t,
         density_kg_m3: s.density_kg_m3,
-        normal_stiffness_pa: cfg.contact.normal_stiffness_pa,
-        shear_stiffness_pa: cfg.contact.shear_stiffness_pa,
+        stiffness_number: cfg.contact.stiffness_number,
+        shear_to_normal: cfg.contact.shear_to_normal,
         friction: cfg.contact.friction,
     };
     let mut a = Assembly::from_platelets(

@@ -9,10 +9,10 @@
 //!
 //! Forces on a platelet: mechanical contact with the others and with the base
 //! and platen (capsules of the platelet thickness, linear normal stiffness
-//! K_N per unit depth; between platelets also a tangential spring K_S on the
+//! K_N = κ σ′ per unit depth, κ the stiffness number; between platelets also a tangential spring K_S on the
 //! accumulated sliding, capped by Coulomb friction μ F_n; the walls are
 //! frictionless), and the surface forces of [`interaction`](super::interaction)
-//! (double layer + van der Waals, nearest facing platelet per element,
+//! (double layer + van der Waals, the gradient of a Derjaguin energy,
 //! periodic images included). Candidate pairs come from a Verlet list (midlines
 //! closer than t + cutoff + skin, periodic images at ±W),
 //! rebuilt when an end of a platelet has moved by half the skin; the forces
@@ -76,12 +76,15 @@ pub struct PlateletProps {
     /// Solid density (kg/m³): specific surface and void ratio; the dynamics
     /// are quasi-static (density-scaled).
     pub density_kg_m3: f64,
-    /// Normal contact stiffness per unit depth (N/m per m, i.e. Pa). Choose it
-    /// well above σ l / t (stress × platelet length / thickness) so that
-    /// contacts overlap by a small fraction of t.
-    pub normal_stiffness_pa: f64,
-    /// Tangential contact stiffness per unit depth (Pa).
-    pub shear_stiffness_pa: f64,
+    /// Contact stiffness number κ = K_N / σ′: the normal stiffness per unit
+    /// depth (N/m per m, i.e. Pa) follows the platen stress, so that a contact
+    /// carrying the load of a length l overlaps by δ ≈ l / κ at every stress
+    /// (the rigid-platelet limit at the same accuracy from 10 to 2000 kPa,
+    /// and no needless stiffness at low stress, where it only slows the
+    /// relaxation). Choose κ ≫ l / t (δ a small fraction of t).
+    pub stiffness_number: f64,
+    /// Tangential to normal contact stiffness, K_S / K_N.
+    pub shear_to_normal: f64,
     /// Coulomb friction coefficient of platelet–platelet contacts.
     pub friction: f64,
 }
@@ -167,6 +170,10 @@ pub struct Assembly {
     /// Scaled mass and moment of inertia of each platelet.
     inertia: Vec<[f64; 2]>,
     thickness: f64,
+    /// Contact stiffness number κ and K_S / K_N; the stiffnesses of the
+    /// current step (Pa).
+    stiffness_number: f64,
+    shear_to_normal: f64,
     kn: f64,
     ks: f64,
     friction: f64,
@@ -232,9 +239,12 @@ impl Assembly {
             platen_mass: 0.0,
             inertia: vec![[0.0; 2]; n],
             thickness: t,
-            // Pa = (nN/m) / nm: the SI value is the internal one.
-            kn: props.normal_stiffness_pa,
-            ks: props.shear_stiffness_pa,
+            // Pa = (nN/m) / nm: the SI value is the internal one. Until the
+            // first step sets them from its stress: those of 1 kPa.
+            stiffness_number: props.stiffness_number,
+            shear_to_normal: props.shear_to_normal,
+            kn: props.stiffness_number * 1e3,
+            ks: props.shear_to_normal * props.stiffness_number * 1e3,
             friction: props.friction,
             skin: 2.0 * t,
             law,
@@ -547,20 +557,20 @@ impl Assembly {
             |e| {
                 let (j, shift, pair) = cands[e.target];
                 let cj = self.pos[j as usize] + DVec2::new(shift, 0.0);
-                let (ri, rj) = (e.p - a.centre, e.q - cj);
+                let (ri, rj) = (e.point - a.centre, e.point - cj);
                 acc.force += e.force;
-                acc.torque += ri.perp_dot(e.force);
+                acc.torque += ri.perp_dot(e.force) + e.couple;
                 acc.stiffness += e.stiffness;
-                acc.stiffness_rot += e.stiffness * ri.length_squared();
+                acc.stiffness_rot += e.stiffness * ri.length_squared() + e.couple_stiffness;
                 acc.magnitude += e.force.length();
                 add_virial(&mut acc.virial, cj - a.centre, -e.force);
                 acc.reactions.push(Reaction {
                     j,
                     pair,
                     force: -e.force,
-                    torque: rj.perp_dot(-e.force),
+                    torque: rj.perp_dot(-e.force) - e.couple,
                     stiffness: e.stiffness,
-                    stiffness_rot: e.stiffness * rj.length_squared(),
+                    stiffness_rot: e.stiffness * rj.length_squared() + e.couple_stiffness,
                 });
             },
         );
@@ -569,6 +579,7 @@ impl Assembly {
     /// One relaxation step under the platen stress `target_pa` (Pa): FIRE
     /// (Bitzek et al. 2006; Guénolé et al. 2020) on the density-scaled masses.
     pub fn step(&mut self, target_pa: f64) -> Forces {
+        self.set_contact_stiffness(target_pa);
         let measured = self.forces();
         let t = self.thickness;
         let cap = self.max_step_nm;
@@ -657,6 +668,13 @@ impl Assembly {
         self.moved_dt = dt;
         self.steps += 1;
         measured
+    }
+
+    /// Contact stiffnesses for the platen stress `stress_pa`: K_N = κ σ′,
+    /// K_S = (K_S / K_N) K_N.
+    fn set_contact_stiffness(&mut self, stress_pa: f64) {
+        self.kn = self.stiffness_number * stress_pa;
+        self.ks = self.shear_to_normal * self.kn;
     }
 
     /// Relaxes to equilibrium under the platen stress `target_pa` (Pa): returns
@@ -750,8 +768,8 @@ mod tests {
         PlateletProps {
             thickness_m: 1e-9,
             density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
+            stiffness_number: 1e4,
+            shear_to_normal: 0.5,
             friction: 0.3,
         }
     }
@@ -784,6 +802,7 @@ mod tests {
             12.5e-9,
         );
         a.vel[1] = DVec2::new(0.001, 0.0); // nm per step
+        a.set_contact_stiffness(1e5); // K_N = κ σ′ = 1e9 Pa, K_S = 5e8 Pa
         let fn_ = 1e9 * 0.1;
         let mut last = 0.0;
         for k in 1..=2000 {
@@ -800,7 +819,7 @@ mod tests {
     /// Issue #4: a stack of parallel platelets loaded in the oedometer reproduces
     /// the `clay ddl` void ratio at each pressure: platelets spanning the periodic
     /// width (200 nm), t = 1 nm, 1e-3 mol/L NaCl, σ = 0.121 C/m², no van der Waals,
-    /// K_N = 1e9 Pa, loaded 20 → 200 → 1000 kPa from 19.5 nm spacing; e between
+    /// κ = 1e4 (K_N = κ σ′), loaded 20 → 200 → 1000 kPa from 19.5 nm spacing; e between
     /// the midplanes of the end platelets against e = 2d/t (the ddl void ratio
     /// with S = 2/(ρ_s t) and G_s ρ_w = ρ_s), within 1 % (measured −0.05 %,
     /// −0.03 %, −0.04 % at a relaxation tolerance of 1e-4). The virial stress

@@ -1,32 +1,44 @@
-//! Surface forces between two 2D clay platelets: double-layer repulsion and van
-//! der Waals attraction, integrated over the facing sides.
+//! Surface forces between 2D clay platelets: double-layer repulsion and van
+//! der Waals attraction, integrated over the facing sides — as the gradient of
+//! an interaction energy, so that they are conservative.
 //!
 //! A platelet is a rigid rectangle of length l and thickness t (its midline a
-//! segment of length l). The interaction is integrated along every platelet's
-//! midline in `segments` equal elements: from the centre p of each element the
-//! line along the normal, to either side, meets the midline of the *nearest*
-//! platelet there (farther ones are screened) at q, a distance s away; the
-//! local clear gap is h = s − t (the two half-thicknesses), and the local
-//! pressure P(h) = p_DDL(h) + p_vdW(h) acts on the element (area ds per unit
-//! depth) along the line p–q, pushing the two apart. Both forces of an element
-//! lie on the same line, so each element conserves linear and angular momentum
-//! exactly. Every gap is integrated from both of its faces with half weight,
-//! which makes the law symmetric.
+//! segment of length l). Every platelet's midline is cut into equal elements
+//! (length ds); the element at p sees a target platelet B where the
+//! perpendicular from p meets B's midline, at the clear gap h = |N| − t
+//! (N = n_B·(p − c_B), the two half-thicknesses removed), and on each side of
+//! its platelet only the nearest target (a farther double layer is screened by
+//! the nearer platelet). Its energy is a Derjaguin sum,
+//! E = ½ ds cos²α τ Φ(h), with Φ(h) = ∫_h^∞ P dh′ the interaction energy per
+//! unit area of parallel plates, P = p_DDL + p_vdW, α the angle between the
+//! platelets (cos²α: the element's share facing B, smooth and zero edge-on)
+//! and τ a taper at B's ends; every gap is seen from both of its faces, hence
+//! the ½. The forces and torques on both platelets are the exact derivatives
+//! of E (see [`element_hits`]): the normal pressure, a tangential force at
+//! the ends (overlapping repulsive platelets push each other apart along
+//! their length, as the overlap area costs energy) and an aligning couple.
+//! Why the energy: a force law that is not a gradient (e.g. the pressure
+//! along each element's normal, with no end force) does net work around
+//! closed paths, and an assembly under it never comes to rest — the random
+//! fabrics here kept moving at the step cap forever.
 //!
-//! As the angle between the platelets grows, fewer elements find a partner and
-//! the gaps grow toward the open ends: the force falls and its point of action
-//! moves toward the closer ends (tested). Parallel, fully facing platelets get
-//! F / l = P(h) exactly.
+//! Parallel, fully facing platelets get F / l = P(h) exactly; as the angle
+//! between two platelets hinged at one end grows, the force falls and its point
+//! of action moves toward the closer ends (tested); forces are the gradient of
+//! the energy to 2e-5 (tested).
 //!
 //! * Double layer: p_DDL(h) from the exact plate–plate solution of
 //!   [`ddl`] at half-spacing h/2, tabulated once per chemistry (ln p on
 //!   4096 nodes uniform in d from the minimum gap to the cutoff, linear
 //!   interpolation: < 1e-4 relative, tested) and extended beyond the table by
-//!   the weak-overlap decay e^{−κh}.
-//! * Near a target's ends an element's weight falls linearly to zero over half
-//!   an element, and the pressure is switched smoothly to zero over the last
-//!   fifth of the cutoff: the forces are continuous, so an assembly can reach
-//!   a true equilibrium.
+//!   the weak-overlap decay e^{−κh}; Φ integrated from it by Simpson's rule and
+//!   interpolated as a cubic Hermite spline with dΦ/dh = −P at the nodes.
+//! * Within half an element of a target's ends τ falls to zero as a
+//!   smoothstep, and the nearest target screens the second nearest by
+//!   cos²α τ S(Δh / t) (S a smoothstep over one platelet thickness of gap
+//!   difference): E, the forces and their slopes stay continuous as an end
+//!   passes, as targets swap order and as a platelet turns edge-on. The
+//!   pressure is switched smoothly to zero over the last fifth of the cutoff.
 //! * Van der Waals between plates of thickness t (Hamaker constant A):
 //!   p_vdW = −(A / 6π) [1/h³ − 2/(h + t)³ + 1/(h + 2t)³], gaps below `min_gap_m`
 //!   evaluated at the minimum gap (the hydration / Stern layer the continuum
@@ -68,6 +80,11 @@ pub struct SurfaceForces {
     table_ln_p: Vec<f64>,
     /// κ (1/m), for the decay beyond the table.
     kappa: f64,
+    /// Interaction energy per unit area Φ(h) = ∫_h^cutoff P dh (J/m²) at
+    /// clear gaps `min_gap_m` + k `energy_dh`: the potential of the forces.
+    /// (Φ, P) at the nodes: cubic Hermite interpolation with dΦ/dh = −P.
+    table_energy: Vec<[f64; 2]>,
+    energy_dh: f64,
     /// Hamaker constant (J).
     pub hamaker_j: f64,
     /// Platelet thickness t (m).
@@ -138,16 +155,54 @@ impl SurfaceForces {
                 }
             })
             .collect();
-        Ok(SurfaceForces {
+        let mut law = SurfaceForces {
             d0,
             dd,
             table_ln_p,
             kappa,
+            table_energy: Vec::new(),
+            energy_dh: (cutoff_m - min_gap_m) / (TABLE_NODES - 1) as f64,
             hamaker_j,
             thickness_m,
             min_gap_m,
             cutoff_m,
-        })
+        };
+        // Φ by Simpson's rule on each interval, accumulated from the cutoff in.
+        let h = |k: f64| min_gap_m + k * law.energy_dh;
+        let mut energy = vec![[0.0, 0.0]; TABLE_NODES];
+        for k in (0..TABLE_NODES - 1).rev() {
+            let (a, b) = (h(k as f64), h(k as f64 + 1.0));
+            let pa = law.pressure(a);
+            let simpson =
+                (pa + 4.0 * law.pressure(0.5 * (a + b)) + law.pressure(b)) * (b - a) / 6.0;
+            energy[k] = [energy[k + 1][0] + simpson, pa];
+        }
+        law.table_energy = energy;
+        Ok(law)
+    }
+
+    /// Interaction energy per unit area Φ(h) (J/m²) at clear gap `h` (m), the
+    /// potential of [`pressure`](Self::pressure): P = −dΦ/dh; zero beyond the
+    /// cutoff, continued linearly (constant pressure) below the minimum gap.
+    pub fn energy(&self, h: f64) -> f64 {
+        if h >= self.cutoff_m {
+            return 0.0;
+        }
+        let [phi0, p0] = self.table_energy[0];
+        if h <= self.min_gap_m {
+            return phi0 + p0 * (self.min_gap_m - h);
+        }
+        let x = (h - self.min_gap_m) / self.energy_dh;
+        let k = (x as usize).min(self.table_energy.len() - 2);
+        let w = x - k as f64;
+        let ([a, pa], [b, pb]) = (self.table_energy[k], self.table_energy[k + 1]);
+        // Hermite basis on [0, 1]; the slopes −P scaled by the node spacing.
+        let (w2, w3) = (w * w, w * w * w);
+        let dh = self.energy_dh;
+        (2.0 * w3 - 3.0 * w2 + 1.0) * a
+            + (w3 - 2.0 * w2 + w) * (-pa * dh)
+            + (-2.0 * w3 + 3.0 * w2) * b
+            + (w3 - w2) * (-pb * dh)
     }
 
     /// Double-layer pressure (Pa) at clear gap `h` (m) and its derivative dp/dh
@@ -266,57 +321,90 @@ impl Segment {
     }
 }
 
-/// Where the line p + s n meets the midline of `b`: (s, point, position along
-/// b from its start), if it does.
+/// Where the perpendicular from `p` meets the midline of `b`: the signed
+/// distance N = n_B·(p − c_B) along b's normal and the position r of the foot
+/// along b from its start, if the foot lies on b.
 #[inline]
-fn hit(p: DVec2, n: DVec2, b: &Segment) -> Option<(f64, DVec2, f64)> {
-    let tb = b.axis;
-    // s n − r t_b = b0 − p, r ∈ [0, l_b].
-    let det = -n.x * tb.y + n.y * tb.x;
-    if det.abs() < 1e-12 {
-        return None; // B parallel to the ray
-    }
-    let rhs = b.start - p;
-    let r = (n.x * rhs.y - n.y * rhs.x) / det;
+fn foot(p: DVec2, b: &Segment) -> Option<(f64, f64)> {
+    let d = p - b.start;
+    let r = b.axis.dot(d);
     if !(0.0..=b.length).contains(&r) {
         return None;
     }
-    let s = (rhs.x * -tb.y + tb.x * rhs.y) / det;
-    Some((s, p + s * n, r))
+    Some((b.axis.perp().dot(d), r))
 }
 
-/// Weight of an element whose ray meets a target at `r` from its start (length
-/// `l`): 1 except within half an element `ds` of the target's ends, where it
-/// falls linearly to 0 — the force stays continuous as an end passes.
+/// Taper of an element whose foot lies on a target at `r` from its start
+/// (length `l`): 1 except within half an element `ds` of the target's ends,
+/// where it falls to 0 as a smoothstep (value and slope continuous, so the
+/// forces, which contain the slope, are continuous too); and d taper / dr.
 #[inline]
-fn end_weight(r: f64, l: f64, ds: f64) -> f64 {
-    (2.0 * r.min(l - r) / ds).clamp(0.0, 1.0)
+fn end_taper(r: f64, l: f64, ds: f64) -> (f64, f64) {
+    let (d, sign) = if r < l - r { (r, 1.0) } else { (l - r, -1.0) };
+    let x = 2.0 * d / ds;
+    if x >= 1.0 {
+        return (1.0, 0.0);
+    }
+    let x = x.max(0.0);
+    (
+        x * x * (3.0 - 2.0 * x),
+        sign * 6.0 * x * (1.0 - x) * 2.0 / ds,
+    )
 }
 
-/// One surface-force element of platelet A that meets a target platelet.
+/// One surface-force element of platelet A interacting with a target platelet.
 #[derive(Clone, Copy, Debug)]
 pub struct ElementHit {
     /// Index of the target (as given to [`element_hits`]).
     pub target: usize,
-    /// Element centre on A's midline.
-    pub p: DVec2,
-    /// Where the element's normal line meets the target's midline.
-    pub q: DVec2,
-    /// Force on A (half the element's pressure × its length, along q → p);
-    /// the target gets −force at q.
+    /// The element's centre: the force on A and its reaction on the target
+    /// both act here (on the target: on the point of its rigid frame there).
+    pub point: DVec2,
+    /// Force on A; the target gets −force.
     pub force: DVec2,
-    /// Half the element's |dp/dh| × its length: its stiffness.
+    /// Couple on A from the alignment term; the target gets −couple.
+    pub couple: f64,
+    /// Stiffness of the element (|d force / d gap| and the end terms): the
+    /// density scaling of the relaxation.
     pub stiffness: f64,
+    /// Rotational stiffness of the couple (per radian).
+    pub couple_stiffness: f64,
+    /// The element's share of the interaction energy.
+    pub energy: f64,
+}
+
+/// A target seen by an element: clear gap, signed normal distance, foot
+/// position, target index.
+#[derive(Clone, Copy)]
+struct Seen {
+    h: f64,
+    normal_distance: f64,
+    r: f64,
+    target: usize,
 }
 
 /// The interacting elements of platelet `a` against `n_targets` candidates
-/// `target(k)`: each of A's `segments` elements looks along its normal to both
-/// sides and interacts only with the *nearest* candidate it meets there (a
-/// farther platelet's double layer is screened by the nearer one). Lengths are
-/// in units of `unit_m` metres (1 for SI, 1e-9 for nanometres); forces come out
-/// in Pa × unit per unit depth (N/m for SI, nN/m for nm) and stiffnesses in
-/// Pa. Every gap is seen from both of its faces, so each element carries half
-/// (for two parallel platelets the two halves make F / l = P(h)).
+/// `target(k)`: a Derjaguin sum over A's `segments` elements (length ds).
+/// An element at p sees a target B when the perpendicular from p meets B's
+/// midline, at the clear gap h = |N| − t (N = n_B·(p − c_B)); on each side of
+/// A only the nearest target counts (a farther double layer is screened by the
+/// nearer platelet). The element's energy is
+/// E = ½ ds [c₁ τ₁ Φ(h₁) + (1 − c₁ τ₁ S) c₂ τ₂ Φ(h₂)]: Φ the energy per area
+/// of [`SurfaceForces::energy`], c = cos²α = (t_A·t_B)² the alignment (smooth,
+/// zero for a platelet edge-on to A), τ the end taper of the target,
+/// S = smoothstep((h₂ − h₁) / t) — the second nearest shows through the
+/// nearest's end, past an edge-on nearest and when both are at the same gap,
+/// so E is continuous and smooth; every gap is seen from both of its
+/// faces, hence the ½. The forces are the exact gradient of E with respect to
+/// both bodies' positions and angles: with δp the rigid-body displacements of
+/// A and of the target at p, δN = n_B·(δp_A − δp_B) and δr = t_B·(δp_A − δp_B),
+/// so the force on A at p is −(∂E/∂h sgn N n_B + ∂E/∂r t_B), the target gets
+/// its opposite at p, and the alignment term adds opposite couples: momentum
+/// and angular momentum are conserved, and the forces are conservative, so an
+/// assembly can come to rest in a minimum of its energy. For two parallel,
+/// fully facing platelets F / l = P(h). Lengths are in units of `unit_m` metres
+/// (1 for SI, 1e-9 for nanometres); forces come out in Pa × unit per unit depth
+/// (N/m for SI, nN/m for nm), stiffnesses in Pa, energies in Pa × unit².
 #[inline]
 pub fn element_hits(
     a: &Platelet,
@@ -328,43 +416,165 @@ pub fn element_hits(
     mut emit: impl FnMut(ElementHit),
 ) {
     let ta = a.axis();
-    let na = DVec2::new(-ta.y, ta.x);
+    let na = ta.perp();
     let ds = a.length / segments as f64;
     let t = law.thickness_m / unit_m;
     let cutoff = law.cutoff_m / unit_m;
+    let half = 0.5 * ds;
+    // Pressure (in units), its stiffness and the energy per area at a gap.
+    let at = |h: f64| {
+        let (p, slope) = law.pressure_and_slope(h * unit_m);
+        (p, slope * unit_m, law.energy(h * unit_m) / unit_m)
+    };
     for k in 0..segments {
         let p = a.centre + ((k as f64 + 0.5) * ds - 0.5 * a.length) * ta;
-        for side in [1.0, -1.0] {
-            let n = side * na;
-            let mut best: Option<(f64, DVec2, usize, f64)> = None;
-            for j in 0..n_targets {
-                if let Some((s, q, r)) = hit(p, n, &target(j)) {
-                    if s > 0.0 && best.is_none_or(|b| s < b.0) {
-                        best = Some((s, q, j, r));
-                    }
-                }
-            }
-            let Some((s, q, j, r)) = best else { continue };
-            let h = s - t;
+        // The nearest two on each side of A.
+        let mut seen: [[Option<Seen>; 2]; 2] = [[None; 2]; 2];
+        for j in 0..n_targets {
+            let b = target(j);
+            let Some((nd, r)) = foot(p, &b) else {
+                continue;
+            };
+            let h = nd.abs() - t;
             if h > cutoff {
                 continue;
             }
-            let b = target(j);
-            let w = if b.endless {
-                0.5 * ds
-            } else {
-                0.5 * ds * end_weight(r, b.length, ds)
-            };
-            let (pressure, slope) = law.pressure_and_slope(h * unit_m);
-            emit(ElementHit {
+            // The foot p − N n_B lies on A's side `side`.
+            let side = (na.dot(-nd * b.axis.perp()) < 0.0) as usize;
+            let s = Seen {
+                h,
+                normal_distance: nd,
+                r,
                 target: j,
+            };
+            let [first, second] = &mut seen[side];
+            if first.is_none_or(|f| h < f.h) {
+                *second = *first;
+                *first = Some(s);
+            } else if second.is_none_or(|f| h < f.h) {
+                *second = Some(s);
+            }
+        }
+        for [first, second] in seen {
+            let Some(s1) = first else { continue };
+            let b1 = target(s1.target);
+            let (tau1, dtau1) = taper(&s1, &b1, ds);
+            let c1 = alignment(ta, b1.axis);
+            let (p1, k1, phi1) = at(s1.h);
+            // The nearest screens the second by c₁ τ₁ S(Δh / λ): fully when it
+            // faces A and lies a screening length nearer; not at all past its
+            // end, edge-on, or at the same gap (then both face A).
+            let (mut x2, mut screen, mut dscreen, mut stiff2) = (0.0, 0.0, 0.0, 0.0);
+            if let Some(s2) = second {
+                let b2 = target(s2.target);
+                let (tau2, dtau2) = taper(&s2, &b2, ds);
+                let c2 = alignment(ta, b2.axis);
+                let (p2, k2, phi2) = at(s2.h);
+                let (sm, dsm) = smoothstep((s2.h - s1.h) / t);
+                (screen, dscreen) = (sm, dsm / t);
+                let open = 1.0 - c1 * tau1 * screen;
+                x2 = half * c2 * tau2 * phi2;
+                stiff2 = 6.0 * x2.abs() / (t * t);
+                if open > 0.0 && x2 != 0.0 {
+                    let end2 = if tau2 < 1.0 {
+                        end_stiffness(phi2, p2, ds)
+                    } else {
+                        0.0
+                    };
+                    emit(gradient(
+                        p,
+                        ta,
+                        &s2,
+                        &b2,
+                        [
+                            -half * open * c2 * tau2 * p2 - x2 * c1 * tau1 * dscreen,
+                            half * open * c2 * dtau2 * phi2,
+                            half * open * tau2 * phi2,
+                        ],
+                        half * (open * (c2 * tau2 * k2 + end2)) + stiff2,
+                        open * x2,
+                    ));
+                }
+            }
+            let end1 = if tau1 < 1.0 {
+                end_stiffness(phi1, p1, ds)
+            } else {
+                0.0
+            };
+            emit(gradient(
                 p,
-                q,
-                force: -w * pressure * n,
-                stiffness: w * slope * unit_m,
-            });
+                ta,
+                &s1,
+                &b1,
+                [
+                    -half * c1 * tau1 * p1 + x2 * c1 * tau1 * dscreen,
+                    half * c1 * dtau1 * phi1 - x2 * c1 * dtau1 * screen,
+                    half * tau1 * phi1 - x2 * tau1 * screen,
+                ],
+                half * (c1 * tau1 * k1 + end1) + stiff2,
+                half * c1 * tau1 * phi1,
+            ));
         }
     }
+}
+
+/// c = cos² α = (t_A·t_B)²: the alignment factor of the energy (smooth, zero
+/// edge-on).
+#[inline]
+fn alignment(ta: DVec2, tb: DVec2) -> f64 {
+    ta.dot(tb).powi(2)
+}
+
+/// Smoothstep S(x) = 3x² − 2x³ on [0, 1] (0 below, 1 above) and dS/dx.
+#[inline]
+fn smoothstep(x: f64) -> (f64, f64) {
+    let x = x.clamp(0.0, 1.0);
+    (x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x))
+}
+
+/// End taper of a seen target (none for an endless sheet).
+#[inline]
+fn taper(s: &Seen, b: &Segment, ds: f64) -> (f64, f64) {
+    if b.endless {
+        (1.0, 0.0)
+    } else {
+        end_taper(s.r, b.length, ds)
+    }
+}
+
+/// The element hit of an element at `p` (platelet axis `ta`) seeing `s` on
+/// target `b`, from the derivatives of its energy terms [∂E/∂h, ∂E/∂r, ∂E/∂c]
+/// (gap, foot position, alignment c = cos²(θ_B − θ_A)): the force on A at p is
+/// −(∂E/∂h sgn N n_B + ∂E/∂r t_B) and the couple on A −∂E/∂c ∂c/∂θ_A, with
+/// ∂c/∂θ_A = 2 cos sin(θ_B − θ_A); the target gets the opposites.
+#[inline]
+fn gradient(
+    p: DVec2,
+    ta: DVec2,
+    s: &Seen,
+    b: &Segment,
+    [de_dh, de_dr, de_dc]: [f64; 3],
+    stiffness: f64,
+    energy: f64,
+) -> ElementHit {
+    let tb = b.axis;
+    let (cos, sin) = (ta.dot(tb), ta.perp_dot(tb));
+    ElementHit {
+        target: s.target,
+        point: p,
+        force: -(de_dh * s.normal_distance.signum() * tb.perp() + de_dr * tb),
+        couple: -de_dc * 2.0 * cos * sin,
+        stiffness,
+        couple_stiffness: 2.0 * de_dc.abs(),
+        energy,
+    }
+}
+
+/// Stiffness (per unit element weight) of the end-taper terms of a target:
+/// |Φ| |τ''| + |P| |τ'| with the smoothstep bounds |τ'| ≤ 3/ds, |τ''| ≤ 12/ds².
+#[inline]
+fn end_stiffness(phi: f64, p: f64, ds: f64) -> f64 {
+    phi.abs() * 12.0 / (ds * ds) + p.abs() * 3.0 / ds
 }
 
 /// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`,
@@ -399,12 +609,36 @@ pub fn surface_forces(
             |e| {
                 let j = near[e.target];
                 force[i] += e.force;
-                torque[i] += (e.p - a.centre).perp_dot(e.force);
+                torque[i] += (e.point - a.centre).perp_dot(e.force) + e.couple;
                 force[j] -= e.force;
-                torque[j] += (e.q - plates[j].centre).perp_dot(-e.force);
+                torque[j] += (e.point - plates[j].centre).perp_dot(-e.force) - e.couple;
             },
         );
     }
+}
+
+/// Surface-force energy (J/m) of `plates`, the potential of
+/// [`surface_forces`] (same arguments).
+pub fn surface_energy(
+    plates: &[Platelet],
+    active: usize,
+    law: &SurfaceForces,
+    segments: usize,
+) -> f64 {
+    let mut energy = 0.0;
+    for a in plates.iter().take(active) {
+        let others: Vec<&Platelet> = plates.iter().filter(|p| !std::ptr::eq(*p, a)).collect();
+        element_hits(
+            a,
+            others.len(),
+            |k| Segment::of(others[k]),
+            law,
+            segments,
+            1.0,
+            |e| energy += e.energy,
+        );
+    }
+    energy
 }
 
 /// The surface forces between platelets A and B alone ([`surface_forces`] for
@@ -497,6 +731,54 @@ mod tests {
         assert!((f[2].y / 200e-9 / l.pressure(h) - 1.0).abs() < 1e-9);
         assert!((f[0].y / 200e-9 / -l.pressure(h) - 1.0).abs() < 1e-9);
         assert!(f[1].length() < 1e-9 * f[2].length());
+    }
+
+    /// The surface forces are the gradient of the surface energy: three
+    /// platelets, inclined and partly overlapping so that elements see the ends
+    /// (taper) and past them to the third; then the third brought to within a
+    /// screening length of the second's gap (partial screening), and turned
+    /// near edge-on; the forces and torques on each against central
+    /// differences of the energy (step 1e-13 m, 1e-7 rad), to 1e-4 of the
+    /// largest force (measured ≤ 2e-5: the energy table's Hermite interpolation).
+    #[test]
+    fn surface_forces_are_the_gradient_of_the_energy() {
+        let l = law();
+        let plate = |x: f64, y: f64, angle: f64, length: f64| Platelet {
+            centre: DVec2::new(x * 1e-9, y * 1e-9),
+            angle,
+            length: length * 1e-9,
+        };
+        let a = plate(0.0, 0.0, 0.0, 100.0);
+        let b = plate(61.3, 4.1, 0.07, 80.0);
+        for c in [
+            plate(20.2, 9.3, -0.05, 90.0),
+            plate(20.2, 3.9, 0.09, 90.0),
+            plate(20.2, 9.3, 1.45, 90.0),
+        ] {
+            let plates = [a, b, c];
+            let mut f = [DVec2::ZERO; 3];
+            let mut t = [0.0; 3];
+            surface_forces(&plates, 3, &l, 17, &mut f, &mut t);
+            let scale = f.iter().map(|f| f.length()).fold(0.0, f64::max);
+            let energy = |k: usize, dof: usize, step: f64| {
+                let mut p = plates;
+                match dof {
+                    0 => p[k].centre.x += step,
+                    1 => p[k].centre.y += step,
+                    _ => p[k].angle += step,
+                }
+                surface_energy(&p, 3, &l, 17)
+            };
+            for k in 0..3 {
+                let (hx, ha) = (1e-13, 1e-7);
+                let gx = -(energy(k, 0, hx) - energy(k, 0, -hx)) / (2.0 * hx);
+                let gy = -(energy(k, 1, hx) - energy(k, 1, -hx)) / (2.0 * hx);
+                let ga = -(energy(k, 2, ha) - energy(k, 2, -ha)) / (2.0 * ha);
+                let err = [f[k].x - gx, f[k].y - gy, (t[k] - ga) / 100e-9].map(|e| e.abs() / scale);
+                eprintln!("{k}: F {:?} τ {:.4e}: relative errors {err:?}", f[k], t[k]);
+                assert!(err.iter().all(|&e| e < 1e-4), "platelet {k}: {err:?}");
+            }
+        }
     }
 
     /// Issue #4: an inclined pair — B hinged at the closest end of a parallel pair

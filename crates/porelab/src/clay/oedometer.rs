@@ -405,8 +405,8 @@ mod tests {
         PlateletProps {
             thickness_m: 1e-9,
             density_kg_m3: 2700.0,
-            normal_stiffness_pa: 1e9,
-            shear_stiffness_pa: 5e8,
+            stiffness_number: 3000.0,
+            shear_to_normal: 0.5,
             friction: 0.1,
         }
     }
