@@ -13,7 +13,12 @@
 //! unit area of parallel plates, P = p_DDL + p_vdW, α the angle between the
 //! platelets (cos²α: the element's share facing B, smooth and zero edge-on)
 //! and τ a taper at B's ends; every gap is seen from both of its faces, hence
-//! the ½. The forces and torques on both platelets are the exact derivatives
+//! the ½. A platelet's ends are small faces too: each edge (area t, normal
+//! along the axis) facing a target's face adds t sin²α τ Φ(h) at the capsule
+//! gap — without it nothing kept an edge off a face, and edge-to-face contacts
+//! formed freely at any stress (the edges repel with the face law: a pH above
+//! the edges' point of zero charge). The forces and torques on both platelets
+//! are the exact derivatives
 //! of E (see [`element_hits`]): the normal pressure, a tangential force at
 //! the ends (overlapping repulsive platelets push each other apart along
 //! their length, as the overlap area costs energy) and an aligning couple.
@@ -516,6 +521,52 @@ pub fn element_hits(
             ));
         }
     }
+    // The edges: each end of A, a face of area t whose normal is A's axis,
+    // facing the targets in front of it with weight sin²α = 1 − c, at the
+    // capsule gap h = |N| − t; E = t (1 − c) τ Φ(h), summed over the targets
+    // (an edge is small: no screening).
+    for (edge, outward) in [
+        (a.centre - 0.5 * a.length * ta, -ta),
+        (a.centre + 0.5 * a.length * ta, ta),
+    ] {
+        for j in 0..n_targets {
+            let b = target(j);
+            let Some((nd, r)) = foot(edge, &b) else {
+                continue;
+            };
+            let h = nd.abs() - t;
+            if h > cutoff || outward.dot(-nd * b.axis.perp()) <= 0.0 {
+                continue;
+            }
+            let s = Seen {
+                h,
+                normal_distance: nd,
+                r,
+                target: j,
+            };
+            let (tau, dtau) = taper(&s, &b, ds);
+            let facing = 1.0 - alignment(ta, b.axis);
+            let (p, k, phi) = at(h);
+            let end = if tau < 1.0 {
+                end_stiffness(phi, p, ds)
+            } else {
+                0.0
+            };
+            emit(gradient(
+                edge,
+                ta,
+                &s,
+                &b,
+                [
+                    -t * facing * tau * p,
+                    t * facing * dtau * phi,
+                    -t * tau * phi,
+                ],
+                t * (facing * tau * k + end),
+                t * facing * tau * phi,
+            ));
+        }
+    }
 }
 
 /// c = cos² α = (t_A·t_B)²: the alignment factor of the energy (smooth, zero
@@ -711,6 +762,35 @@ mod tests {
         }
     }
 
+    /// A platelet edge-on to another's face is repelled by its edge: the end
+    /// of A perpendicular above the middle of B, at clear gaps 0.5–40 nm:
+    /// the force is t P(h) along A's axis (1e-9), with no torque on A.
+    #[test]
+    fn an_edge_facing_a_face_feels_the_plate_pressure_on_its_area() {
+        let l = law();
+        let b = Platelet {
+            centre: DVec2::ZERO,
+            angle: 0.0,
+            length: 200e-9,
+        };
+        for h in [0.5e-9, 1.5e-9, 3e-9, 8e-9, 20e-9, 40e-9] {
+            let a = Platelet {
+                centre: DVec2::new(3e-9, 1e-9 + h + 50e-9),
+                angle: std::f64::consts::FRAC_PI_2,
+                length: 100e-9,
+            };
+            let f = pair_force(&a, &b, &l, 20);
+            let want = 1e-9 * l.pressure(h);
+            assert!(
+                (f.force_a.y / want - 1.0).abs() < 1e-9,
+                "h {h}: {:?} vs {want}",
+                f.force_a
+            );
+            assert!(f.force_a.x.abs() < 1e-9 * want);
+            assert!(f.torque_a.abs() < 1e-9 * want * 100e-9);
+        }
+    }
+
     /// A third platelet behind the second is screened: with three parallel,
     /// equally spaced platelets the outer ones feel only their neighbour
     /// (F / l = P(h), 1e-9) and the middle one nothing.
@@ -735,7 +815,8 @@ mod tests {
 
     /// The surface forces are the gradient of the surface energy: three
     /// platelets, inclined and partly overlapping so that elements see the ends
-    /// (taper) and past them to the third; then the third brought to within a
+    /// (taper) and past them to the third, an edge facing a face; then the
+    /// third brought to within a
     /// screening length of the second's gap (partial screening), and turned
     /// near edge-on; the forces and torques on each against central
     /// differences of the energy (step 1e-13 m, 1e-7 rad), to 1e-4 of the

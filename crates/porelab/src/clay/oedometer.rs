@@ -466,10 +466,12 @@ mod tests {
     /// Issue #4 trends of the full assembly: 60 platelets (60–100 nm, t = 1 nm,
     /// μ = 0.1, the residual friction of smectites)
     /// from a dispersed start (e₀ = 30) in 1e-3 mol/L NaCl, loaded 10 → 100 →
-    /// 1000 kPa (tolerance 1e-2): the void ratio falls at every step, and the orientation
-    /// anisotropy a = 2(F₁ − F₂) grows with stress by at least 0.1 between the
-    /// first and the last step (platelets turn perpendicular to the load: the
-    /// mean normal angle to the load falls).
+    /// 1000 kPa (tolerance 1e-2): every step reaches equilibrium, the void ratio
+    /// falls at every step, and the orientation anisotropy a = 2(F₁ − F₂) grows
+    /// with stress by at least 0.1 between the first and the last step
+    /// (platelets turn perpendicular to the load: the mean normal angle to the
+    /// load falls). Measured: e 20.5 → 10.6 → 2.43, a 0.30 → 0.91 → 1.95, mean
+    /// normal angle 39° → 28° → 5°.
     #[test]
     fn void_ratio_falls_and_anisotropy_grows_with_stress() {
         let props = smectite();
@@ -484,7 +486,7 @@ mod tests {
         );
         let params = OedometerParams {
             tolerance: 1e-2,
-            max_steps: 100_000,
+            max_steps: 30_000,
             flow: None,
             fluid: Fluid::water_20c(),
             stokes: StokesParams::default(),
@@ -519,9 +521,8 @@ mod tests {
             t0.elapsed().as_secs_f64(),
             a.rebuilds
         );
-        // The first step starts from the suspension and may use its whole
-        // budget; the later ones reach equilibrium.
-        assert!(r[1..].iter().all(|s| s.converged));
+        // Every step reaches equilibrium (measured 4.9k, 4.0k, 2.8k steps).
+        assert!(r.iter().all(|s| s.converged));
         assert!(r.windows(2).all(|w| w[1].void_ratio < w[0].void_ratio));
         let (first, last) = (&r[0].fabric, &r[2].fabric);
         assert!(last.fourier_anisotropy > first.fourier_anisotropy + 0.1);
