@@ -25,6 +25,23 @@ pub enum BenchCommand {
     /// sequential addition (seed 11) in a periodic cube of --cells³ cells to the solid
     /// fraction --solid-fraction; water, body force 1 N/m³ along z, exact sphere walls.
     Flow(FlowArgs),
+    /// Clay oedometer relaxation throughput: the built-in default experiment
+    /// (examples/clay_na_1e-3.toml: Na 1e-3 mol/L, 60–100 nm platelets, e₀ = 25,
+    /// all load steps 10 … 2000 kPa and back to 20) scaled to --platelets in a
+    /// cell of the same shape, without the flow solve. Prints each load
+    /// step, the wall time and `platelet_steps_per_s=<number>` last.
+    Clay(ClayArgs),
+}
+
+#[derive(clap::Args)]
+pub struct ClayArgs {
+    /// Platelets (the default experiment has 80 in a 360 nm cell; width and
+    /// height grow as √N, keeping the sample's shape).
+    #[arg(long, default_value_t = 320)]
+    platelets: usize,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
 }
 
 #[derive(clap::Args)]
@@ -83,6 +100,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Dem(a) => dem(a),
         BenchCommand::Flow(a) => flow(a),
+        BenchCommand::Clay(a) => clay(a),
     }
 }
 
@@ -279,6 +297,68 @@ fn dem(a: DemArgs) -> Result<()> {
             stepper.rebuilds - rebuilds0
         );
         println!("particle_steps_per_s={rate:.0}");
+        Ok(())
+    })
+}
+
+fn clay(a: ClayArgs) -> Result<()> {
+    use crate::consolidate::{parse, prepare, Prepared, DEFAULT_TOML};
+    let mut cfg = parse(DEFAULT_TOML, "built-in clay_na_1e-3.toml")?;
+    if a.platelets == 0 {
+        return Err(anyhow!("--platelets must be at least 1"));
+    }
+    // The same void ratio and aspect ratio: width and height ∝ √N.
+    cfg.sample.width_nm *= (a.platelets as f64 / cfg.sample.platelets as f64).sqrt();
+    cfg.sample.platelets = a.platelets;
+    cfg.flow.enabled = false;
+    let pool = crate::thread_pool(a.threads)?;
+    pool.install(|| -> Result<()> {
+        let Prepared {
+            props,
+            assembly: mut asm,
+            schedule,
+            params,
+            ..
+        } = prepare(&cfg, "built-in clay_na_1e-3.toml")?;
+        println!(
+            "{} platelets in a {:.0} nm cell, {} load steps, {} threads",
+            a.platelets,
+            cfg.sample.width_nm,
+            schedule.len(),
+            rayon::current_num_threads()
+        );
+        let t = Instant::now();
+        let records = porelab::clay::oedometer::consolidate(
+            &mut asm,
+            &props,
+            &schedule,
+            &params,
+            &mut |r, _| {
+                println!(
+                    "{:>7.1} kPa {:<9}: e {:.3}, a {:.3}, {} steps{}",
+                    r.target_stress_kpa,
+                    r.branch,
+                    r.void_ratio,
+                    r.fabric.fourier_anisotropy,
+                    r.relaxation_steps,
+                    if r.converged { "" } else { " (not converged)" }
+                );
+                Ok(())
+            },
+            &mut |_, _, _| true,
+        )?;
+        let secs = t.elapsed().as_secs_f64();
+        let steps: usize = records.iter().map(|r| r.relaxation_steps).sum();
+        let converged = records.iter().filter(|r| r.converged).count();
+        println!(
+            "wall_s={secs:.2} relaxation_steps={steps} converged={converged}/{} verlet_rebuilds={}",
+            records.len(),
+            asm.rebuilds
+        );
+        println!(
+            "platelet_steps_per_s={:.0}",
+            steps as f64 * a.platelets as f64 / secs
+        );
         Ok(())
     })
 }

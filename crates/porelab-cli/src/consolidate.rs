@@ -332,8 +332,19 @@ fn chemistry(c: &ClayConfig, file: &str) -> Result<(Electrolyte, Surface, Surfac
     Ok((fluid, surface, law))
 }
 
-fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()> {
-    let t0 = std::time::Instant::now();
+/// An experiment ready to run: the assembly at its dispersed start and what
+/// [`consolidate`] needs.
+pub struct Prepared {
+    pub fluid: Electrolyte,
+    pub surface: Surface,
+    pub props: PlateletProps,
+    pub assembly: Assembly,
+    pub schedule: Vec<(f64, &'static str)>,
+    pub params: OedometerParams,
+}
+
+/// Builds the dispersed start, the force law and the schedule of `cfg`.
+pub fn prepare(cfg: &ClayConfig, file: &str) -> Result<Prepared> {
     let (fluid, surface, law) = chemistry(cfg, file)?;
     let s = &cfg.sample;
     let spec = SampleSpec {
@@ -353,7 +364,7 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
         shear_to_normal: cfg.contact.shear_to_normal,
         friction: cfg.contact.friction,
     };
-    let mut a = Assembly::from_platelets(
+    let assembly = Assembly::from_platelets(
         &start.platelets,
         &props,
         spec.width_m,
@@ -361,7 +372,6 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
         law,
         cfg.fluid.element_nm * 1e-9,
     );
-    write_snapshot(&args.out, "start", &a, t)?;
     let mut schedule: Vec<(f64, &'static str)> = cfg
         .loading
         .loading_kpa
@@ -387,6 +397,29 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
             ..StokesParams::default()
         },
     };
+    Ok(Prepared {
+        fluid,
+        surface,
+        props,
+        assembly,
+        schedule,
+        params,
+    })
+}
+
+fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let Prepared {
+        fluid,
+        surface,
+        props,
+        assembly: mut a,
+        schedule,
+        params,
+    } = prepare(cfg, file)?;
+    let s = &cfg.sample;
+    let t = props.thickness_m;
+    write_snapshot(&args.out, "start", &a, t)?;
     if !args.quiet {
         eprintln!(
             "{} platelets, {:.0}–{:.0} nm × {} nm, cell {:.0} nm wide, e₀ = {}; {} mol/L, z = {}, \

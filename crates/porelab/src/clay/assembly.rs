@@ -9,10 +9,12 @@
 //!
 //! Forces on a platelet: mechanical contact with the others and with the base
 //! and platen (capsules of the platelet thickness, linear normal stiffness
-//! K_N = κ σ′ per unit depth, κ the stiffness number; between platelets also a tangential spring K_S on the
-//! accumulated sliding, capped by Coulomb friction μ F_n; the walls are
-//! frictionless), and the surface forces of [`interaction`](super::interaction)
-//! (double layer + van der Waals, the gradient of a Derjaguin energy,
+//! K_N = κ σ′ per unit depth, κ the stiffness number, shared by the two
+//! ends of an overlap ([`capsule_contacts`]); between platelets also a
+//! tangential spring K_S on the accumulated sliding of each contact point,
+//! capped by Coulomb friction μ F_n; the walls are frictionless), and the
+//! surface forces of [`interaction`](super::interaction) (double layer +
+//! van der Waals, the gradient of a Derjaguin energy,
 //! periodic images included). Candidate pairs come from a Verlet list (midlines
 //! closer than t + cutoff + skin, periodic images at ±W),
 //! rebuilt when an end of a platelet has moved by half the skin; the forces
@@ -23,7 +25,9 @@
 //! FIRE (Bitzek et al. 2006, with the half-step back-off of Guénolé et al.
 //! 2020) in pseudo-time, Δt ≤ 1, each platelet's mass and moment of inertia
 //! set every step from its current stiffness (density scaling: m = 2 Σ k,
-//! I = 2 Σ k r², Σ over its contacts and surface-force elements, so that every
+//! I = 2 Σ k r², Σ over its contacts, its near contacts (closer than the
+//! minimum gap, where the double layer is flat and gives no stiffness) and
+//! its surface-force elements, so that every
 //! platelet is stable at Δt = 1 whatever its contacts); a scaled mass follows
 //! a falling stiffness only gradually ([`MASS_MEMORY`]); no platelet end moves
 //! more than `max_step_nm` per step. FIRE mixes the velocities toward the
@@ -42,7 +46,7 @@
 //! y = H and y = 0; images shifted): in equilibrium σ_yy equals the platen
 //! stress (tested), and K₀ = σ_xx / σ_yy.
 
-use super::contact::{capsule_contact, closest_points, ends};
+use super::contact::{capsule_contacts, closest_points, ends};
 use super::interaction::{element_hits, Platelet, Segment, SurfaceForces};
 use glam::DVec2;
 use rayon::prelude::*;
@@ -96,12 +100,17 @@ struct Pair {
     i: u32,
     j: u32,
     image: i8,
-    /// Tangential spring elongation (nm) while in contact.
-    shear: f64,
-    /// Contact this step: force on j (nN/m) and the contact point (nm).
-    contact: Option<(DVec2, DVec2)>,
+    /// Tangential spring elongations (nm) of the two contact points while in
+    /// contact.
+    shear: [f64; 2],
+    /// Contacts this step ([`capsule_contacts`]): force on j (nN/m), the
+    /// contact point (nm) and the stiffness share.
+    contact: [Option<(DVec2, DVec2, f64)>; 2],
     /// Interacting through the double layer this step.
     surface: bool,
+    /// Not in contact but within the contact margin: the point between the
+    /// closest midline points (nm).
+    near: Option<DVec2>,
 }
 
 /// A surface-force element's reaction on a target platelet.
@@ -327,9 +336,10 @@ impl Assembly {
                             i: i as u32,
                             j: j as u32,
                             image,
-                            shear: 0.0,
-                            contact: None,
+                            shear: [0.0; 2],
+                            contact: [None; 2],
                             surface: false,
+                            near: None,
                         });
                     }
                 }
@@ -412,6 +422,7 @@ impl Assembly {
             let (pos, angle, length, vel, omega) =
                 (&self.pos, &self.angle, &self.length, &self.vel, &self.omega);
             let (t, kn, ks, mu, w) = (self.thickness, self.kn, self.ks, self.friction, self.width);
+            let margin = self.law.min_gap_m * NM;
             // The velocities moved the platelets by v × Δt in the last step.
             let dt = self.moved_dt;
             self.pairs.par_iter_mut().for_each(|p| {
@@ -424,22 +435,30 @@ impl Assembly {
                 };
                 let (a, b) = (plate(i, 0.0), plate(j, shift));
                 p.surface = false;
-                match capsule_contact(&a, &b, t) {
-                    Some(c) => {
-                        // Normal spring, plus a tangential spring on the relative
-                        // sliding at the contact point, capped by Coulomb's μ F_n.
-                        let fn_ = kn * c.overlap;
-                        let tan = c.normal.perp();
-                        let vi = vel[i] + omega[i] * (c.point - a.centre).perp();
-                        let vj = vel[j] + omega[j] * (c.point - b.centre).perp();
-                        let cap = mu * fn_ / ks.max(f64::MIN_POSITIVE);
-                        p.shear = (p.shear + dt * (vj - vi).dot(tan)).clamp(-cap, cap);
-                        p.contact = Some((fn_ * c.normal - ks * p.shear * tan, c.point));
-                    }
-                    None => {
-                        p.shear = 0.0;
-                        p.contact = None;
-                    }
+                p.near = None;
+                let ((a0, a1), (b0, b1)) = (ends(&a), ends(&b));
+                let (pa, pb) = closest_points(a0, a1, b0, b1);
+                if (t..t + margin).contains(&pa.distance(pb)) {
+                    p.near = Some(0.5 * (pa + pb));
+                }
+                let contacts = capsule_contacts(&a, &b, t);
+                for (k, c) in contacts.iter().enumerate() {
+                    let Some(c) = c else {
+                        p.shear[k] = 0.0;
+                        p.contact[k] = None;
+                        continue;
+                    };
+                    // Normal spring, plus a tangential spring on the relative
+                    // sliding at the contact point, capped by Coulomb's μ F_n.
+                    let (kn, ks) = (c.weight * kn, c.weight * ks);
+                    let fn_ = kn * c.overlap;
+                    let tan = c.normal.perp();
+                    let vi = vel[i] + omega[i] * (c.point - a.centre).perp();
+                    let vj = vel[j] + omega[j] * (c.point - b.centre).perp();
+                    let cap = mu * fn_ / ks.max(f64::MIN_POSITIVE);
+                    p.shear[k] = (p.shear[k] + dt * (vj - vi).dot(tan)).clamp(-cap, cap);
+                    p.contact[k] =
+                        Some((fn_ * c.normal - ks * p.shear[k] * tan, c.point, c.weight));
                 }
             });
         }
@@ -472,24 +491,34 @@ impl Assembly {
         for k in 0..self.pairs.len() {
             let p = self.pairs[k];
             surface += p.surface as usize;
-            let Some((f, point)) = p.contact else {
-                continue;
-            };
-            mechanical += 1;
             let (i, j) = (p.i as usize, p.j as usize);
             let cj = self.pos[j] + DVec2::new(p.image as f64 * self.width, 0.0);
-            let (ri, rj) = (point - self.pos[i], point - cj);
-            self.force[i] -= f;
-            self.force[j] += f;
-            self.torque[i] -= ri.perp_dot(f);
-            self.torque[j] += rj.perp_dot(f);
-            self.stiffness[i][0] += self.kn;
-            self.stiffness[j][0] += self.kn;
-            self.stiffness[i][1] += self.kn * ri.length_squared();
-            self.stiffness[j][1] += self.kn * rj.length_squared();
-            magnitude[i] += f.length();
-            magnitude[j] += f.length();
-            add_virial(&mut virial, cj - self.pos[i], f);
+            if let Some(point) = p.near {
+                // About to touch: the contact's stiffness sets the masses now,
+                // or a platelet made light by the flat double layer below the
+                // minimum gap bounces off the contact when it engages.
+                let (ri, rj) = (point - self.pos[i], point - cj);
+                self.stiffness[i][0] += self.kn;
+                self.stiffness[j][0] += self.kn;
+                self.stiffness[i][1] += self.kn * ri.length_squared();
+                self.stiffness[j][1] += self.kn * rj.length_squared();
+            }
+            mechanical += p.contact.iter().any(Option::is_some) as usize;
+            for &(f, point, weight) in p.contact.iter().flatten() {
+                let (ri, rj) = (point - self.pos[i], point - cj);
+                let k = weight * self.kn;
+                self.force[i] -= f;
+                self.force[j] += f;
+                self.torque[i] -= ri.perp_dot(f);
+                self.torque[j] += rj.perp_dot(f);
+                self.stiffness[i][0] += k;
+                self.stiffness[j][0] += k;
+                self.stiffness[i][1] += k * ri.length_squared();
+                self.stiffness[j][1] += k * rj.length_squared();
+                magnitude[i] += f.length();
+                magnitude[j] += f.length();
+                add_virial(&mut virial, cj - self.pos[i], f);
+            }
         }
         // Base (y = 0) and platen: capsule ends against the planes.
         let mut platen_force = 0.0;

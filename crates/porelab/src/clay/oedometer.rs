@@ -463,23 +463,31 @@ mod tests {
         assert_eq!(s.platelets, again.platelets);
     }
 
-    /// Issue #4 trends of the full assembly: 60 platelets (60–100 nm, t = 1 nm,
-    /// μ = 0.1, the residual friction of smectites)
-    /// from a dispersed start (e₀ = 30) in 1e-3 mol/L NaCl, loaded 10 → 100 →
+    /// Issue #4 trends of the full assembly: the default example's sample, 80
+    /// platelets (60–100 nm, t = 1 nm, μ = 0.1, the residual friction of
+    /// smectites) in a 360 nm cell from a dispersed start (e₀ = 25, seed 1) in
+    /// 1e-3 mol/L NaCl, loaded 10 → 100 →
     /// 1000 kPa (tolerance 1e-2): every step reaches equilibrium, the void ratio
     /// falls at every step, and the orientation anisotropy a = 2(F₁ − F₂) grows
     /// with stress by at least 0.1 between the first and the last step
     /// (platelets turn perpendicular to the load: the mean normal angle to the
-    /// load falls). Measured: e 20.5 → 10.6 → 2.43, a 0.30 → 0.91 → 1.95, mean
-    /// normal angle 39° → 28° → 5°.
+    /// load falls). Measured: e 23.4 → 10.1 → 2.46, a 0.39 → 1.07 → 1.94, mean
+    /// normal angle 41° → 26° → 6°, 1.4k, 6.3k and 3.2k steps.
     #[test]
     fn void_ratio_falls_and_anisotropy_grows_with_stress() {
         let props = smectite();
-        let start = dispersed_start(&spec(), 1e-9).unwrap();
+        let spec = SampleSpec {
+            platelets: 80,
+            width_m: 360e-9,
+            initial_void_ratio: 25.0,
+            seed: 1,
+            ..spec()
+        };
+        let start = dispersed_start(&spec, 1e-9).unwrap();
         let mut a = Assembly::from_platelets(
             &start.platelets,
             &props,
-            400e-9,
+            spec.width_m,
             start.height_m,
             nacl_law(1e-3),
             5e-9,
@@ -521,7 +529,7 @@ mod tests {
             t0.elapsed().as_secs_f64(),
             a.rebuilds
         );
-        // Every step reaches equilibrium (measured 4.9k, 4.0k, 2.8k steps).
+        // Every step reaches equilibrium.
         assert!(r.iter().all(|s| s.converged));
         assert!(r.windows(2).all(|w| w[1].void_ratio < w[0].void_ratio));
         let (first, last) = (&r[0].fabric, &r[2].fabric);

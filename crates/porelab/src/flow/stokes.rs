@@ -70,6 +70,10 @@ struct System<'a> {
     mg: [Multigrid; 3],
     stencil: Stencil,
     n: usize,
+    /// Components that can move: on a periodic axis one cell thick the
+    /// velocity along it has no gradient to feel and no divergence to make
+    /// (its faces are each other's neighbours), so it stays zero unless driven.
+    active: [bool; 3],
 }
 
 /// Dot product in a fixed order for any thread count.
@@ -83,7 +87,7 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 }
 
 impl<'a> System<'a> {
-    fn new(geo: &'a FaceGeometry, mu: f64) -> Self {
+    fn new(geo: &'a FaceGeometry, mu: f64, axis: usize) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
         let diag = geo.viscous_diagonal();
@@ -106,6 +110,7 @@ impl<'a> System<'a> {
             mg,
             stencil: Stencil::periodic(dims),
             n: geo.len(),
+            active: std::array::from_fn(|a| dims[a] > 1 || a == axis),
         }
     }
 
@@ -118,6 +123,10 @@ impl<'a> System<'a> {
         let (yu, yp) = y.split_at_mut(3 * n);
         let scale = self.mu / (h * h);
         for (a, ya) in yu.chunks_mut(n).enumerate() {
+            if !self.active[a] {
+                ya.fill(0.0);
+                continue;
+            }
             let xa = &x[a * n..(a + 1) * n];
             let (diag, solid) = (&self.diag[a], &self.geo.solid[a]);
             ya.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
@@ -152,6 +161,10 @@ impl<'a> System<'a> {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
+            if !self.active[a] {
+                za.fill(0.0);
+                continue;
+            }
             self.mg[a].precondition(&r[a * n..(a + 1) * n], za);
             let solid = &self.geo.solid[a];
             let inv_mu = 1.0 / self.mu;
@@ -192,7 +205,7 @@ pub fn solve(
             &format!("one value per face: {n}"),
         ));
     }
-    let mut sys = System::new(geo, mu);
+    let mut sys = System::new(geo, mu, axis);
     let len = 4 * n;
     let mut b = vec![0.0; len];
     b[axis * n..(axis + 1) * n]
