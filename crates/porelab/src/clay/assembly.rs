@@ -183,6 +183,8 @@ pub struct Assembly {
     /// current step (Pa).
     stiffness_number: f64,
     shear_to_normal: f64,
+    /// [`SurfaceForces::max_attraction_pa`] of `law`.
+    max_attraction: f64,
     kn: f64,
     ks: f64,
     friction: f64,
@@ -252,6 +254,7 @@ impl Assembly {
             // first step sets them from its stress: those of 1 kPa.
             stiffness_number: props.stiffness_number,
             shear_to_normal: props.shear_to_normal,
+            max_attraction: law.max_attraction_pa(),
             kn: props.stiffness_number * 1e3,
             ks: props.shear_to_normal * props.stiffness_number * 1e3,
             friction: props.friction,
@@ -699,10 +702,12 @@ impl Assembly {
         measured
     }
 
-    /// Contact stiffnesses for the platen stress `stress_pa`: K_N = κ σ′,
-    /// K_S = (K_S / K_N) K_N.
+    /// Contact stiffnesses for the platen stress `stress_pa`: K_N = κ σ_c with
+    /// σ_c = max(σ′, the strongest net attraction of the surface forces),
+    /// K_S = (K_S / K_N) K_N: attracting platelets (Ca, high salt) press on
+    /// their contacts with the attraction, not the load.
     fn set_contact_stiffness(&mut self, stress_pa: f64) {
-        self.kn = self.stiffness_number * stress_pa;
+        self.kn = self.stiffness_number * stress_pa.max(self.max_attraction);
         self.ks = self.shear_to_normal * self.kn;
     }
 

@@ -186,6 +186,13 @@ impl SurfaceForces {
         Ok(law)
     }
 
+    /// The strongest net attraction between facing platelets, max(0, −min P)
+    /// (Pa): attracting platelets press on their contacts with it whatever
+    /// the load.
+    pub fn max_attraction_pa(&self) -> f64 {
+        self.table_energy.iter().fold(0.0, |m, &[_, p]| m.max(-p))
+    }
+
     /// Interaction energy per unit area Φ(h) (J/m²) at clear gap `h` (m), the
     /// potential of [`pressure`](Self::pressure): P = −dΦ/dh; zero beyond the
     /// cutoff, continued linearly (constant pressure) below the minimum gap.
@@ -789,6 +796,40 @@ mod tests {
             assert!(f.force_a.x.abs() < 1e-9 * want);
             assert!(f.torque_a.abs() < 1e-9 * want * 100e-9);
         }
+    }
+
+    /// The contacts' stress scale: Ca 1e-3 mol/L at a 0.5 nm minimum gap
+    /// attracts most at the minimum gap (van der Waals 8.7 MPa over a double
+    /// layer of 3.9 MPa), so its strongest attraction is −P(0.5 nm); Na 1e-3
+    /// repels there and attracts only far out, weakly.
+    #[test]
+    fn strongest_attraction_sets_the_contact_stress_scale() {
+        let make = |valence: u32| {
+            let fluid = Electrolyte {
+                valence,
+                ..Electrolyte::nacl(1e-3)
+            };
+            SurfaceForces::new(
+                &fluid,
+                &Surface::ConstantCharge { charge_c_m2: 0.121 },
+                2.2e-20,
+                1e-9,
+                0.5e-9,
+                5.0 * fluid.debye_length_m(),
+            )
+            .unwrap()
+        };
+        let (na, ca) = (make(1), make(2));
+        eprintln!(
+            "Na: P(0.5 nm) {:.3e}, max attraction {:.3e}; Ca: {:.3e}, {:.3e} Pa",
+            na.pressure(0.5e-9),
+            na.max_attraction_pa(),
+            ca.pressure(0.5e-9),
+            ca.max_attraction_pa()
+        );
+        assert!(ca.pressure(0.5e-9) < -4e6);
+        assert!((ca.max_attraction_pa() / -ca.pressure(0.5e-9) - 1.0).abs() < 1e-9);
+        assert!(na.pressure(0.5e-9) > 0.0 && na.max_attraction_pa() < 1e-3 * na.pressure(0.5e-9));
     }
 
     /// A third platelet behind the second is screened: with three parallel,
