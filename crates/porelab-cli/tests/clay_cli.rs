@@ -256,6 +256,14 @@ fn consolidate_rejects_bad_experiments() {
             SMALL.replace("initial_void_ratio = 12.0", "initial_void_ratio = 0.1"),
             "initial_void_ratio",
         ),
+        (
+            SMALL.replace("[loading]", "[contact]\nstiffness_number = 0\nshear_to_normal = 0.5\nfriction = 0.1\n\n[loading]"),
+            "contact.stiffness_number",
+        ),
+        (
+            SMALL.replace("[loading]", "[contact]\nnormal_stiffness_pa = 1e9\n\n[loading]"),
+            "unknown field `normal_stiffness_pa`",
+        ),
     ];
     for (k, (text, want)) in cases.iter().enumerate() {
         let cfg = dir.join(format!("bad{k}.toml"));
