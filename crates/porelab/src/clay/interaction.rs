@@ -488,11 +488,7 @@ pub fn element_hits(
                 x2 = half * c2 * tau2 * phi2;
                 stiff2 = 6.0 * x2.abs() / (t * t);
                 if open > 0.0 && x2 != 0.0 {
-                    let end2 = if tau2 < 1.0 {
-                        end_stiffness(phi2, p2, ds)
-                    } else {
-                        0.0
-                    };
+                    let end2 = end_stiffness(tau2, phi2, p2, ds);
                     emit(gradient(
                         p,
                         ta,
@@ -508,11 +504,7 @@ pub fn element_hits(
                     ));
                 }
             }
-            let end1 = if tau1 < 1.0 {
-                end_stiffness(phi1, p1, ds)
-            } else {
-                0.0
-            };
+            let end1 = end_stiffness(tau1, phi1, p1, ds);
             emit(gradient(
                 p,
                 ta,
@@ -554,11 +546,7 @@ pub fn element_hits(
             let (tau, dtau) = taper(&s, &b, ds);
             let facing = 1.0 - alignment(ta, b.axis);
             let (p, k, phi) = at(h);
-            let end = if tau < 1.0 {
-                end_stiffness(phi, p, ds)
-            } else {
-                0.0
-            };
+            let end = end_stiffness(tau, phi, p, ds);
             emit(gradient(
                 edge,
                 ta,
@@ -628,11 +616,16 @@ fn gradient(
     }
 }
 
-/// Stiffness (per unit element weight) of the end-taper terms of a target:
-/// |Φ| |τ''| + |P| |τ'| with the smoothstep bounds |τ'| ≤ 3/ds, |τ''| ≤ 12/ds².
+/// Stiffness (per unit element weight) of the end-taper terms of a target at
+/// taper `tau` (zero away from its ends): |Φ| |τ''| + |P| |τ'| with the
+/// smoothstep bounds |τ'| ≤ 3/ds, |τ''| ≤ 12/ds².
 #[inline]
-fn end_stiffness(phi: f64, p: f64, ds: f64) -> f64 {
-    phi.abs() * 12.0 / (ds * ds) + p.abs() * 3.0 / ds
+fn end_stiffness(tau: f64, phi: f64, p: f64, ds: f64) -> f64 {
+    if tau < 1.0 {
+        phi.abs() * 12.0 / (ds * ds) + p.abs() * 3.0 / ds
+    } else {
+        0.0
+    }
 }
 
 /// Surface forces (N/m) and torques (N m/m) on every platelet of `plates`,
@@ -711,6 +704,25 @@ pub fn pair_force(a: &Platelet, b: &Platelet, law: &SurfaceForces, segments: usi
         force_b: f[1],
         torque_b: t[1],
     }
+}
+
+/// Surface forces of a z:z salt at `molar` (25 °C), σ = 0.121 C/m², A = 2.2e-20 J,
+/// t = 1 nm, minimum gap 0.5 nm, cutoff 5 Debye lengths: the tests' chemistry.
+#[cfg(test)]
+pub(crate) fn test_law(molar: f64, valence: u32) -> SurfaceForces {
+    let fluid = Electrolyte {
+        valence,
+        ..Electrolyte::nacl(molar)
+    };
+    SurfaceForces::new(
+        &fluid,
+        &Surface::ConstantCharge { charge_c_m2: 0.121 },
+        2.2e-20,
+        1e-9,
+        0.5e-9,
+        5.0 * fluid.debye_length_m(),
+    )
+    .unwrap()
 }
 
 #[cfg(test)]
@@ -804,22 +816,7 @@ mod tests {
     /// repels there and attracts only far out, weakly.
     #[test]
     fn strongest_attraction_sets_the_contact_stress_scale() {
-        let make = |valence: u32| {
-            let fluid = Electrolyte {
-                valence,
-                ..Electrolyte::nacl(1e-3)
-            };
-            SurfaceForces::new(
-                &fluid,
-                &Surface::ConstantCharge { charge_c_m2: 0.121 },
-                2.2e-20,
-                1e-9,
-                0.5e-9,
-                5.0 * fluid.debye_length_m(),
-            )
-            .unwrap()
-        };
-        let (na, ca) = (make(1), make(2));
+        let (na, ca) = (test_law(1e-3, 1), test_law(1e-3, 2));
         eprintln!(
             "Na: P(0.5 nm) {:.3e}, max attraction {:.3e}; Ca: {:.3e}, {:.3e} Pa",
             na.pressure(0.5e-9),

@@ -397,7 +397,6 @@ pub const DEFAULT_UNLOADING_KPA: [f64; 3] = [500.0, 100.0, 20.0];
 mod tests {
     use super::*;
     use crate::clay::assembly::PlateletProps;
-    use crate::clay::ddl::{Electrolyte, Surface};
     use crate::clay::interaction::SurfaceForces;
 
     /// 1 nm platelets, stiff contacts, μ = 0.1 (the residual friction of smectites).
@@ -411,19 +410,9 @@ mod tests {
         }
     }
 
-    /// Surface forces of NaCl at `molar`, σ = 0.121 C/m², A = 2.2e-20 J, minimum
-    /// gap 0.5 nm, cutoff 5 Debye lengths.
+    /// NaCl at `molar` ([`test_law`]).
     fn nacl_law(molar: f64) -> SurfaceForces {
-        let fluid = Electrolyte::nacl(molar);
-        SurfaceForces::new(
-            &fluid,
-            &Surface::ConstantCharge { charge_c_m2: 0.121 },
-            2.2e-20,
-            1e-9,
-            0.5e-9,
-            5.0 * fluid.debye_length_m(),
-        )
-        .unwrap()
+        crate::clay::interaction::test_law(molar, 1)
     }
 
     fn spec() -> SampleSpec {
