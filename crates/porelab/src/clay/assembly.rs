@@ -10,7 +10,7 @@
 //! Forces on a platelet: mechanical contact with the others and with the base
 //! and platen (capsules of the platelet thickness, linear normal stiffness
 //! K_N = κ σ′ per unit depth, κ the stiffness number, shared by the two
-//! ends of an overlap ([`capsule_contacts`]); between platelets also a
+//! ends of an overlap ([`capsule_contacts`](super::contact::capsule_contacts)); between platelets also a
 //! tangential spring K_S on the accumulated sliding of each contact point,
 //! capped by Coulomb friction μ F_n; the walls are frictionless), and the
 //! surface forces of [`interaction`](super::interaction) (double layer +
@@ -29,7 +29,7 @@
 //! minimum gap, where the double layer is flat and gives no stiffness) and
 //! its surface-force elements, so that every
 //! platelet is stable at Δt = 1 whatever its contacts); a scaled mass follows
-//! a falling stiffness only gradually ([`MASS_MEMORY`]); no platelet end moves
+//! a falling stiffness only gradually (`MASS_MEMORY`); no platelet end moves
 //! more than `max_step_nm` per step. FIRE mixes the velocities toward the
 //! forces and stops everything when the power F·v turns negative; against
 //! the local damping of Cundall (1987) it halved the steps of the parallel
@@ -46,7 +46,7 @@
 //! y = H and y = 0; images shifted): in equilibrium σ_yy equals the platen
 //! stress (tested), and K₀ = σ_xx / σ_yy.
 
-use super::contact::{capsule_contacts, closest_points, ends};
+use super::contact::{capsule_touch, closest_points, ends};
 use super::interaction::{element_hits, Platelet, Segment, SurfaceForces};
 use glam::DVec2;
 use rayon::prelude::*;
@@ -103,7 +103,7 @@ struct Pair {
     /// Tangential spring elongations (nm) of the two contact points while in
     /// contact.
     shear: [f64; 2],
-    /// Contacts this step ([`capsule_contacts`]): force on j (nN/m), the
+    /// Contacts this step ([`capsule_contacts`](super::contact::capsule_contacts)): force on j (nN/m), the
     /// contact point (nm) and the stiffness share.
     contact: [Option<(DVec2, DVec2, f64)>; 2],
     /// Interacting through the double layer this step.
@@ -439,13 +439,12 @@ impl Assembly {
                 let (a, b) = (plate(i, 0.0), plate(j, shift));
                 p.surface = false;
                 p.near = None;
-                let ((a0, a1), (b0, b1)) = (ends(&a), ends(&b));
-                let (pa, pb) = closest_points(a0, a1, b0, b1);
+                let touch = capsule_touch(&a, &b, t);
+                let (pa, pb) = touch.closest;
                 if (t..t + margin).contains(&pa.distance(pb)) {
                     p.near = Some(0.5 * (pa + pb));
                 }
-                let contacts = capsule_contacts(&a, &b, t);
-                for (k, c) in contacts.iter().enumerate() {
+                for (k, c) in touch.contacts.iter().enumerate() {
                     let Some(c) = c else {
                         p.shear[k] = 0.0;
                         p.contact[k] = None;

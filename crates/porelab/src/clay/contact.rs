@@ -115,15 +115,32 @@ pub fn capsule_contact(a: &Platelet, b: &Platelet, t: f64) -> Option<Contact> {
 /// overlap where the capsules overlap there; one whole contact where the
 /// midlines cross.
 pub fn capsule_contacts(a: &Platelet, b: &Platelet, t: f64) -> [Option<Contact>; 2] {
+    capsule_touch(a, b, t).contacts
+}
+
+/// [`capsule_contacts`] and the closest midline points, whether or not the
+/// platelets touch.
+#[derive(Clone, Copy, Debug)]
+pub struct Touch {
+    pub contacts: [Option<Contact>; 2],
+    pub closest: (DVec2, DVec2),
+}
+
+/// [`Touch`] of A and B (thickness `t`).
+pub fn capsule_touch(a: &Platelet, b: &Platelet, t: f64) -> Touch {
     let (a0, a1) = ends(a);
     let (b0, b1) = ends(b);
     let (pa, pb) = closest_points(a0, a1, b0, b1);
+    let touch = |contacts| Touch {
+        contacts,
+        closest: (pa, pb),
+    };
     let dist = pa.distance(pb);
     if dist >= t {
-        return [None, None];
+        return touch([None, None]);
     }
     if dist <= 1e-9 * t {
-        return [capsule_contact(a, b, t), None];
+        return touch([capsule_contact(a, b, t), None]);
     }
     // The interval of `from` covered by the projection of `onto`, if any.
     let interval = |f0: DVec2, f1: DVec2, o0: DVec2, o1: DVec2| {
@@ -145,7 +162,7 @@ pub fn capsule_contacts(a: &Platelet, b: &Platelet, t: f64) -> [Option<Contact>;
             None => [(pa, pb), (pa, pb)],
         },
     };
-    pairs.map(|(p, q)| {
+    touch(pairs.map(|(p, q)| {
         let d = q - p;
         let dist = d.length();
         (dist < t && dist > 1e-9 * t).then(|| Contact {
@@ -154,7 +171,7 @@ pub fn capsule_contacts(a: &Platelet, b: &Platelet, t: f64) -> [Option<Contact>;
             overlap: t - dist,
             point: 0.5 * (p + q),
         })
-    })
+    }))
 }
 
 #[cfg(test)]

@@ -473,8 +473,8 @@ pub fn element_hits(
             let (tau1, dtau1) = taper(&s1, &b1, ds);
             let c1 = alignment(ta, b1.axis);
             let (p1, k1, phi1) = at(s1.h);
-            // The nearest screens the second by c₁ τ₁ S(Δh / λ): fully when it
-            // faces A and lies a screening length nearer; not at all past its
+            // The nearest screens the second by c₁ τ₁ S(Δh / t): fully when it
+            // faces A and lies a platelet thickness nearer; not at all past its
             // end, edge-on, or at the same gap (then both face A).
             let (mut x2, mut screen, mut dscreen, mut stiff2) = (0.0, 0.0, 0.0, 0.0);
             if let Some(s2) = second {

@@ -67,13 +67,10 @@ struct System<'a> {
     /// Diagonal of the viscous stencil in units of 1/h²: fluid neighbours + wall
     /// term; 0 on solid faces.
     diag: [Vec<f32>; 3],
-    mg: [Multigrid; 3],
+    /// Per velocity component; none for a component that cannot move.
+    mg: [Option<Multigrid>; 3],
     stencil: Stencil,
     n: usize,
-    /// Components that can move: on a periodic axis one cell thick the
-    /// velocity along it has no gradient to feel and no divergence to make
-    /// (its faces are each other's neighbours), so it stays zero unless driven.
-    active: [bool; 3],
 }
 
 /// Dot product in a fixed order for any thread count.
@@ -91,7 +88,13 @@ impl<'a> System<'a> {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
         let diag = geo.viscous_diagonal();
+        // On a periodic axis one cell thick the velocity along it has no
+        // gradient to feel and no divergence to make (its faces are each
+        // other's neighbours): it stays zero unless driven, and is not solved.
         let mg = std::array::from_fn(|a| {
+            if dims[a] == 1 && a != axis {
+                return None;
+            }
             let sigma = (0..geo.len())
                 .map(|m| {
                     if geo.solid[a][m] {
@@ -101,7 +104,12 @@ impl<'a> System<'a> {
                     }
                 })
                 .collect();
-            Multigrid::with_sigma(dims, geo.h, [Boundary::Periodic; 3], sigma)
+            Some(Multigrid::with_sigma(
+                dims,
+                geo.h,
+                [Boundary::Periodic; 3],
+                sigma,
+            ))
         });
         System {
             geo,
@@ -110,7 +118,6 @@ impl<'a> System<'a> {
             mg,
             stencil: Stencil::periodic(dims),
             n: geo.len(),
-            active: std::array::from_fn(|a| dims[a] > 1 || a == axis),
         }
     }
 
@@ -123,7 +130,7 @@ impl<'a> System<'a> {
         let (yu, yp) = y.split_at_mut(3 * n);
         let scale = self.mu / (h * h);
         for (a, ya) in yu.chunks_mut(n).enumerate() {
-            if !self.active[a] {
+            if self.mg[a].is_none() {
                 ya.fill(0.0);
                 continue;
             }
@@ -161,11 +168,11 @@ impl<'a> System<'a> {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
-            if !self.active[a] {
+            let Some(mg) = &mut self.mg[a] else {
                 za.fill(0.0);
                 continue;
-            }
-            self.mg[a].precondition(&r[a * n..(a + 1) * n], za);
+            };
+            mg.precondition(&r[a * n..(a + 1) * n], za);
             let solid = &self.geo.solid[a];
             let inv_mu = 1.0 / self.mu;
             za.par_iter_mut().zip(solid).for_each(|(z, &s)| {
