@@ -9,6 +9,7 @@ and the message (the `error:` or `warning:` lines). Exit statuses: 0 valid
 result, 2 bad input, 3 numerical failure, 4 not converged or out of
 equilibrium.
 """
+import json
 import os
 import subprocess
 import sys
@@ -49,7 +50,16 @@ def main():
         "dt.toml": quick.replace("# time_step_s = 2e-6", "time_step_s = 1e-3").encode(),
         "model.toml": quick.replace('model = "hertz_mindlin"', 'model = "hooke"').encode(),
         "notoml.toml": b"this is = = not toml\n",
+        "finerev.toml": (quick + "\n[rev]\ncube_edges_d50 = [2.0, 4.0]\ncells_per_diameter = 400.0\n").encode(),
+        "huge/flow_field.bin": b"porelab-flow-field\n" + json.dumps({
+            "version": 1, "dims": [4000, 4000, 4000], "voxel_size_m": 1e-6,
+            "origin_m": [0, 0, 0], "axis": 2, "sample_planes": [0, 4000], "mode": "periodic",
+            "arrays": ["solid_fraction:f32", "u_m_s:f64", "v_m_s:f64", "w_m_s:f64"]}).encode() + b"\n",
+        "fineclay.toml": b"[sample]\nplatelets = 16\nlength_min_nm = 50.0\nlength_max_nm = 80.0\n"
+                         b"width_nm = 200.0\ninitial_void_ratio = 12.0\n\n[fluid]\nsalt_molar = 1e-2\n"
+                         b"valence = 1\n\n[loading]\nloading_kpa = [50]\n\n[flow]\nvoxel_nm = 0.005\n",
     }
+    os.makedirs(os.path.join(t, "huge"))
     for name, data in files.items():
         with open(os.path.join(t, name), "wb") as f:
             f.write(data)
@@ -73,6 +83,7 @@ def main():
         ["flow", "--image", f"{t}/garbage.tif", "--voxel-size-m", "1e-5", "--out", o],
         img + ["--max-iterations", "3", "--out", o],
         img + ["--body-force-n-m3", "5", "--out", o],
+        img + ["--periodic", "--pressure-drop-pa", "40", "--out", o],
         img + ["--cells-per-diameter", "6", "--out", o],
         img + ["--tolerance", "2", "--out", o],
         img + ["--reservoir-cells", "0", "--out", o],
@@ -89,6 +100,9 @@ def main():
         ["flow", "--packing", f"{t}/p.csv", "--out", t],
         ["trace", t],
         ["trace", t, "--seeds", "0"],
+        ["trace", f"{t}/huge"],
+        ["rev", f"{t}/finerev.toml", "--out", o],
+        ["clay", "consolidate", f"{t}/fineclay.toml", "--out", o],
         ["clay", "ddl", "--salt-molar", "1e-3", "--surface-potential-mv", "5000"],
         ["clay", "ddl", "--salt-molar=-1", "--surface-charge", "0.1"],
         ["clay", "ddl", "--salt-molar", "3", "--surface-charge", "0.121", "--pressures-kpa", "100"],

@@ -59,6 +59,8 @@ pub fn run(args: ConsolidateArgs) -> Result<()> {
 
 fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    let prepared = prepare(cfg).map_err(in_file(file))?;
+    let est = prepared.estimate().map_err(in_file(file))?;
     let Prepared {
         fluid,
         surface,
@@ -66,7 +68,7 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
         assembly: mut a,
         schedule,
         params,
-    } = prepare(cfg).map_err(in_file(file))?;
+    } = prepared;
     let s = &cfg.sample;
     let t = props.thickness_m;
     if let Some(w) = fluid.theory_warning() {
@@ -87,6 +89,13 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
             cfg.fluid.valence,
             fluid.debye_length_m() * 1e9,
             schedule.len()
+        );
+        eprintln!(
+            "  largest flow grid {:.3e} cells ({:.2} GB); wall time between {} and {}",
+            est.flow_cells,
+            est.bytes / 1e9,
+            porelab::numerics::human_time(est.seconds[0]),
+            porelab::numerics::human_time(est.seconds[1])
         );
     }
     let bar = if args.quiet {

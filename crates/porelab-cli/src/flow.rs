@@ -75,10 +75,12 @@ pub struct FlowArgs {
     /// Fluid cells in each reservoir (default: the largest diameter, at least 8).
     #[arg(long)]
     reservoir_cells: Option<usize>,
-    /// Pressure drop across the sample (Pa), permeameter mode.
-    #[arg(long, default_value_t = experiment::flow::DEFAULT_PRESSURE_DROP_PA)]
-    pressure_drop_pa: f64,
-    /// Body force (N/m³), periodic mode (default: 40 Pa over the cell length).
+    /// Pressure drop across the sample (Pa), permeameter mode [default: 40,
+    /// SIMSOLS Table 1].
+    #[arg(long)]
+    pressure_drop_pa: Option<f64>,
+    /// Body force (N/m³), periodic mode [default: ρ g, a hydraulic gradient
+    /// of 1].
     #[arg(long)]
     body_force_n_m3: Option<f64>,
     /// Dynamic viscosity (Pa s); default water at 20 °C.
@@ -144,7 +146,9 @@ impl FlowArgs {
             axis: axis_index(self.axis),
             mould_diameter_m: self.mould_diameter,
             reservoir_cells: self.reservoir_cells,
-            pressure_drop_pa: self.pressure_drop_pa,
+            pressure_drop_pa: self
+                .pressure_drop_pa
+                .unwrap_or(experiment::flow::DEFAULT_PRESSURE_DROP_PA),
             body_force_n_m3: self.body_force_n_m3,
             fluid: Fluid {
                 density_kg_m3: self.density_kg_m3,
@@ -205,7 +209,9 @@ pub fn run(args: FlowArgs) -> Result<()> {
     }
     positive("--viscosity-pa-s", args.viscosity_pa_s)?;
     positive("--density-kg-m3", args.density_kg_m3)?;
-    positive("--pressure-drop-pa", args.pressure_drop_pa)?;
+    if let Some(p) = args.pressure_drop_pa {
+        positive("--pressure-drop-pa", p)?;
+    }
     if let Some(f) = args.body_force_n_m3 {
         positive("--body-force-n-m3", f)?;
     }
@@ -234,6 +240,11 @@ pub fn run(args: FlowArgs) -> Result<()> {
         "--body-force-n-m3",
         args.body_force_n_m3.is_some() && !args.periodic,
         "the permeameter is driven by --pressure-drop-pa; a body force drives --periodic cells",
+    )?;
+    unused(
+        "--pressure-drop-pa",
+        args.pressure_drop_pa.is_some() && args.periodic,
+        "a --periodic cell is driven by a body force (--body-force-n-m3)",
     )?;
     unused(
         "--box-m",

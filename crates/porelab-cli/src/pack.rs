@@ -100,17 +100,11 @@ pub fn execute(
     // Spheres, memory and time before any work: refuse what cannot fit.
     let threads = rayon::current_num_threads().min(2) as f64;
     let est = packing.estimate(5e6 * threads);
-    if let Some(avail) = porelab::machine::available_memory() {
-        if est.bytes > 0.9 * avail {
-            return Err(anyhow::anyhow!(
-                "{file}: about {:.2e} spheres need about {:.1} GB, but {:.1} GB are available: \
-                 use a smaller [mould] diameter_mm or [sample] height_mm, or larger particles",
-                est.spheres,
-                est.bytes / 1e9,
-                avail / 1e9
-            ));
-        }
-    }
+    porelab::machine::fits_in_memory(
+        est.bytes,
+        &format!("{file}: about {:.2e} spheres", est.spheres),
+        "use a smaller [mould] diameter_mm or [sample] height_mm, or larger particles",
+    )?;
     if !quiet {
         eprintln!(
             "porelab pack: {file} → {}\n  mould {} mm, sample {} mm, ≈{} spheres, time step {:.3e} s (Rayleigh time {:.3e} s), {} threads",
@@ -127,7 +121,7 @@ pub fn execute(
             est.simulated_s,
             est.steps,
             est.bytes / 1e9,
-            human_time(est.wall_s),
+            porelab::numerics::human_time(est.wall_s),
             5e6 * threads
         );
     }
@@ -470,15 +464,4 @@ fn write_profiles(out: &Path, r: &PackPlan, states: &[&PackedState]) -> Result<(
             series: shell_series,
         },
     )
-}
-
-/// A duration for people: seconds, minutes or hours.
-fn human_time(s: f64) -> String {
-    if s < 120.0 {
-        format!("{s:.0} s")
-    } else if s < 7200.0 {
-        format!("{:.0} min", s / 60.0)
-    } else {
-        format!("{:.1} h", s / 3600.0)
-    }
 }

@@ -83,6 +83,9 @@ pub fn run(args: RevArgs) -> Result<()> {
             ));
         }
     }
+    if parts.contains(&Part::Cubes) {
+        porelab::experiment::rev::cubes_fit(&plan, &cfg.rev).map_err(in_file(&file))?;
+    }
     let out = &args.out;
     crate::prepare_out_dir(out)?;
     let pool = crate::thread_pool(args.threads)?;

@@ -229,6 +229,10 @@ fn inapplicable_and_out_of_range_options_are_refused() {
             "--body-force-n-m3 does nothing",
         ),
         (
+            [&image[..], &["--periodic", "--pressure-drop-pa", "40"]].concat(),
+            "--pressure-drop-pa does nothing",
+        ),
+        (
             [&image[..], &["--cells-per-diameter", "6"]].concat(),
             "--cells-per-diameter does nothing",
         ),
@@ -385,7 +389,9 @@ fn a_pack_too_large_is_refused_with_its_estimate() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("spheres need about") && err.contains("[mould] diameter_mm"),
+        err.contains("spheres: about")
+            && err.contains("of memory needed")
+            && err.contains("[mould] diameter_mm"),
         "{err}"
     );
 }
@@ -455,10 +461,14 @@ fn a_killed_flow_leaves_only_whole_files() {
 }
 
 /// Every file a killed or interrupted run leaves is whole: JSON parses, CSV
-/// rows are complete, VTK files end their XML.
+/// rows are complete, VTK files end their XML; folders are checked too.
 fn assert_whole_files(dir: &std::path::Path) {
     for e in std::fs::read_dir(dir).unwrap().flatten() {
         let p = e.path();
+        if p.is_dir() {
+            assert_whole_files(&p);
+            continue;
+        }
         let name = p.file_name().unwrap().to_string_lossy().to_string();
         assert!(!name.ends_with(".partial"), "{name} left behind");
         let bytes = std::fs::read(&p).unwrap();
@@ -580,4 +590,182 @@ fn an_unsettled_pack_exits_with_4() {
     let s = json(&out.join("summary.json"));
     assert!(s["layers_not_steady"].as_u64().unwrap() > 0);
     assert!(out.join("packing_loose.csv").exists());
+}
+
+/// A stored flow field whose header claims a grid too large for the memory
+/// is refused from its header before its arrays are read.
+#[test]
+fn a_huge_flow_field_is_refused_from_its_header() {
+    let dir = scratch("exit-hugefield");
+    let header = porelab::io::flow_field::FieldHeader {
+        version: porelab::io::flow_field::VERSION,
+        dims: [4000, 4000, 4000],
+        voxel_size_m: 1e-6,
+        origin_m: [0.0; 3],
+        axis: 2,
+        sample_planes: [0, 4000],
+        mode: "periodic".into(),
+        arrays: vec![],
+    };
+    let bytes = porelab::io::flow_field::encode(&header, &[], [&[], &[], &[]]);
+    std::fs::write(dir.join("flow_field.bin"), bytes).unwrap();
+    let (code, _, err) = run(&["trace", dir.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("6.400e10 cells") && err.contains("of memory needed"),
+        "{err}"
+    );
+}
+
+/// A consolidation whose flow grid cannot fit is refused before the
+/// relaxation starts, naming the key to change; a feasible one prints its
+/// estimate.
+#[test]
+fn a_clay_flow_grid_too_large_is_refused() {
+    let dir = scratch("exit-hugeclay");
+    let cfg = dir.join("c.toml");
+    let text = |voxel: &str| {
+        format!(
+            "[sample]\nplatelets = 16\nlength_min_nm = 50.0\nlength_max_nm = 80.0\n\
+             width_nm = 200.0\ninitial_void_ratio = 12.0\nseed = 3\n\n[fluid]\nsalt_molar = 1e-2\n\
+             valence = 1\n\n[loading]\nloading_kpa = [50]\n\n[flow]\nenabled = true\n\
+             voxel_nm = {voxel}\n"
+        )
+    };
+    std::fs::write(&cfg, text("0.005")).unwrap();
+    let start = std::time::Instant::now();
+    let out = dir.join("out");
+    let (code, _, err) = run(&[
+        "clay",
+        "consolidate",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("of memory needed") && err.contains("[flow] voxel_nm"),
+        "{err}"
+    );
+    assert!(start.elapsed().as_secs() < 20, "it started the relaxation");
+    assert!(!out.join("summary.json").exists());
+}
+
+/// Runs `cmd(out)` whole, then interrupted (SIGINT) or killed at each of
+/// `delays_ms`: every file left is whole; a rerun into the cut folder writes
+/// the same `compare` files, byte for byte, as the uninterrupted run.
+fn interrupt_and_rerun(
+    dir: &std::path::Path,
+    what: &str,
+    cmd: &dyn Fn(&std::path::Path) -> Vec<String>,
+    delays_ms: &[u64],
+    compare: &[&str],
+) {
+    use std::time::Duration;
+    let strs = |v: &[String]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let whole = dir.join(format!("{what}-whole"));
+    let args = strs(&cmd(&whole));
+    let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{what}: {err}");
+    let cut = dir.join(format!("{what}-cut"));
+    for (k, &delay) in delays_ms.iter().enumerate() {
+        let mut child = common::porelab()
+            .args(cmd(&cut))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(delay));
+        if k % 2 == 0 {
+            let _ = std::process::Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status();
+        } else {
+            let _ = child.kill();
+        }
+        child.wait().unwrap();
+        if cut.is_dir() {
+            assert_whole_files(&cut);
+        }
+    }
+    let args = strs(&cmd(&cut));
+    let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{what}: {err}");
+    assert_whole_files(&cut);
+    for f in compare {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{what}: {f} of the rerun differs"
+        );
+    }
+}
+
+/// `trace` and `rev` interrupted or killed at several moments leave only
+/// whole files, and a rerun gives the uninterrupted result.
+#[test]
+fn interrupted_trace_and_rev_runs_leave_whole_files() {
+    let dir = scratch("exit-interrupt-trace");
+    let raw = dir.join("sc.raw");
+    std::fs::write(&raw, sc_image(24, 4, 8.0)).unwrap();
+    let field = dir.join("field");
+    let (code, _, err) = run(&[
+        "flow",
+        "--image",
+        raw.to_str().unwrap(),
+        "--dims",
+        "24,24,96",
+        "--voxel-size-m",
+        "1e-5",
+        "--out",
+        field.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let trace = |out: &std::path::Path| -> Vec<String> {
+        [
+            "trace",
+            field.to_str().unwrap(),
+            "--seeds",
+            "20000",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    interrupt_and_rerun(
+        &dir,
+        "trace",
+        &trace,
+        &[100, 400, 900],
+        &["streamlines.csv", "streamlines.vtp"],
+    );
+    let cfg = dir.join("rev.toml");
+    std::fs::write(
+        &cfg,
+        common::tiny_experiment("quick.toml", &[])
+            + "\n[rev]\nslice_thicknesses_mm = [1.0]\nmould_ratios = [3.0, 4.0]\n\
+               cube_edges_d50 = [1.5, 2.0]\ncells_per_diameter = 5.0\n",
+    )
+    .unwrap();
+    let rev = |out: &std::path::Path| -> Vec<String> {
+        [
+            "rev",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    interrupt_and_rerun(
+        &dir,
+        "rev",
+        &rev,
+        &[300, 1200, 3000],
+        &["slices.csv", "emax.csv", "cubes.csv"],
+    );
 }

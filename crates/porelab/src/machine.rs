@@ -17,3 +17,19 @@ pub fn peak_memory_bytes() -> Option<u64> {
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
 }
+
+/// Refuses work that needs `bytes` of memory when more than 90 % of what is
+/// available: the message says what (`what`, e.g. "a 512³ grid"), the
+/// numbers, and how to lower them (`lower`). Returns the memory available,
+/// if known.
+pub fn fits_in_memory(bytes: f64, what: &str, lower: &str) -> crate::error::Result<Option<f64>> {
+    let avail = available_memory();
+    match avail {
+        Some(a) if bytes > 0.9 * a => Err(crate::error::Error::Procedure(format!(
+            "{what}: about {} of memory needed, {} available: {lower}",
+            crate::numerics::human_bytes(bytes),
+            crate::numerics::human_bytes(a)
+        ))),
+        _ => Ok(avail),
+    }
+}

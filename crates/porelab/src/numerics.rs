@@ -90,9 +90,49 @@ pub fn match_sorted<K: Ord>(old: &[K], new: &[K]) -> Vec<Option<u32>> {
         .collect()
 }
 
+/// A duration for people: seconds, minutes or hours.
+pub fn human_time(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+/// A memory size for people, to three significant figures: MB, GB or TB.
+pub fn human_bytes(b: f64) -> String {
+    let (v, unit) = if b < 1e9 {
+        (b / 1e6, "MB")
+    } else if b < 1e12 {
+        (b / 1e9, "GB")
+    } else {
+        (b / 1e12, "TB")
+    };
+    let digits = if v >= 100.0 {
+        0
+    } else if v >= 10.0 {
+        1
+    } else {
+        2
+    };
+    format!("{v:.digits$} {unit}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Sizes and durations print to three figures in the unit that fits.
+    #[test]
+    fn sizes_and_durations_for_people() {
+        assert_eq!(human_bytes(2.9e8), "290 MB");
+        assert_eq!(human_bytes(1.7e10), "17.0 GB");
+        assert_eq!(human_bytes(1.849351e14), "185 TB");
+        assert_eq!(human_time(90.0), "90 s");
+        assert_eq!(human_time(1440.0), "24 min");
+    }
 
     /// Index and coordinates are inverse; the chunked sum equals the
     /// sequential chunk-by-chunk sum bit for bit on 1 and 2 threads.

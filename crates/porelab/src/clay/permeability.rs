@@ -42,6 +42,23 @@ fn segment_distance(p: DVec2, a: DVec2, b: DVec2) -> f64 {
     p.distance(a + s * d)
 }
 
+/// The grid of [`flow_setup`] for a cell `width_m` × `height_m`: its
+/// dimensions (x, 1, z) and cell edge (m).
+pub fn flow_grid(
+    width_m: f64,
+    height_m: f64,
+    voxel_m: f64,
+    reservoir_cells: usize,
+) -> Result<([usize; 3], f64)> {
+    crate::error::require_positive("flow voxel size (m)", voxel_m)?;
+    let round8 = |n: usize| n.div_ceil(8) * 8;
+    let nx = round8((width_m / voxel_m).round().max(8.0) as usize);
+    let h = width_m / nx as f64;
+    let ns = (height_m / h).round().max(1.0) as usize;
+    let nz = round8(ns + 2 * reservoir_cells.max(2));
+    Ok(([nx, 1, nz], h))
+}
+
 /// The flow setup of platelets `plates` (SI, thickness `thickness_m`) in a
 /// periodic cell of width `width_m` between y = 0 and `height_m`, on cells close
 /// to `voxel_m` (the width holds a whole number of cells, a multiple of 8),
@@ -54,13 +71,9 @@ pub fn flow_setup(
     voxel_m: f64,
     reservoir_cells: usize,
 ) -> Result<FlowSetup> {
-    crate::error::require_positive("flow voxel size (m)", voxel_m)?;
-    let round8 = |n: usize| n.div_ceil(8) * 8;
-    let nx = round8((width_m / voxel_m).round().max(8.0) as usize);
-    let h = width_m / nx as f64;
-    let ns = (height_m / h).round().max(1.0) as usize;
+    let ([nx, _, nz], h) = flow_grid(width_m, height_m, voxel_m, reservoir_cells)?;
     let nr = reservoir_cells.max(2);
-    let nz = round8(ns + 2 * nr);
+    let ns = (height_m / h).round().max(1.0) as usize;
     if (nx * nz) as f64 > 2e8 {
         return Err(Error::invalid(
             "flow voxel size",

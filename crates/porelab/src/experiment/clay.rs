@@ -136,11 +136,15 @@ impl Default for ContactCfg {
 pub struct LoadingCfg {
     /// Loading branch (kPa), increasing.
     pub loading_kpa: Vec<f64>,
-    /// Unloading branch (kPa), decreasing, below the last loading step.
+    /// Unloading branch (kPa), decreasing, below the last loading step;
+    /// none when a `[loading]` table leaves it out.
+    #[serde(default)]
     pub unloading_kpa: Vec<f64>,
     /// Equilibrium: Σ|F_net| / Σ|f| and the platen stress error below this.
+    #[serde(default = "loading_tolerance")]
     pub tolerance: f64,
     /// Most relaxation steps per load step.
+    #[serde(default = "max_steps_per_load")]
     pub max_steps_per_load: usize,
 }
 
@@ -149,15 +153,23 @@ impl Default for LoadingCfg {
         LoadingCfg {
             loading_kpa: DEFAULT_LOADING_KPA.to_vec(),
             unloading_kpa: DEFAULT_UNLOADING_KPA.to_vec(),
-            tolerance: 1e-2,
-            max_steps_per_load: 100_000,
+            tolerance: loading_tolerance(),
+            max_steps_per_load: max_steps_per_load(),
         }
     }
 }
 
-/// `[flow]`.
+fn loading_tolerance() -> f64 {
+    1e-2
+}
+
+fn max_steps_per_load() -> usize {
+    100_000
+}
+
+/// `[flow]`; a key left out takes its default.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct FlowCfg {
     /// Run the flow solver after each load step.
     pub enabled: bool,
@@ -408,6 +420,73 @@ pub fn prepare(cfg: &ClayConfig) -> Result<Prepared> {
         schedule,
         params,
     })
+}
+
+/// Platelet-steps per second of the relaxation on the reference machine at
+/// 80 platelets (the default example: 23 600 steps in 22 s, 2 threads); the
+/// rate falls as 80/N beyond, where the all-pairs rebuild dominates.
+const PLATELET_STEPS_PER_S: f64 = 8.6e4;
+
+/// Seconds per cell and MINRES iteration of the clay flow solves (default
+/// example: 1.4–1.8e-7) and the iterations per solve seen there (380–3100,
+/// growing as the sample closes).
+const FLOW_SECONDS_PER_CELL_ITERATION: f64 = 1.6e-7;
+const FLOW_ITERATIONS: [f64; 2] = [300.0, 3000.0];
+
+/// Memory and wall time of a consolidation, before it runs.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ClayEstimate {
+    /// Cells of the largest flow grid (the sample at its dispersed start).
+    pub flow_cells: f64,
+    /// Memory of that flow solve (bytes).
+    pub bytes: f64,
+    /// Wall time (s): the flow solves at the fewest iterations seen, and
+    /// every solve at the most plus every load step to its step limit.
+    pub seconds: [f64; 2],
+}
+
+impl Prepared {
+    /// The estimate on the current thread count; refuses a flow grid that
+    /// would not fit in memory.
+    pub fn estimate(&self) -> Result<ClayEstimate> {
+        let a = &self.assembly;
+        let loads = self.schedule.len() as f64;
+        let n = a.len() as f64;
+        let speed = (rayon::current_num_threads().min(2) as f64) / 2.0;
+        let relax = loads * self.params.max_steps as f64 * n
+            / (PLATELET_STEPS_PER_S * (80.0 / n).min(1.0) * speed);
+        let (cells, bytes) = match &self.params.flow {
+            None => (0.0, 0.0),
+            Some(f) => {
+                let (dims, h) = crate::clay::permeability::flow_grid(
+                    a.width * 1e-9,
+                    a.platen_y * 1e-9,
+                    f.voxel_m,
+                    f.reservoir_cells,
+                )?;
+                let cells = dims.iter().product::<usize>() as f64;
+                let bytes = cells * crate::flow::permeameter::STOKES_BYTES_PER_CELL;
+                crate::machine::fits_in_memory(
+                    bytes,
+                    &format!(
+                        "the flow grid of the dispersed start ({}×{} cells of {} nm)",
+                        dims[0],
+                        dims[2],
+                        crate::numerics::display(h * 1e9)
+                    ),
+                    "use coarser cells ([flow] voxel_nm), fewer platelets, or a smaller \
+                     [sample] initial_void_ratio",
+                )?;
+                (cells, bytes)
+            }
+        };
+        let flow = |it: f64| loads * cells * it * FLOW_SECONDS_PER_CELL_ITERATION / speed;
+        Ok(ClayEstimate {
+            flow_cells: cells,
+            bytes,
+            seconds: [flow(FLOW_ITERATIONS[0]), flow(FLOW_ITERATIONS[1]) + relax],
+        })
+    }
 }
 
 /// The `clay ddl` void ratio of parallel platelets, e = 2 d / t, over the

@@ -94,8 +94,8 @@ pub struct FlowConfig {
     /// Pressure drop across the sample (Pa), permeameter mode.
     #[serde(default = "default_pressure_drop")]
     pub pressure_drop_pa: f64,
-    /// Body force (N/m³), periodic mode (default: the pressure drop over the
-    /// cell length).
+    /// Body force (N/m³), periodic mode (default: ρ g, a hydraulic gradient
+    /// of 1, whatever the cell's size).
     pub body_force_n_m3: Option<f64>,
     /// The pore fluid (default water at 20 °C).
     #[serde(default = "Fluid::water_20c")]
@@ -181,22 +181,14 @@ const ITERATIONS: [f64; 2] = [110.0, 650.0];
 pub fn estimate(dims: [usize; 3], h: f64) -> Result<GridEstimate> {
     let cells = dims.iter().map(|&d| d as f64).product::<f64>();
     let bytes = cells * permeameter::STOKES_BYTES_PER_CELL;
-    let avail = crate::machine::available_memory();
-    if let Some(a) = avail {
-        if bytes > 0.9 * a {
-            return Err(Error::Procedure(format!(
-                "a {}×{}×{} grid of {h:.3e} m cells ({:.3e} cells) needs about {:.1} GB, \
-                 but {:.1} GB are available: use coarser cells (--voxel-size-m or \
-                 --cells-per-diameter)",
-                dims[0],
-                dims[1],
-                dims[2],
-                cells,
-                bytes / 1e9,
-                a / 1e9
-            )));
-        }
-    }
+    let avail = crate::machine::fits_in_memory(
+        bytes,
+        &format!(
+            "a {}×{}×{} grid of {h:.3e} m cells ({cells:.3e} cells)",
+            dims[0], dims[1], dims[2]
+        ),
+        "use coarser cells (--voxel-size-m or --cells-per-diameter)",
+    )?;
     let threads = rayon::current_num_threads() as f64;
     let secs = |it: f64| cells * it * SECONDS_PER_CELL_ITERATION * 2.0 / threads.min(2.0);
     Ok(GridEstimate {
@@ -484,7 +476,7 @@ impl FlowConfig {
         match setup.mode {
             Mode::Periodic => self
                 .body_force_n_m3
-                .unwrap_or(self.pressure_drop_pa / setup.sample_length_m()),
+                .unwrap_or(self.fluid.density_kg_m3 * crate::material::STANDARD_GRAVITY_M_S2),
             Mode::Permeameter => self.pressure_drop_pa,
         }
     }

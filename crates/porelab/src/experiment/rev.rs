@@ -389,6 +389,34 @@ pub struct CubeSource<'a> {
     pub d50_m: f64,
 }
 
+/// Refuses, before any work, a cube study whose largest cube that fits in the
+/// sample (mould's inscribed square, sample height) would not fit in memory;
+/// the sizes come from the sieve curve of `plan` (d50 by mass, the smallest
+/// diameter for the cells).
+pub fn cubes_fit(plan: &super::pack::PackPlan, study: &RevStudy) -> Result<()> {
+    let h = plan.psd.d_min() / study.cells_per_diameter;
+    let d50 = plan.psd.diameter_at(50.0);
+    let d = &plan.deposition;
+    let room = (d.mould_diameter_m / std::f64::consts::SQRT_2).min(d.target_height_m);
+    let Some(l) = study
+        .cube_edges_d50
+        .iter()
+        .map(|e| e * d50)
+        .filter(|&l| l <= room)
+        .reduce(f64::max)
+    else {
+        return Ok(());
+    };
+    let n = (l / h).ceil();
+    let cells = n * n * (n + 16.0);
+    crate::machine::fits_in_memory(
+        cells * crate::flow::permeameter::STOKES_BYTES_PER_CELL,
+        &format!("the largest cube ({:.2} mm, {cells:.3e} cells)", l * 1e3),
+        "lower [rev] cells_per_diameter or the largest of cube_edges_d50",
+    )?;
+    Ok(())
+}
+
 /// The permeameter (Δp = 40 Pa, water at 20 °C, steady Stokes) on the cube of
 /// edge `edge_d50` d50 cut from the centre of `src`; a cube that does not fit
 /// in the sample is reported and not run, one without a connected pore path

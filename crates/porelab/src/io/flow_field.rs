@@ -10,6 +10,7 @@ use crate::error::{Error, Result};
 use crate::trace::{FieldView, Passage};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 const MAGIC: &str = "porelab-flow-field";
@@ -80,63 +81,137 @@ pub fn encode(header: &FieldHeader, solid: &[f32], u: [&[f64]; 3]) -> Vec<u8> {
     out
 }
 
-/// Reads `flow_field.bin`; `path` names it in errors.
-pub fn read(path: &Path) -> Result<StoredField> {
-    let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| Error::Io {
-        path: name.clone(),
-        message: format!("{e} (a `porelab flow` output folder holds flow_field.bin)"),
-    })?;
-    decode(&bytes, &name)
-}
+/// Bytes of data per cell: the solid fraction (f32) and three face velocities (f64).
+pub const BYTES_PER_CELL: usize = 4 + 3 * 8;
 
-/// Parses the bytes of a stored field.
-pub fn decode(bytes: &[u8], name: &str) -> Result<StoredField> {
+/// Reads and checks the magic line and the header from `r`; `name` names
+/// the source in errors.
+fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<FieldHeader> {
     let bad = |m: String| Error::Parse {
         source_name: name.to_string(),
         line: 1,
         message: m,
     };
-    let magic_end = MAGIC.len() + 1;
-    if bytes.len() < magic_end || &bytes[..MAGIC.len()] != MAGIC.as_bytes() {
+    let mut magic = vec![0u8; MAGIC.len() + 1];
+    if r.read_exact(&mut magic).is_err() || &magic[..MAGIC.len()] != MAGIC.as_bytes() {
         return Err(bad("not a porelab flow field (flow_field.bin)".into()));
     }
-    let head_end = bytes[magic_end..]
-        .iter()
-        .position(|&b| b == b'\n')
-        .map(|p| magic_end + p)
-        .ok_or_else(|| bad("the header line is not terminated".into()))?;
-    let header: FieldHeader = serde_json::from_slice(&bytes[magic_end..head_end])
+    // The header is one line of a few hundred bytes; a longer one is damage.
+    let mut line = Vec::new();
+    (&mut *r)
+        .take(1 << 16)
+        .read_until(b'\n', &mut line)
         .map_err(|e| bad(format!("header: {e}")))?;
+    if line.last() != Some(&b'\n') {
+        return Err(bad("the header line is not terminated".into()));
+    }
+    let header: FieldHeader =
+        serde_json::from_slice(&line[..line.len() - 1]).map_err(|e| bad(format!("header: {e}")))?;
     if header.version != VERSION || header.arrays != arrays() {
         return Err(bad(format!(
             "layout version {} with arrays {:?}: this porelab reads version {VERSION}",
             header.version, header.arrays
         )));
     }
-    let len = header.dims.iter().product::<usize>();
-    let body = &bytes[head_end + 1..];
-    if body.len() != 28 * len || len == 0 || header.axis > 2 {
+    if header.dims.contains(&0) || header.axis > 2 {
         return Err(bad(format!(
-            "{} bytes of data for {}×{}×{} cells (expected {}): the file is truncated or damaged",
-            body.len(),
+            "grid {:?} with axis {}: every dimension must be positive and the axis 0, 1 or 2",
+            header.dims, header.axis
+        )));
+    }
+    Ok(header)
+}
+
+fn open(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, u64)> {
+    let io = |e: std::io::Error| Error::Io {
+        path: path.display().to_string(),
+        message: format!("{e} (a `porelab flow` output folder holds flow_field.bin)"),
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    Ok((std::io::BufReader::new(file), len))
+}
+
+/// The header of `flow_field.bin` alone, without reading the arrays: for the
+/// memory estimate before the field is read.
+pub fn read_header(path: &Path) -> Result<FieldHeader> {
+    let (mut r, _) = open(path)?;
+    read_header_from(&mut r, &path.display().to_string())
+}
+
+/// Reads `flow_field.bin`; `path` names it in errors. The arrays are read
+/// straight into place (the file is never held whole in memory).
+pub fn read(path: &Path) -> Result<StoredField> {
+    let (r, _) = open(path)?;
+    read_from(r, &path.display().to_string())
+}
+
+/// Parses the bytes of a stored field.
+pub fn decode(bytes: &[u8], name: &str) -> Result<StoredField> {
+    read_from(bytes, name)
+}
+
+fn read_from(mut r: impl std::io::BufRead, name: &str) -> Result<StoredField> {
+    let header = read_header_from(&mut r, name)?;
+    let len = header.dims.iter().product::<usize>();
+    let short = |got: usize| {
+        Error::Parse {
+        source_name: name.to_string(),
+        line: 1,
+        message: format!(
+            "{got} bytes of data for {}×{}×{} cells (expected {}): the file is truncated or damaged",
             header.dims[0],
             header.dims[1],
             header.dims[2],
-            28 * len
-        )));
+            BYTES_PER_CELL * len
+        ),
     }
-    let solid = body[..4 * len]
+    };
+    // Read in blocks, so that a header claiming a huge grid over a short
+    // file fails at the end of the data, not in the allocation.
+    let mut got = 0usize;
+    let mut read_array = |width: usize| -> Result<Vec<u8>> {
+        let want = width * len;
+        let mut buf = Vec::new();
+        let n = (&mut r)
+            .take(want as u64)
+            .read_to_end(&mut buf)
+            .map_err(|e| Error::Parse {
+                source_name: name.to_string(),
+                line: 1,
+                message: e.to_string(),
+            })?;
+        got += n;
+        if n != want {
+            return Err(short(got));
+        }
+        Ok(buf)
+    };
+    let solid: Vec<f32> = read_array(4)?
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
         .collect();
-    let u = std::array::from_fn(|a| {
-        let start = 4 * len + 8 * len * a;
-        body[start..start + 8 * len]
+    let mut u: [Vec<f64>; 3] = Default::default();
+    for c in &mut u {
+        *c = read_array(8)?
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-            .collect()
-    });
+            .collect();
+    }
+    let mut rest = [0u8; 1];
+    if r.read(&mut rest).unwrap_or(0) != 0 {
+        return Err(Error::Parse {
+            source_name: name.to_string(),
+            line: 1,
+            message: format!(
+                "data continue past the {} bytes of {}×{}×{} cells: the file is damaged",
+                BYTES_PER_CELL * len,
+                header.dims[0],
+                header.dims[1],
+                header.dims[2]
+            ),
+        });
+    }
     Ok(StoredField { header, solid, u })
 }
 

@@ -44,6 +44,50 @@ const FLUX_CANDIDATES_PER_SEED: usize = 16;
 /// Streamlines per parallel chunk (between progress reports).
 const CHUNK: usize = 512;
 
+/// Sample-cell lengths traced per second on the reference machine (two
+/// threads): `bench trace` 200³, 4493 streamlines/s over 200 cells, and the
+/// default run's dense sample, 10 900 streamlines/s over 82 cells, both
+/// about 9e5.
+const CELLS_PER_SECOND_2_THREADS: f64 = 9e5;
+
+/// Accepted steps per cell of sample length, for the memory of stored paths:
+/// 2.5 in the default run's dense sample (21 281 streamlines), with margin.
+const STEPS_PER_SAMPLE_CELL: f64 = 3.0;
+
+/// Bytes per stored step: the point and speed in memory (32) and their
+/// share of the streamlines.vtp being written (24).
+const BYTES_PER_STORED_STEP: f64 = 56.0;
+
+/// Memory and wall time of a trace, before it runs.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct TraceEstimate {
+    /// Streamlines (at most the seeds).
+    pub streamlines: usize,
+    /// Sample length in cells.
+    pub sample_cells: f64,
+    /// Memory of the stored paths (bytes).
+    pub bytes: f64,
+    /// Wall time (s) on the current thread count.
+    pub seconds: f64,
+}
+
+/// The estimate for `seeds` streamlines through a sample `sample_cells`
+/// long, storing their paths when `keep_points`.
+pub fn estimate(seeds: usize, sample_cells: f64, keep_points: bool) -> TraceEstimate {
+    let threads = rayon::current_num_threads().min(2) as f64;
+    let work = seeds as f64 * sample_cells;
+    TraceEstimate {
+        streamlines: seeds,
+        sample_cells,
+        bytes: if keep_points {
+            work * STEPS_PER_SAMPLE_CELL * BYTES_PER_STORED_STEP
+        } else {
+            0.0
+        },
+        seconds: work / (CELLS_PER_SECOND_2_THREADS * threads / 2.0),
+    }
+}
+
 /// The seeds of a trace and what was skipped.
 #[derive(Clone, Debug)]
 pub struct SeedSet {
