@@ -104,10 +104,10 @@ def main():
         ["rev", f"{t}/finerev.toml", "--out", o],
         ["clay", "consolidate", f"{t}/fineclay.toml", "--out", o],
         ["clay", "ddl", "--salt-molar", "1e-3", "--surface-potential-mv", "5000"],
-        ["clay", "ddl", "--salt-molar=-1", "--surface-charge", "0.1"],
-        ["clay", "ddl", "--salt-molar", "3", "--surface-charge", "0.121", "--pressures-kpa", "100"],
+        ["clay", "ddl", "--salt-molar=-1", "--surface-charge-c-m2", "0.1"],
+        ["clay", "ddl", "--salt-molar", "3", "--surface-charge-c-m2", "0.121", "--pressures-kpa", "100"],
         ["flow", "--packing", f"{t}/p.csv", "--mould-diameter-m", "4e-3", "--cells-per-diameter", "3", "--out", o],
-        ["clay", "ddl", "--salt-molar", "1e-3", "--surface-charge", "0.1", "--valence", "0"],
+        ["clay", "ddl", "--salt-molar", "1e-3", "--surface-charge-c-m2", "0.1", "--valence", "0"],
         ["bench", "dem", "--particles", "0"],
         ["run", "--out", f"{t}/none", "--resume"],
     ]

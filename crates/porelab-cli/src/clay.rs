@@ -14,7 +14,7 @@ pub enum ClayCommand {
     /// solution of the Poisson–Boltzmann equation (not the weak- or strong-overlap
     /// approximations). Constant surface charge by default; --boundary potential
     /// keeps the surface potential fixed instead (from --surface-potential-mv, or
-    /// the isolated plate's potential for --surface-charge).
+    /// the isolated plate's potential for --surface-charge-c-m2).
     Ddl(DdlArgs),
     /// DEM oedometer test of a 2D platelet assembly (consolidation, fabric, permeability).
     ///
@@ -56,7 +56,8 @@ pub struct DdlArgs {
     valence: u32,
     /// Surface charge density (C/m²); montmorillonite about 0.11–0.12.
     #[arg(
-        long,
+        long = "surface-charge-c-m2",
+        alias = "surface-charge",
         conflicts_with = "surface_potential_mv",
         required_unless_present = "surface_potential_mv"
     )]
@@ -68,7 +69,11 @@ pub struct DdlArgs {
     #[arg(long, value_enum, default_value = "charge")]
     boundary: Boundary,
     /// Specific surface (m²/g); montmorillonite about 800.
-    #[arg(long, default_value_t = montmorillonite::SPECIFIC_SURFACE_M2_G)]
+    #[arg(
+        long = "specific-surface-m2-g",
+        alias = "specific-surface",
+        default_value_t = montmorillonite::SPECIFIC_SURFACE_M2_G
+    )]
     specific_surface: f64,
     /// Pressures (kPa), comma separated.
     #[arg(
@@ -113,7 +118,7 @@ fn run_ddl(a: DdlArgs) -> Result<()> {
     };
     fluid.validate()?;
     for (name, v) in [
-        ("--specific-surface", a.specific_surface),
+        ("--specific-surface-m2-g", a.specific_surface),
         ("--specific-gravity", a.specific_gravity),
     ] {
         if !(v.is_finite() && v > 0.0) {
@@ -130,12 +135,12 @@ fn run_ddl(a: DdlArgs) -> Result<()> {
         (Some(s), _) => {
             if !(s.is_finite() && s > 0.0) {
                 return Err(anyhow!(
-                    "--surface-charge {s}: must be a positive charge density magnitude (C/m²)"
+                    "--surface-charge-c-m2 {s}: must be a positive charge density magnitude (C/m²)"
                 ));
             }
             if s > MAX_SURFACE_CHARGE_C_M2 {
                 return Err(anyhow!(
-                    "--surface-charge {s}: above {MAX_SURFACE_CHARGE_C_M2} C/m², beyond any clay \
+                    "--surface-charge-c-m2 {s}: above {MAX_SURFACE_CHARGE_C_M2} C/m², beyond any clay \
                      surface (montmorillonite 0.1–0.12); the point-ion double-layer theory does not hold there"
                 ));
             }

@@ -22,9 +22,9 @@ fn ddl_writes_the_issue_json() {
             "1e-3",
             "--valence",
             "1",
-            "--surface-charge",
+            "--surface-charge-c-m2",
             "0.121",
-            "--specific-surface",
+            "--specific-surface-m2-g",
             "800",
             "--pressures-kpa",
             "10,100,1000",
@@ -68,11 +68,11 @@ fn ddl_writes_the_issue_json() {
 fn ddl_bad_input_gets_a_clear_error() {
     for (args, expect) in [
         (
-            vec!["--salt-molar", "0", "--surface-charge", "0.1"],
+            vec!["--salt-molar", "0", "--surface-charge-c-m2", "0.1"],
             "salt_molar = 0",
         ),
         (
-            vec!["--salt-molar=-1e-3", "--surface-charge", "0.1"],
+            vec!["--salt-molar=-1e-3", "--surface-charge-c-m2", "0.1"],
             "salt_molar = -0.001",
         ),
         (
@@ -81,27 +81,27 @@ fn ddl_bad_input_gets_a_clear_error() {
                 "1e-3",
                 "--valence",
                 "0",
-                "--surface-charge",
+                "--surface-charge-c-m2",
                 "0.1",
             ],
             "valence = 0",
         ),
         (
-            vec!["--salt-molar", "1e-3", "--surface-charge", "0"],
-            "--surface-charge 0",
+            vec!["--salt-molar", "1e-3", "--surface-charge-c-m2", "0"],
+            "--surface-charge-c-m2 0",
         ),
         (
             vec![
                 "--salt-molar",
                 "1e-3",
-                "--surface-charge",
+                "--surface-charge-c-m2",
                 "0.1",
                 "--pressures-kpa",
                 "10,0",
             ],
             "--pressures-kpa 0",
         ),
-        (vec!["--salt-molar", "1e-3"], "--surface-charge"),
+        (vec!["--salt-molar", "1e-3"], "--surface-charge-c-m2"),
     ] {
         let out = porelab()
             .arg("clay")
