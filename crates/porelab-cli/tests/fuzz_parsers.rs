@@ -1,5 +1,5 @@
 //! Mutation fuzzing of every input parser (issue #11): the seed corpus in
-//! `tests/corpus/` (a `pack`, a `run`, a `clay` experiment, a packing CSV) and
+//! `tests/corpus/` (a `pack`, a `run`, a `rev`, a `clay` experiment, a packing CSV) and
 //! generated TIFF stacks, raw images and flow fields are mutated — bits
 //! flipped, bytes inserted, deleted, duplicated, runs spliced from elsewhere,
 //! truncated — with a deterministic random stream, and fed to the parsers and
@@ -116,6 +116,15 @@ fn experiment_files_never_panic() {
         if let Some(v) = toml_value(b) {
             if let Ok(cfg) = RunConfig::from_value(v) {
                 let _ = cfg.pack.resolve();
+            }
+        }
+    });
+    fuzz("rev.toml", &corpus("rev.toml"), 5, |b| {
+        if let Some(v) = toml_value(b) {
+            if let Ok(cfg) = porelab::experiment::rev::RevConfig::from_value(v) {
+                if let Ok(plan) = cfg.pack.resolve() {
+                    let _ = porelab::experiment::rev::cubes_fit(&plan, &cfg.rev);
+                }
             }
         }
     });
