@@ -470,8 +470,8 @@ impl FlowConfig {
         }
     }
 
-    /// The drive: the body force (N/m³) of a periodic cell, by default the
-    /// pressure drop over the cell length; the pressure drop (Pa) of a permeameter.
+    /// The drive: the body force (N/m³) of a periodic cell, by default ρ g
+    /// (a hydraulic gradient of 1); the pressure drop (Pa) of a permeameter.
     pub fn drive(&self, setup: &FlowSetup) -> f64 {
         match setup.mode {
             Mode::Periodic => self
