@@ -31,6 +31,7 @@
 //! the same input and seed give bit-identical output for any thread count.
 
 pub mod clay;
+pub mod couple;
 pub mod dem;
 pub mod error;
 pub mod experiment;

@@ -1,0 +1,10 @@
+//! Particles moving in a resolved fluid (issue #12, SIMSOLS §2.3): the DEM
+//! and a transient incompressible Navier–Stokes solver on the MAC grid,
+//! coupled through the momentum the fluid and the particles exchange.
+//!
+//! * [`fluid`]: the fluid in a box with no-slip or periodic sides, stepped
+//!   semi-implicitly (Crank–Nicolson viscous terms, so that the step is
+//!   limited by advection, not by h²/ν; bounded TVD advection; incremental
+//!   projection).
+
+pub mod fluid;
