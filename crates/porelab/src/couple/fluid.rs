@@ -69,6 +69,42 @@ pub struct StepInfo {
     pub pressure_cycles: usize,
 }
 
+/// Faces held toward a prescribed velocity inside the implicit viscous
+/// solve (volume penalization): per component, (face, β, V) adds β(V − û) to
+/// the face's equation, β = α/(1 − α) for a solid fraction α, so that a
+/// face alone would take û + α(V − û) (Kajishima's forcing) while its
+/// neighbours feel the no-slip surface within the same solve.
+#[derive(Clone, Debug, Default)]
+pub struct Penalty {
+    /// Per component: linear face index, β (dimensionless), V (m/s).
+    pub faces: [Vec<(usize, f64, f64)>; 3],
+}
+
+impl Penalty {
+    /// The largest β: a fully covered face is held to V within 1e-10.
+    pub const MAX_BETA: f64 = 1e10;
+
+    /// β for a solid fraction α.
+    pub fn beta(alpha: f64) -> f64 {
+        if alpha >= 1.0 {
+            Self::MAX_BETA
+        } else {
+            (alpha / (1.0 - alpha)).min(Self::MAX_BETA)
+        }
+    }
+
+    /// The momentum per unit fluid density given to each listed face over the
+    /// step, β (V − û) h³ (m⁴/s), summed into a vector per entry group:
+    /// `f(a, face index in the list, value)`.
+    pub fn exchange(&self, u_hat: &[Vec<f64>; 3], cell: f64, mut f: impl FnMut(usize, usize, f64)) {
+        for (a, list) in self.faces.iter().enumerate() {
+            for (q, &(m, beta, v)) in list.iter().enumerate() {
+                f(a, q, beta * (v - u_hat[a][m]) * cell);
+            }
+        }
+    }
+}
+
 /// The fluid in a box.
 pub struct BoxFluid {
     /// Face velocities (m/s) and the grid; a face is indexed like the cell on
@@ -255,11 +291,23 @@ impl BoxFluid {
 
     /// (I − κ∇²) x = rhs for component `a` by Jacobi-preconditioned CG, from
     /// the guess in `x`; returns the iterations.
-    fn helmholtz(&self, a: usize, kappa: f64, rhs: &[f64], x: &mut [f64]) -> Result<usize> {
+    fn helmholtz(
+        &self,
+        a: usize,
+        kappa: f64,
+        penalty: &[(usize, f64, f64)],
+        rhs: &[f64],
+        x: &mut [f64],
+    ) -> Result<usize> {
         let n = self.field.dims;
         let h2 = self.field.h * self.field.h;
-        let apply =
-            |v: &[f64]| self.per_face(a, |c, m| v[m] - kappa * self.laplacian_at(v, a, c, m));
+        let apply = |v: &[f64]| {
+            let mut out = self.per_face(a, |c, m| v[m] - kappa * self.laplacian_at(v, a, c, m));
+            for &(m, beta, _) in penalty {
+                out[m] += beta * v[m];
+            }
+            out
+        };
         // Diagonal: 6 neighbours, plus one per tangential wall ghost (−x).
         let diag = self.per_face(a, |c, _| {
             let ghosts = (0..3)
@@ -267,6 +315,10 @@ impl BoxFluid {
                 .count() as f64;
             1.0 + kappa / h2 * (6.0 + ghosts)
         });
+        let mut diag = diag;
+        for &(m, beta, _) in penalty {
+            diag[m] += beta;
+        }
         let len = x.len();
         let dot = |p: &[f64], q: &[f64]| chunked_sum(len, |m| [p[m] * q[m]])[0];
         let ax = apply(x);
@@ -336,13 +388,15 @@ impl BoxFluid {
         }
     }
 
-    /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²);
-    /// `forcing(û, dt)` may change the provisional velocity before the
-    /// projection (the immersed particles).
+    /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²),
+    /// with the faces of `penalty` held toward their velocities in the
+    /// viscous solve; `forcing(û)` may change the provisional velocity
+    /// before the projection (the immersed particles).
     pub fn step(
         &mut self,
         dt: f64,
         accel: DVec3,
+        penalty: &Penalty,
         forcing: &mut dyn FnMut(&BoxFluid, &mut [Vec<f64>; 3]),
     ) -> Result<StepInfo> {
         crate::error::require_positive("time step (s)", dt)?;
@@ -372,8 +426,12 @@ impl BoxFluid {
                 let nl = c_now * adv[a][m] + old.map_or(0.0, |o| c_old * o[m]);
                 u[a][m] + dt * (nl - grad + accel[a]) + kappa * self.laplacian_at(&u[a], a, c, m)
             });
+            let mut rhs = rhs;
+            for &(m, beta, v) in &penalty.faces[a] {
+                rhs[m] += beta * v;
+            }
             let mut x = u[a].clone();
-            iterations[a] = self.helmholtz(a, kappa, &rhs, &mut x)?;
+            iterations[a] = self.helmholtz(a, kappa, &penalty.faces[a], &rhs, &mut x)?;
             new_u[a] = x;
         }
         forcing(self, &mut new_u);
@@ -462,7 +520,8 @@ mod tests {
         let mut forcing = no_forcing();
         while fl.time < t_end - 1e-12 {
             let dt = fl.stable_dt().min(t_end - fl.time).min(t_end / 40.0);
-            fl.step(dt, DVec3::ZERO, &mut forcing).unwrap();
+            fl.step(dt, DVec3::ZERO, &Penalty::default(), &mut forcing)
+                .unwrap();
         }
         let m = crate::numerics::linear_index([n, n, 4], [n / 4, 0, 0]);
         // u at (x = n/4 h, y = h/2): sin(π/2) cos(k h/2).
@@ -518,7 +577,13 @@ mod tests {
         let t1 = 0.05 * height * height / nu;
         let dt1 = t1 / 50.0;
         while fl.time < t1 - 1e-12 {
-            fl.step(dt1, DVec3::new(g, 0.0, 0.0), &mut forcing).unwrap();
+            fl.step(
+                dt1,
+                DVec3::new(g, 0.0, 0.0),
+                &Penalty::default(),
+                &mut forcing,
+            )
+            .unwrap();
         }
         let e1 = profile_error(&fl, fl.time);
         assert!(
@@ -527,7 +592,13 @@ mod tests {
         );
         while fl.time < 3.0 * height * height / nu {
             let dt = fl.stable_dt();
-            fl.step(dt, DVec3::new(g, 0.0, 0.0), &mut forcing).unwrap();
+            fl.step(
+                dt,
+                DVec3::new(g, 0.0, 0.0),
+                &Penalty::default(),
+                &mut forcing,
+            )
+            .unwrap();
         }
         let e2 = profile_error(&fl, 1e9);
         assert!(
@@ -560,7 +631,8 @@ mod tests {
         let mut forcing = no_forcing();
         while fl.time < 0.25 - 1e-12 {
             let dt = fl.stable_dt().min(0.25 - fl.time);
-            fl.step(dt, DVec3::ZERO, &mut forcing).unwrap();
+            fl.step(dt, DVec3::ZERO, &Penalty::default(), &mut forcing)
+                .unwrap();
         }
         let v = &fl.field.u[1];
         let (lo, hi) = v
@@ -569,8 +641,7 @@ mod tests {
         assert!(lo > -1e-3 && hi < 1.0 + 1e-3, "v in [{lo}, {hi}]");
         // The hat's centre of mass moved by u t = 0.25.
         let (mut s, mut sx) = (0.0, 0.0);
-        for i in 0..n {
-            let vi = v[i];
+        for (i, &vi) in v.iter().take(n).enumerate() {
             s += vi;
             sx += vi * (i as f64 + 0.5) * h;
         }

@@ -8,3 +8,4 @@
 //!   projection).
 
 pub mod fluid;
+pub mod immersed;
