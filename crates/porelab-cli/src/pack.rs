@@ -98,13 +98,7 @@ pub fn execute(
     let r = packing.plan.clone();
     let radius = packing.mould_radius_m();
     // Spheres, memory and time before any work: refuse what cannot fit.
-    let threads = rayon::current_num_threads().min(2) as f64;
-    let est = packing.estimate(5e6 * threads);
-    porelab::machine::fits_in_memory(
-        est.bytes,
-        &format!("{file}: about {:.2e} spheres", est.spheres),
-        "use a smaller [mould] diameter_mm or [sample] height_mm, or larger particles",
-    )?;
+    let est = packing.checked_estimate(file)?;
     if !quiet {
         eprintln!(
             "porelab pack: {file} → {}\n  mould {} mm, sample {} mm, ≈{} spheres, time step {:.3e} s (Rayleigh time {:.3e} s), {} threads",
@@ -122,7 +116,7 @@ pub fn execute(
             est.steps,
             est.bytes / 1e9,
             porelab::numerics::human_time(est.wall_s),
-            5e6 * threads
+            porelab::experiment::pack::assumed_particle_steps_per_s()
         );
     }
 

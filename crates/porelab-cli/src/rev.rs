@@ -83,6 +83,21 @@ pub fn run(args: RevArgs) -> Result<()> {
             ));
         }
     }
+    // What the studies need, before any work: refuse what cannot fit.
+    if parts.contains(&Part::Emax) {
+        let (spheres, secs) =
+            porelab::experiment::rev::emax_estimate(&cfg.pack, &cfg.rev.mould_ratios)
+                .map_err(in_file(&file))?;
+        if !args.quiet {
+            eprintln!(
+                "  e_max study: {} moulds, about {spheres:.0} spheres in all, about {} (at {:.0e} \
+                 particle-steps/s)",
+                cfg.rev.mould_ratios.len(),
+                porelab::numerics::human_time(secs),
+                porelab::experiment::pack::assumed_particle_steps_per_s()
+            );
+        }
+    }
     if parts.contains(&Part::Cubes) {
         porelab::experiment::rev::cubes_fit(&plan, &cfg.rev).map_err(in_file(&file))?;
     }
@@ -117,7 +132,22 @@ pub fn run(args: RevArgs) -> Result<()> {
             }
             summary["e_max"] = serde_json::json!({ "points": points, "rule": rule });
         }
-        if parts.contains(&Part::Cubes) {
+        // What the studies need, before any work: refuse what cannot fit.
+    if parts.contains(&Part::Emax) {
+        let (spheres, secs) =
+            porelab::experiment::rev::emax_estimate(&cfg.pack, &cfg.rev.mould_ratios)
+                .map_err(in_file(&file))?;
+        if !args.quiet {
+            eprintln!(
+                "  e_max study: {} moulds, about {spheres:.0} spheres in all, about {} (at {:.0e} \
+                 particle-steps/s)",
+                cfg.rev.mould_ratios.len(),
+                porelab::numerics::human_time(secs),
+                porelab::experiment::pack::assumed_particle_steps_per_s()
+            );
+        }
+    }
+    if parts.contains(&Part::Cubes) {
             let (points, rule) = cubes(&cfg, out, args.quiet)?;
             for p in points.iter().filter(|p| p.permeability_m2.is_some() && !p.converged) {
                 invalid.push(format!("the {} d50 cube did not converge", p.edge_d50));
@@ -232,17 +262,6 @@ fn emax(cfg: &RevConfig, file: &str, out: &Path, quiet: bool) -> Result<(Vec<Ema
     let mut points = Vec::new();
     let mut csv =
         String::from("mould_ratio,mould_diameter_mm,spheres,void_ratio,void_ratio_interior\n");
-    if !quiet {
-        let rate = 5e6 * rayon::current_num_threads().min(2) as f64;
-        let (spheres, secs) =
-            porelab::experiment::rev::emax_estimate(&cfg.pack, &cfg.rev.mould_ratios, rate)
-                .map_err(in_file(file))?;
-        eprintln!(
-            "  e_max study: {} moulds, about {spheres:.0} spheres in all, about {:.0} min (at {rate:.0e} particle-steps/s)",
-            cfg.rev.mould_ratios.len(),
-            secs / 60.0
-        );
-    }
     for &ratio in &cfg.rev.mould_ratios {
         let p = emax_point(&cfg.pack, ratio).map_err(in_file(file))?;
         if !quiet {

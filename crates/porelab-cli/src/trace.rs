@@ -123,19 +123,7 @@ pub fn run(args: TraceArgs) -> Result<()> {
     let spec = args.options.spec(args.seeds)?;
     let path = args.flow_dir.join("flow_field.bin");
     // The field and the paths must fit before the field is read.
-    let header = flow_field::read_header(&path).map_err(|e| anyhow!("{e}"))?;
-    let cells = header.dims.iter().product::<usize>() as f64;
-    let [k0, k1] = header.sample_planes;
-    let est = trace::estimate(args.seeds, k1.saturating_sub(k0) as f64, true);
-    porelab::machine::fits_in_memory(
-        cells * flow_field::BYTES_PER_CELL as f64 + est.bytes,
-        &format!(
-            "{} ({cells:.3e} cells) with {} streamlines",
-            path.display(),
-            args.seeds
-        ),
-        "trace fewer (--seeds)",
-    )?;
+    flow_field::trace_estimate(&path, args.seeds).map_err(|e| anyhow!("{e}"))?;
     let field = flow_field::read(&path).map_err(|e| anyhow!("{e}"))?;
     let out = args.out.clone().unwrap_or(args.flow_dir.clone());
     crate::clear_outputs(&out, &TRACE_OUTPUTS, &[("streamlines_", ".png")])?;
@@ -216,11 +204,7 @@ pub fn trace_and_write(
         b
     };
     let est = trace::estimate(seeds.points.len(), passage.length_m / view.h, true);
-    porelab::machine::fits_in_memory(
-        est.bytes,
-        &format!("storing {} streamlines", est.streamlines),
-        "trace fewer (--seeds or --streamlines)",
-    )?;
+    est.fits(0.0, "the trace")?;
     if !quiet {
         eprintln!(
             "  tracing {} streamlines ({} of {} seed grid points in the solid skipped): \

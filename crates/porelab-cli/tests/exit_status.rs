@@ -662,9 +662,8 @@ fn interrupt_and_rerun(
     compare: &[&str],
 ) {
     use std::time::Duration;
-    let strs = |v: &[String]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     let whole = dir.join(format!("{what}-whole"));
-    let args = strs(&cmd(&whole));
+    let args = cmd(&whole);
     let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{what}: {err}");
     let cut = dir.join(format!("{what}-cut"));
@@ -688,7 +687,7 @@ fn interrupt_and_rerun(
             assert_whole_files(&cut);
         }
     }
-    let args = strs(&cmd(&cut));
+    let args = cmd(&cut);
     let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{what}: {err}");
     assert_whole_files(&cut);

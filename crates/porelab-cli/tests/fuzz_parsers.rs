@@ -119,7 +119,7 @@ fn experiment_files_never_panic() {
             }
         }
     });
-    fuzz("rev.toml", &corpus("rev.toml"), 5, |b| {
+    fuzz("rev.toml", &corpus("rev.toml"), 8, |b| {
         if let Some(v) = toml_value(b) {
             if let Ok(cfg) = porelab::experiment::rev::RevConfig::from_value(v) {
                 if let Ok(plan) = cfg.pack.resolve() {

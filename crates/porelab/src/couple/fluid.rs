@@ -29,7 +29,7 @@
 use crate::error::{Error, Result};
 use crate::flow::mac::MacField;
 use crate::flow::multigrid::{Boundary, MgParams, Multigrid};
-use crate::numerics::{chunked_sum, coords, linear_index};
+use crate::numerics::{chunked_sum, linear_index};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -94,8 +94,7 @@ impl Penalty {
     }
 
     /// The momentum per unit fluid density given to each listed face over the
-    /// step, β (V − û) h³ (m⁴/s), summed into a vector per entry group:
-    /// `f(a, face index in the list, value)`.
+    /// step, β (V − û) h³ (m⁴/s): `f(component, position in its list, value)`.
     pub fn exchange(&self, u_hat: &[Vec<f64>; 3], cell: f64, mut f: impl FnMut(usize, usize, f64)) {
         for (a, list) in self.faces.iter().enumerate() {
             for (q, &(m, beta, v)) in list.iter().enumerate() {
@@ -276,21 +275,35 @@ impl BoxFluid {
     fn per_face(&self, a: usize, f: impl Fn([usize; 3], usize) -> f64 + Sync) -> Vec<f64> {
         let n = self.field.dims;
         let mut out = vec![0.0; n[0] * n[1] * n[2]];
+        self.per_face_into(a, &mut out, f);
+        out
+    }
+
+    /// [`Self::per_face`] into `out`.
+    fn per_face_into(
+        &self,
+        a: usize,
+        out: &mut [f64],
+        f: impl Fn([usize; 3], usize) -> f64 + Sync,
+    ) {
+        let n = self.field.dims;
         out.par_chunks_mut(n[0] * n[1])
             .enumerate()
             .for_each(|(k, plane)| {
                 for (q, o) in plane.iter_mut().enumerate() {
                     let c = [q % n[0], q / n[0], k];
-                    if self.is_active(a, c) {
-                        *o = f(c, linear_index(n, c));
-                    }
+                    *o = if self.is_active(a, c) {
+                        f(c, linear_index(n, c))
+                    } else {
+                        0.0
+                    };
                 }
             });
-        out
     }
 
-    /// (I − κ∇²) x = rhs for component `a` by Jacobi-preconditioned CG, from
-    /// the guess in `x`; returns the iterations.
+    /// (I − κ∇² + β) x = rhs for component `a` (β on the faces of `penalty`)
+    /// by Jacobi-preconditioned CG, from the guess in `x`; returns the
+    /// iterations.
     fn helmholtz(
         &self,
         a: usize,
@@ -301,49 +314,52 @@ impl BoxFluid {
     ) -> Result<usize> {
         let n = self.field.dims;
         let h2 = self.field.h * self.field.h;
-        let apply = |v: &[f64]| {
-            let mut out = self.per_face(a, |c, m| v[m] - kappa * self.laplacian_at(v, a, c, m));
+        let apply = |v: &[f64], out: &mut [f64]| {
+            self.per_face_into(a, out, |c, m| v[m] - kappa * self.laplacian_at(v, a, c, m));
             for &(m, beta, _) in penalty {
                 out[m] += beta * v[m];
             }
-            out
         };
-        // Diagonal: 6 neighbours, plus one per tangential wall ghost (−x).
-        let diag = self.per_face(a, |c, _| {
+        // 1 / diagonal: 6 neighbours, plus one per tangential wall ghost (−x),
+        // plus β; 0 on the wall faces, which masks them.
+        let mut inv_diag = self.per_face(a, |c, _| {
             let ghosts = (0..3)
                 .filter(|&b| b != a && !self.periodic(b) && (c[b] == 0 || c[b] + 1 == n[b]))
                 .count() as f64;
             1.0 + kappa / h2 * (6.0 + ghosts)
         });
-        let mut diag = diag;
         for &(m, beta, _) in penalty {
-            diag[m] += beta;
+            inv_diag[m] += beta;
         }
+        inv_diag
+            .par_iter_mut()
+            .for_each(|d| *d = if *d > 0.0 { 1.0 / *d } else { 0.0 });
         let len = x.len();
         let dot = |p: &[f64], q: &[f64]| chunked_sum(len, |m| [p[m] * q[m]])[0];
-        let ax = apply(x);
-        let mut r: Vec<f64> = (0..len)
-            .map(|m| if diag[m] > 0.0 { rhs[m] - ax[m] } else { 0.0 })
-            .collect();
         let b_norm = dot(rhs, rhs).sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(0);
         }
-        let precondition = |r: &[f64]| -> Vec<f64> {
-            r.iter()
-                .zip(&diag)
-                .map(|(r, d)| if *d > 0.0 { r / d } else { 0.0 })
-                .collect()
-        };
-        let mut z = precondition(&r);
+        let mut q = vec![0.0; len];
+        apply(x, &mut q);
+        let mut r: Vec<f64> = (0..len)
+            .map(|m| {
+                if inv_diag[m] > 0.0 {
+                    rhs[m] - q[m]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut z: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, d)| r * d).collect();
         let mut p = z.clone();
         let mut rz = dot(&r, &z);
         for it in 0..1000 {
             if dot(&r, &r).sqrt() <= self.params.helmholtz_tolerance * b_norm {
                 return Ok(it);
             }
-            let q = apply(&p);
+            apply(&p, &mut q);
             let alpha = rz / dot(&p, &q);
             if !alpha.is_finite() {
                 return Err(Error::Numerical {
@@ -356,7 +372,10 @@ impl BoxFluid {
             }
             x.par_iter_mut().zip(&p).for_each(|(x, p)| *x += alpha * p);
             r.par_iter_mut().zip(&q).for_each(|(r, q)| *r -= alpha * q);
-            z = precondition(&r);
+            z.par_iter_mut()
+                .zip(&r)
+                .zip(&inv_diag)
+                .for_each(|((z, r), d)| *z = r * d);
             let rz_new = dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;
@@ -465,22 +484,12 @@ impl BoxFluid {
             pressure_cycles: info.cycles,
         })
     }
-
-    /// The cell-centred velocity of cell `m` (average of its two faces per axis).
-    pub fn cell_velocity(&self, m: usize) -> DVec3 {
-        let n = self.field.dims;
-        let c = coords(n, m).map(|v| v as isize);
-        DVec3::from_array(std::array::from_fn(|a| {
-            let mut up = c;
-            up[a] += 1;
-            0.5 * (self.at(&self.field.u[a], a, c) + self.at(&self.field.u[a], a, up))
-        }))
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::numerics::coords;
     use std::f64::consts::PI;
 
     /// Sets face values of component `a` from `f(x, y, z)` at the face centres.

@@ -42,13 +42,6 @@ pub struct Body {
     pub mass: f64,
 }
 
-impl Body {
-    /// Moment of inertia of a uniform sphere, 2/5 m R² (kg m²).
-    pub fn inertia(&self) -> f64 {
-        0.4 * self.mass * self.radius * self.radius
-    }
-}
-
 /// The fluid's action on a body over one step.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Hydro {
@@ -137,26 +130,26 @@ pub fn hydrodynamics(
             let mut torque = DVec3::ZERO;
             for a in 0..3 {
                 let e = DVec3::from_array(std::array::from_fn(|q| (q == a) as u8 as f64));
-                // Σ V α (1 − α), Σ V α [(û − uⁿ) + (1 − α)(û − (ω × r)_a)].
+                // Per face, the momentum exchanged is ρ_f (g − w Uⁿ⁺¹_a) with
+                // w = V α (1 − α) and g = V α [(û − uⁿ) + (1 − α)(û − (ω × r)_a)]:
+                // their sums give Uⁿ⁺¹_a, their moments the torque, in one pass.
                 let (mut s, mut rhs) = (0.0, 0.0);
+                let (mut moment_s, mut moment_rhs) = (DVec3::ZERO, DVec3::ZERO);
                 covered_faces(fluid, a, b.pos, b.radius, |m, r, al| {
                     let spin = b.omega.cross(r)[a];
-                    s += cell * al * (1.0 - al);
-                    rhs += cell
+                    let w = cell * al * (1.0 - al);
+                    let g = cell
                         * al
                         * ((u_hat[a][m] - fluid.field.u[a][m]) + (1.0 - al) * (u_hat[a][m] - spin));
+                    let arm = r.cross(e);
+                    s += w;
+                    rhs += g;
+                    moment_s += arm * w;
+                    moment_rhs += arm * g;
                 });
                 velocity[a] =
                     (b.mass * b.vel[a] + rho_f * rhs + dt * f_ext[a]) / (b.mass + rho_f * s);
-                let ua = velocity[a];
-                covered_faces(fluid, a, b.pos, b.radius, |m, r, al| {
-                    let v = ua + b.omega.cross(r)[a];
-                    let dp = rho_f
-                        * cell
-                        * al
-                        * ((u_hat[a][m] - fluid.field.u[a][m]) - (1.0 - al) * (v - u_hat[a][m]));
-                    torque += r.cross(e * dp);
-                });
+                torque += rho_f * (moment_rhs - velocity[a] * moment_s);
             }
             Hydro {
                 force: b.mass * (velocity - b.vel) / dt - f_ext,
@@ -249,6 +242,7 @@ mod tests {
                 });
             }
         }
+        let clock = std::time::Instant::now();
         for step in 0..20_000 {
             let dt = fl.stable_dt();
             let mut forcing = |f: &BoxFluid, u_hat: &mut [Vec<f64>; 3]| {
@@ -276,10 +270,11 @@ mod tests {
         eprintln!(
             "periodic sphere, {cells_per_diameter} cells/d on {n}³, c = {c:.4}: K = {k:.4}, \
              Hasimoto {:.4} ({:+.2} %), drag / body force − 1 = {balance:+.2e}; implicit \
-             {implicit}, νΔt/h² = {dt_factor}, {} steps",
+             {implicit}, νΔt/h² = {dt_factor}, {} steps, {:.3} s per step",
             k_hasimoto(c),
             100.0 * (k / k_hasimoto(c) - 1.0),
-            fl.steps
+            fl.steps,
+            clock.elapsed().as_secs_f64() / fl.steps as f64
         );
         (k / k_hasimoto(c) - 1.0, balance)
     }
@@ -299,6 +294,11 @@ mod tests {
     #[test]
     #[ignore = "issue #12 in progress: the sphere's drag is 9–28 % low, see the doc comment"]
     fn periodic_stokes_drag_matches_hasimoto() {
+        // The four cases of the findings (docs/findings.md), printed with
+        // `-- --ignored --nocapture`; the check is on the implicit one.
+        for (dt_factor, implicit) in [(1.0, false), (0.2, false), (1.0, true)] {
+            periodic_drag(9.0, 24, dt_factor, implicit);
+        }
         let (e, balance) = periodic_drag(9.0, 24, 0.2, true);
         assert!(e.abs() < 0.03, "K off by {:+.2} %", 100.0 * e);
         assert!(balance.abs() < 1e-3, "{balance:e}");

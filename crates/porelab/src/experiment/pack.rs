@@ -484,6 +484,13 @@ impl PackConfig {
 /// (≈ 1.5 kB), the loose and dense copies — not a measurement.
 pub const BYTES_PER_SPHERE: f64 = 4096.0;
 
+/// The DEM throughput the wall-time estimates assume: 5e6 particle-steps/s
+/// per thread, up to two (`bench dem` on the reference machine: 5.95e6 on one
+/// thread, 1.02e7 on two; docs/performance.md).
+pub fn assumed_particle_steps_per_s() -> f64 {
+    5e6 * rayon::current_num_threads().min(2) as f64
+}
+
 /// The size of a pack experiment before it runs.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct PackEstimate {
@@ -643,6 +650,18 @@ impl Packing {
         }
     }
 
+    /// [`Self::estimate`] at [`assumed_particle_steps_per_s`]; refuses an
+    /// experiment whose spheres would not fit in memory (`file` names it).
+    pub fn checked_estimate(&self, file: &str) -> Result<PackEstimate> {
+        let est = self.estimate(assumed_particle_steps_per_s());
+        crate::machine::fits_in_memory(
+            est.bytes,
+            &format!("{file}: about {:.2e} spheres", est.spheres),
+            "use a smaller [mould] diameter_mm or [sample] height_mm, or larger particles",
+        )?;
+        Ok(est)
+    }
+
     /// Deposits the sample layer by layer; `on_layer` sees each settled layer.
     pub fn deposit(&mut self, on_layer: &mut dyn FnMut(&World, &LayerReport)) -> Result<Deposited> {
         let t = std::time::Instant::now();
@@ -756,12 +775,7 @@ impl Packing {
             time_step_limits_s: self.limits,
             simulated_time_s: vib.map_or(loose.world.time, |v| v.dense.world.time),
             layers: dep.report.layers.clone(),
-            layers_not_steady: dep
-                .report
-                .layers
-                .iter()
-                .filter(|l| !l.settle.steady)
-                .count(),
+            layers_not_steady: dep.report.layers_not_steady(),
             conventions: PACK_CONVENTIONS.iter().copied().collect(),
             config: cfg.clone(),
             resolved: ResolvedProcedures {

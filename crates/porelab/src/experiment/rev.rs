@@ -310,21 +310,25 @@ pub struct EmaxPoint {
     pub wall_s: f64,
 }
 
-/// Spheres and wall time of the whole e_max study (deposition only, at
-/// `particle_steps_per_s`), before it runs: the sum over the moulds.
-pub fn emax_estimate(
-    pack: &PackConfig,
-    ratios: &[f64],
-    particle_steps_per_s: f64,
-) -> Result<(f64, f64)> {
+/// The deposition of `pack` into a mould of `ratio` × d_min (no vibration)
+/// and that mould's diameter (m).
+fn emax_packing(pack: &PackConfig, ratio: f64) -> Result<(super::pack::Packing, f64)> {
+    let mut pc = pack.clone();
+    let d = ratio * pc.resolve()?.psd.d_min();
+    pc.mould.diameter_mm = d * 1e3;
+    pc.vibration.duration_s = 0.0;
+    pc.vibration.settle_after_s = 0.0;
+    Ok((super::pack::Packing::new(pc.resolve()?)?, d))
+}
+
+/// Spheres and wall time of the whole e_max study (deposition only), before
+/// it runs: the sum over the moulds; refuses a mould whose spheres would not
+/// fit in memory.
+pub fn emax_estimate(pack: &PackConfig, ratios: &[f64]) -> Result<(f64, f64)> {
     let mut total = (0.0, 0.0);
     for &ratio in ratios {
-        let mut pc = pack.clone();
-        let d = ratio * pc.resolve()?.psd.d_min();
-        pc.mould.diameter_mm = d * 1e3;
-        pc.vibration.duration_s = 0.0;
-        pc.vibration.settle_after_s = 0.0;
-        let e = super::pack::Packing::new(pc.resolve()?)?.estimate(particle_steps_per_s);
+        let (packing, _) = emax_packing(pack, ratio)?;
+        let e = packing.checked_estimate(&format!("[rev] mould_ratios = {ratio}"))?;
         total.0 += e.spheres;
         total.1 += e.wall_s;
     }
@@ -334,10 +338,7 @@ pub fn emax_estimate(
 /// Deposits the sample of `pack` into a mould of `ratio` × d_min and
 /// measures its e_max.
 pub fn emax_point(pack: &PackConfig, ratio: f64) -> Result<EmaxPoint> {
-    let mut pc = pack.clone();
-    let d = ratio * pc.resolve()?.psd.d_min();
-    pc.mould.diameter_mm = d * 1e3;
-    let mut packing = super::pack::Packing::new(pc.resolve()?)?;
+    let (mut packing, d) = emax_packing(pack, ratio)?;
     let dep = packing.deposit(&mut |_, _| {})?;
     let s = dep.loose.sample(0.5 * d);
     Ok(EmaxPoint {
@@ -346,12 +347,7 @@ pub fn emax_point(pack: &PackConfig, ratio: f64) -> Result<EmaxPoint> {
         spheres: dep.loose.world.particles.len(),
         void_ratio: s.void_ratio(),
         void_ratio_interior: super::pack::interior_void_ratio(&s, packing.plan.psd.d_max()),
-        layers_not_steady: dep
-            .report
-            .layers
-            .iter()
-            .filter(|l| !l.settle.steady)
-            .count(),
+        layers_not_steady: dep.report.layers_not_steady(),
         wall_s: dep.wall_s,
     })
 }
@@ -389,6 +385,9 @@ pub struct CubeSource<'a> {
     pub d50_m: f64,
 }
 
+/// Fluid cells of each reservoir of a cube's permeameter.
+const CUBE_RESERVOIR_CELLS: usize = 8;
+
 /// Refuses, before any work, a cube study whose largest cube that fits in the
 /// sample (mould's inscribed square, sample height) would not fit in memory;
 /// the sizes come from the sieve curve of `plan` (d50 by mass, the smallest
@@ -407,8 +406,9 @@ pub fn cubes_fit(plan: &super::pack::PackPlan, study: &RevStudy) -> Result<()> {
     else {
         return Ok(());
     };
-    let n = (l / h).ceil();
-    let cells = n * n * (n + 16.0);
+    // As central_cube lays it out.
+    let n = (l / h).round().max(2.0);
+    let cells = n * n * (n + 2.0 * CUBE_RESERVOIR_CELLS as f64);
     crate::machine::fits_in_memory(
         cells * crate::flow::permeameter::STOKES_BYTES_PER_CELL,
         &format!("the largest cube ({:.2} mm, {cells:.3e} cells)", l * 1e3),
@@ -448,7 +448,12 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
     p.cells = grid.len();
     p.porosity = grid.porosity();
     let periodic = study.cube_sides == CubeSides::Periodic;
-    let setup = crate::flow::permeameter::FlowSetup::image_permeameter(&grid, 2, 8, periodic)?;
+    let setup = crate::flow::permeameter::FlowSetup::image_permeameter(
+        &grid,
+        2,
+        CUBE_RESERVOIR_CELLS,
+        periodic,
+    )?;
     if setup.check_connected().is_err() {
         p.permeability_m2 = Some(0.0);
         p.converged = true;

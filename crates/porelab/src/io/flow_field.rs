@@ -86,7 +86,8 @@ pub const BYTES_PER_CELL: usize = 4 + 3 * 8;
 
 /// Reads and checks the magic line and the header from `r`; `name` names
 /// the source in errors.
-fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<FieldHeader> {
+/// Returns the header and the bytes it took (magic line included).
+fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<(FieldHeader, u64)> {
     let bad = |m: String| Error::Parse {
         source_name: name.to_string(),
         line: 1,
@@ -119,7 +120,7 @@ fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<FieldHe
             header.dims, header.axis
         )));
     }
-    Ok(header)
+    Ok((header, (magic.len() + line.len()) as u64))
 }
 
 fn open(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, u64)> {
@@ -136,81 +137,86 @@ fn open(path: &Path) -> Result<(std::io::BufReader<std::fs::File>, u64)> {
 /// memory estimate before the field is read.
 pub fn read_header(path: &Path) -> Result<FieldHeader> {
     let (mut r, _) = open(path)?;
-    read_header_from(&mut r, &path.display().to_string())
+    Ok(read_header_from(&mut r, &path.display().to_string())?.0)
+}
+
+/// The memory and time of tracing `seeds` streamlines through the field
+/// stored at `path`, from its header alone; refuses what would not fit with
+/// the field read.
+pub fn trace_estimate(path: &Path, seeds: usize) -> Result<crate::trace::TraceEstimate> {
+    let h = read_header(path)?;
+    let cells = h.dims.iter().product::<usize>() as f64;
+    let [k0, k1] = h.sample_planes;
+    let est = crate::trace::estimate(seeds, k1.saturating_sub(k0) as f64, true);
+    est.fits(
+        cells * BYTES_PER_CELL as f64,
+        &format!("{} ({cells:.3e} cells)", path.display()),
+    )?;
+    Ok(est)
 }
 
 /// Reads `flow_field.bin`; `path` names it in errors. The arrays are read
 /// straight into place (the file is never held whole in memory).
 pub fn read(path: &Path) -> Result<StoredField> {
-    let (r, _) = open(path)?;
-    read_from(r, &path.display().to_string())
+    let (r, size) = open(path)?;
+    read_from(r, size, &path.display().to_string())
 }
 
 /// Parses the bytes of a stored field.
 pub fn decode(bytes: &[u8], name: &str) -> Result<StoredField> {
-    read_from(bytes, name)
+    read_from(bytes, bytes.len() as u64, name)
 }
 
-fn read_from(mut r: impl std::io::BufRead, name: &str) -> Result<StoredField> {
-    let header = read_header_from(&mut r, name)?;
+/// Values read per block: the arrays are converted block by block into
+/// vectors allocated once at their size.
+const BLOCK: usize = 1 << 16;
+
+/// Reads `len` little-endian values of `W` bytes each.
+fn read_values<T, const W: usize>(
+    r: &mut impl Read,
+    len: usize,
+    from: fn([u8; W]) -> T,
+) -> std::io::Result<Vec<T>> {
+    let mut out = Vec::with_capacity(len);
+    let mut buf = vec![0u8; W * BLOCK.min(len)];
+    while out.len() < len {
+        let k = (len - out.len()).min(BLOCK);
+        r.read_exact(&mut buf[..W * k])?;
+        out.extend(
+            buf[..W * k]
+                .chunks_exact(W)
+                .map(|c| from(c.try_into().expect("W bytes"))),
+        );
+    }
+    Ok(out)
+}
+
+/// Reads a field of `size` bytes in all from `r`.
+fn read_from(mut r: impl std::io::BufRead, size: u64, name: &str) -> Result<StoredField> {
+    let (header, head_bytes) = read_header_from(&mut r, name)?;
     let len = header.dims.iter().product::<usize>();
-    let short = |got: usize| {
-        Error::Parse {
+    let data = size.saturating_sub(head_bytes);
+    let bad = |message: String| Error::Parse {
         source_name: name.to_string(),
         line: 1,
-        message: format!(
-            "{got} bytes of data for {}×{}×{} cells (expected {}): the file is truncated or damaged",
+        message,
+    };
+    // The size is checked before anything is allocated, so that a header
+    // claiming a huge grid over a short file is an error, not an abort.
+    if data != (BYTES_PER_CELL * len) as u64 {
+        return Err(bad(format!(
+            "{data} bytes of data for {}×{}×{} cells (expected {}): the file is truncated or damaged",
             header.dims[0],
             header.dims[1],
             header.dims[2],
             BYTES_PER_CELL * len
-        ),
+        )));
     }
-    };
-    // Read in blocks, so that a header claiming a huge grid over a short
-    // file fails at the end of the data, not in the allocation.
-    let mut got = 0usize;
-    let mut read_array = |width: usize| -> Result<Vec<u8>> {
-        let want = width * len;
-        let mut buf = Vec::new();
-        let n = (&mut r)
-            .take(want as u64)
-            .read_to_end(&mut buf)
-            .map_err(|e| Error::Parse {
-                source_name: name.to_string(),
-                line: 1,
-                message: e.to_string(),
-            })?;
-        got += n;
-        if n != want {
-            return Err(short(got));
-        }
-        Ok(buf)
-    };
-    let solid: Vec<f32> = read_array(4)?
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-        .collect();
+    let io = |e: std::io::Error| bad(e.to_string());
+    let solid = read_values(&mut r, len, f32::from_le_bytes).map_err(io)?;
     let mut u: [Vec<f64>; 3] = Default::default();
     for c in &mut u {
-        *c = read_array(8)?
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-            .collect();
-    }
-    let mut rest = [0u8; 1];
-    if r.read(&mut rest).unwrap_or(0) != 0 {
-        return Err(Error::Parse {
-            source_name: name.to_string(),
-            line: 1,
-            message: format!(
-                "data continue past the {} bytes of {}×{}×{} cells: the file is damaged",
-                BYTES_PER_CELL * len,
-                header.dims[0],
-                header.dims[1],
-                header.dims[2]
-            ),
-        });
+        *c = read_values(&mut r, len, f64::from_le_bytes).map_err(io)?;
     }
     Ok(StoredField { header, solid, u })
 }

@@ -69,6 +69,13 @@ pub struct DepositionReport {
     pub surface_height_m: f64,
 }
 
+impl DepositionReport {
+    /// Layers that reached their time limit before coming to rest.
+    pub fn layers_not_steady(&self) -> usize {
+        self.layers.iter().filter(|l| !l.settle.steady).count()
+    }
+}
+
 impl DepositionParams {
     /// Checks the parameters against the sieve curve.
     pub fn validate(&self, psd: &SieveCurve) -> Result<()> {

@@ -71,6 +71,19 @@ pub struct TraceEstimate {
     pub seconds: f64,
 }
 
+impl TraceEstimate {
+    /// Refuses the trace when its stored paths and `resident_bytes` more (a
+    /// field still to be read) would not fit in memory; `what` names it.
+    pub fn fits(&self, resident_bytes: f64, what: &str) -> Result<()> {
+        crate::machine::fits_in_memory(
+            self.bytes + resident_bytes,
+            &format!("{what} with {} streamlines", self.streamlines),
+            "trace fewer (--seeds, --streamlines or [streamlines] seeds)",
+        )?;
+        Ok(())
+    }
+}
+
 /// The estimate for `seeds` streamlines through a sample `sample_cells`
 /// long, storing their paths when `keep_points`.
 pub fn estimate(seeds: usize, sample_cells: f64, keep_points: bool) -> TraceEstimate {
