@@ -14,22 +14,23 @@
 //!    in time by Adams–Bashforth 2 (for a varying step,
 //!    (1 + r/2) Nⁿ − (r/2) Nⁿ⁻¹ with r = Δtₙ/Δtₙ₋₁; Euler on the first step);
 //! 2. Crank–Nicolson viscous terms: (I − ½νΔt∇²) û = uⁿ + Δt(N − ∇pⁿ + a) +
-//!    ½νΔt∇²uⁿ, solved per component by conjugate gradients with the Jacobi
-//!    preconditioner. The operator is uniform and its condition number
-//!    1 + 12·½νΔt/h² stays small at the advective step (≈ 25 for the ten
-//!    Cate E1 case at 12 cells per diameter), so a few tens of iterations
-//!    converge it; multigrid would not pay here;
-//! 3. the caller's forcing acts on û (the immersed particles, [`super`]);
-//! 4. projection: ∇²φ = ∇·û (multigrid), uⁿ⁺¹ = û − ∇φ, pⁿ⁺¹ = pⁿ + φ/Δt.
+//!    ½νΔt∇²uⁿ, solved by conjugate gradients with the Jacobi preconditioner
+//!    together with the velocities of the spheres moving rigidly inside the
+//!    fluid ([`super::immersed`]). The operator is uniform and its condition
+//!    number 1 + 12·½νΔt/h² stays small at the advective step (≈ 25 for the
+//!    ten Cate E1 case at 12 cells per diameter), so a few tens of
+//!    iterations converge it; multigrid would not pay here;
+//! 3. projection: ∇²φ = ∇·û (multigrid), uⁿ⁺¹ = û − ∇φ, pⁿ⁺¹ = pⁿ + φ/Δt.
 //!
 //! The step is limited by advection only: Δt = CFL · h / |u|max (capped).
 //! Every operation is per face or a deterministic chunked sum, so the result
 //! does not depend on the thread count.
 
+use super::immersed::Immersed;
 use crate::error::{Error, Result};
 use crate::flow::mac::MacField;
 use crate::flow::multigrid::{Boundary, MgParams, Multigrid};
-use crate::numerics::{chunked_sum, linear_index};
+use crate::numerics::linear_index;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -63,45 +64,10 @@ impl Default for FluidParams {
 pub struct StepInfo {
     /// Step length (s).
     pub dt: f64,
-    /// CG iterations of the three Helmholtz solves.
-    pub helmholtz_iterations: [usize; 3],
+    /// CG iterations of the coupled viscous solve.
+    pub viscous_iterations: usize,
     /// V-cycles of the projection.
     pub pressure_cycles: usize,
-}
-
-/// Faces held toward a prescribed velocity inside the implicit viscous
-/// solve (volume penalization): per component, (face, β, V) adds β(V − û) to
-/// the face's equation, β = α/(1 − α) for a solid fraction α, so that a
-/// face alone would take û + α(V − û) (Kajishima's forcing) while its
-/// neighbours feel the no-slip surface within the same solve.
-#[derive(Clone, Debug, Default)]
-pub struct Penalty {
-    /// Per component: linear face index, β (dimensionless), V (m/s).
-    pub faces: [Vec<(usize, f64, f64)>; 3],
-}
-
-impl Penalty {
-    /// The largest β: a fully covered face is held to V within 1e-10.
-    pub const MAX_BETA: f64 = 1e10;
-
-    /// β for a solid fraction α.
-    pub fn beta(alpha: f64) -> f64 {
-        if alpha >= 1.0 {
-            Self::MAX_BETA
-        } else {
-            (alpha / (1.0 - alpha)).min(Self::MAX_BETA)
-        }
-    }
-
-    /// The momentum per unit fluid density given to each listed face over the
-    /// step, β (V − û) h³ (m⁴/s): `f(component, position in its list, value)`.
-    pub fn exchange(&self, u_hat: &[Vec<f64>; 3], cell: f64, mut f: impl FnMut(usize, usize, f64)) {
-        for (a, list) in self.faces.iter().enumerate() {
-            for (q, &(m, beta, v)) in list.iter().enumerate() {
-                f(a, q, beta * (v - u_hat[a][m]) * cell);
-            }
-        }
-    }
 }
 
 /// The fluid in a box.
@@ -257,7 +223,7 @@ impl BoxFluid {
 
     /// ∇²x of component `a` at face `c` (1/m² × the unit of x).
     #[inline]
-    fn laplacian_at(&self, x: &[f64], a: usize, c: [usize; 3], m: usize) -> f64 {
+    pub(crate) fn laplacian_at(&self, x: &[f64], a: usize, c: [usize; 3], m: usize) -> f64 {
         let ci = c.map(|v| v as isize);
         let mut s = -6.0 * x[m];
         for b in 0..3 {
@@ -301,97 +267,6 @@ impl BoxFluid {
             });
     }
 
-    /// (I − κ∇² + β) x = rhs for component `a` (β on the faces of `penalty`)
-    /// by Jacobi-preconditioned CG, from the guess in `x`; returns the
-    /// iterations.
-    fn helmholtz(
-        &self,
-        a: usize,
-        kappa: f64,
-        penalty: &[(usize, f64, f64)],
-        rhs: &[f64],
-        x: &mut [f64],
-    ) -> Result<usize> {
-        let n = self.field.dims;
-        let h2 = self.field.h * self.field.h;
-        let apply = |v: &[f64], out: &mut [f64]| {
-            self.per_face_into(a, out, |c, m| v[m] - kappa * self.laplacian_at(v, a, c, m));
-            for &(m, beta, _) in penalty {
-                out[m] += beta * v[m];
-            }
-        };
-        // 1 / diagonal: 6 neighbours, plus one per tangential wall ghost (−x),
-        // plus β; 0 on the wall faces, which masks them.
-        let mut inv_diag = self.per_face(a, |c, _| {
-            let ghosts = (0..3)
-                .filter(|&b| b != a && !self.periodic(b) && (c[b] == 0 || c[b] + 1 == n[b]))
-                .count() as f64;
-            1.0 + kappa / h2 * (6.0 + ghosts)
-        });
-        for &(m, beta, _) in penalty {
-            inv_diag[m] += beta;
-        }
-        inv_diag
-            .par_iter_mut()
-            .for_each(|d| *d = if *d > 0.0 { 1.0 / *d } else { 0.0 });
-        let len = x.len();
-        let dot = |p: &[f64], q: &[f64]| chunked_sum(len, |m| [p[m] * q[m]])[0];
-        let b_norm = dot(rhs, rhs).sqrt();
-        if b_norm == 0.0 {
-            x.iter_mut().for_each(|v| *v = 0.0);
-            return Ok(0);
-        }
-        let mut q = vec![0.0; len];
-        apply(x, &mut q);
-        let mut r: Vec<f64> = (0..len)
-            .map(|m| {
-                if inv_diag[m] > 0.0 {
-                    rhs[m] - q[m]
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let mut z: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, d)| r * d).collect();
-        let mut p = z.clone();
-        let mut rz = dot(&r, &z);
-        for it in 0..1000 {
-            if dot(&r, &r).sqrt() <= self.params.helmholtz_tolerance * b_norm {
-                return Ok(it);
-            }
-            apply(&p, &mut q);
-            let alpha = rz / dot(&p, &q);
-            if !alpha.is_finite() {
-                return Err(Error::Numerical {
-                    solver: "Helmholtz CG of the coupled fluid".into(),
-                    iteration: self.steps,
-                    quantity: format!("step length of component {a}"),
-                    value: alpha.to_string(),
-                    cause: "a velocity became NaN or infinite: lower the CFL number".into(),
-                });
-            }
-            x.par_iter_mut().zip(&p).for_each(|(x, p)| *x += alpha * p);
-            r.par_iter_mut().zip(&q).for_each(|(r, q)| *r -= alpha * q);
-            z.par_iter_mut()
-                .zip(&r)
-                .zip(&inv_diag)
-                .for_each(|((z, r), d)| *z = r * d);
-            let rz_new = dot(&r, &z);
-            let beta = rz_new / rz;
-            rz = rz_new;
-            p.par_iter_mut()
-                .zip(&z)
-                .for_each(|(p, z)| *p = z + beta * *p);
-        }
-        Err(Error::Numerical {
-            solver: "Helmholtz CG of the coupled fluid".into(),
-            iteration: self.steps,
-            quantity: format!("residual of component {a}"),
-            value: format!("{:e}", dot(&r, &r).sqrt() / b_norm),
-            cause: "1000 iterations without convergence".into(),
-        })
-    }
-
     /// The advective step limit, CFL · h / |u|max, capped at `max_dt_s`.
     pub fn stable_dt(&self) -> f64 {
         let umax = self
@@ -407,18 +282,47 @@ impl BoxFluid {
         }
     }
 
-    /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²),
-    /// with the faces of `penalty` held toward their velocities in the
-    /// viscous solve; `forcing(û)` may change the provisional velocity
-    /// before the projection (the immersed particles).
-    pub fn step(
-        &mut self,
-        dt: f64,
-        accel: DVec3,
-        penalty: &Penalty,
-        forcing: &mut dyn FnMut(&BoxFluid, &mut [Vec<f64>; 3]),
-    ) -> Result<StepInfo> {
-        crate::error::require_positive("time step (s)", dt)?;
+    /// (I − κ∇²) x of every component into `out` (the viscous operator of
+    /// the Crank–Nicolson step, κ = ½νΔt), 0 on the wall faces.
+    pub(crate) fn viscous_apply(&self, kappa: f64, x: &[Vec<f64>; 3], out: &mut [Vec<f64>; 3]) {
+        for (a, o) in out.iter_mut().enumerate() {
+            self.per_face_into(a, o, |c, m| {
+                x[a][m] - kappa * self.laplacian_at(&x[a], a, c, m)
+            });
+        }
+    }
+
+    /// (I − κ∇²) x at one face `c` (linear index `m`) of component `a`.
+    #[inline]
+    pub(crate) fn viscous_apply_at(
+        &self,
+        kappa: f64,
+        x: &[f64],
+        a: usize,
+        c: [usize; 3],
+        m: usize,
+    ) -> f64 {
+        x[m] - kappa * self.laplacian_at(x, a, c, m)
+    }
+
+    /// Diagonal of [`Self::viscous_apply`]: 1 + κ/h² (6 + one per tangential
+    /// wall ghost −x); 0 on the wall faces.
+    pub(crate) fn viscous_diagonal(&self, kappa: f64) -> [Vec<f64>; 3] {
+        let n = self.field.dims;
+        let h2 = self.field.h * self.field.h;
+        std::array::from_fn(|a| {
+            self.per_face(a, |c, _| {
+                let ghosts = (0..3)
+                    .filter(|&b| b != a && !self.periodic(b) && (c[b] == 0 || c[b] + 1 == n[b]))
+                    .count() as f64;
+                1.0 + kappa / h2 * (6.0 + ghosts)
+            })
+        })
+    }
+
+    /// The right-hand side of the Crank–Nicolson step per component,
+    /// uⁿ + Δt(N − ∇pⁿ + a) + κ∇²uⁿ, and this step's advection N.
+    fn provisional_rhs(&self, dt: f64, accel: DVec3) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
         let n = self.field.dims;
         let h = self.field.h;
         let u = &self.field.u;
@@ -432,11 +336,9 @@ impl BoxFluid {
             None => (1.0, 0.0),
         };
         let kappa = 0.5 * self.nu * dt;
-        let mut new_u: [Vec<f64>; 3] = Default::default();
-        let mut iterations = [0; 3];
-        for a in 0..3 {
+        let rhs = std::array::from_fn(|a| {
             let old = self.previous.as_ref().map(|(o, _)| &o[a]);
-            let rhs = self.per_face(a, |c, m| {
+            self.per_face(a, |c, m| {
                 // An active face has its lower cell in the grid or, on a
                 // periodic axis, wrapped.
                 let mut d = c;
@@ -444,16 +346,21 @@ impl BoxFluid {
                 let grad = (self.p[m] - self.p[linear_index(n, d)]) / h;
                 let nl = c_now * adv[a][m] + old.map_or(0.0, |o| c_old * o[m]);
                 u[a][m] + dt * (nl - grad + accel[a]) + kappa * self.laplacian_at(&u[a], a, c, m)
-            });
-            let mut rhs = rhs;
-            for &(m, beta, v) in &penalty.faces[a] {
-                rhs[m] += beta * v;
-            }
-            let mut x = u[a].clone();
-            iterations[a] = self.helmholtz(a, kappa, &penalty.faces[a], &rhs, &mut x)?;
-            new_u[a] = x;
-        }
-        forcing(self, &mut new_u);
+            })
+        });
+        (rhs, adv)
+    }
+
+    /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²)
+    /// with the spheres of `immersed` moving rigidly inside the fluid: the
+    /// viscous solve is coupled with their velocities ([`Immersed::solve`]),
+    /// which it updates, before the projection.
+    pub fn step(&mut self, dt: f64, accel: DVec3, immersed: &mut Immersed) -> Result<StepInfo> {
+        crate::error::require_positive("time step (s)", dt)?;
+        let kappa = 0.5 * self.nu * dt;
+        let (rhs, adv) = self.provisional_rhs(dt, accel);
+        let mut new_u = self.field.u.clone();
+        let viscous_iterations = immersed.solve(self, kappa, dt, &rhs, &mut new_u)?;
         if let Some(bad) = new_u.iter().flat_map(|c| c.iter()).find(|v| !v.is_finite()) {
             return Err(Error::Numerical {
                 solver: "coupled fluid".into(),
@@ -480,9 +387,14 @@ impl BoxFluid {
         self.steps += 1;
         Ok(StepInfo {
             dt,
-            helmholtz_iterations: iterations,
+            viscous_iterations,
             pressure_cycles: info.cycles,
         })
+    }
+
+    /// Relative residual of the viscous solves.
+    pub fn viscous_tolerance(&self) -> f64 {
+        self.params.helmholtz_tolerance
     }
 }
 
@@ -506,10 +418,6 @@ mod tests {
         }
     }
 
-    fn no_forcing() -> impl FnMut(&BoxFluid, &mut [Vec<f64>; 3]) {
-        |_: &BoxFluid, _: &mut [Vec<f64>; 3]| {}
-    }
-
     /// The Taylor–Green vortex u = U sin kx cos ky, v = −U cos kx sin ky, an
     /// exact solution of the Navier–Stokes equations whose amplitude decays as
     /// exp(−2νk²t): after one e-folding at Re = UL/ν = 10 the amplitude is
@@ -526,11 +434,9 @@ mod tests {
         set(&mut fl, 0, |x| (k * x.x).sin() * (k * x.y).cos());
         set(&mut fl, 1, |x| -(k * x.x).cos() * (k * x.y).sin());
         let t_end = 1.0 / (2.0 * nu * k * k);
-        let mut forcing = no_forcing();
         while fl.time < t_end - 1e-12 {
             let dt = fl.stable_dt().min(t_end - fl.time).min(t_end / 40.0);
-            fl.step(dt, DVec3::ZERO, &Penalty::default(), &mut forcing)
-                .unwrap();
+            fl.step(dt, DVec3::ZERO, &mut Immersed::none()).unwrap();
         }
         let m = crate::numerics::linear_index([n, n, 4], [n / 4, 0, 0]);
         // u at (x = n/4 h, y = h/2): sin(π/2) cos(k h/2).
@@ -573,7 +479,6 @@ mod tests {
             u
         };
         let centre = g * height * height / (8.0 * nu);
-        let mut forcing = no_forcing();
         let profile_error = |fl: &BoxFluid, t: f64| {
             (0..nz)
                 .map(|k| {
@@ -586,13 +491,8 @@ mod tests {
         let t1 = 0.05 * height * height / nu;
         let dt1 = t1 / 50.0;
         while fl.time < t1 - 1e-12 {
-            fl.step(
-                dt1,
-                DVec3::new(g, 0.0, 0.0),
-                &Penalty::default(),
-                &mut forcing,
-            )
-            .unwrap();
+            fl.step(dt1, DVec3::new(g, 0.0, 0.0), &mut Immersed::none())
+                .unwrap();
         }
         let e1 = profile_error(&fl, fl.time);
         assert!(
@@ -601,13 +501,8 @@ mod tests {
         );
         while fl.time < 3.0 * height * height / nu {
             let dt = fl.stable_dt();
-            fl.step(
-                dt,
-                DVec3::new(g, 0.0, 0.0),
-                &Penalty::default(),
-                &mut forcing,
-            )
-            .unwrap();
+            fl.step(dt, DVec3::new(g, 0.0, 0.0), &mut Immersed::none())
+                .unwrap();
         }
         let e2 = profile_error(&fl, 1e9);
         assert!(
@@ -637,11 +532,9 @@ mod tests {
             std::array::from_fn(|a| fl.field.u[a].iter().sum::<f64>())
         };
         let p0 = momentum(&fl);
-        let mut forcing = no_forcing();
         while fl.time < 0.25 - 1e-12 {
             let dt = fl.stable_dt().min(0.25 - fl.time);
-            fl.step(dt, DVec3::ZERO, &Penalty::default(), &mut forcing)
-                .unwrap();
+            fl.step(dt, DVec3::ZERO, &mut Immersed::none()).unwrap();
         }
         let v = &fl.field.u[1];
         let (lo, hi) = v
