@@ -208,6 +208,16 @@ impl State {
     }
 }
 
+/// What the coupled operator needs besides the spheres: the fluid, κ = ½νΔt,
+/// the free spheres and their excess mass and moment of inertia (cells).
+#[derive(Clone, Copy)]
+struct System<'a> {
+    fluid: &'a BoxFluid,
+    kappa: f64,
+    free: &'a [usize],
+    excess: &'a [(DVec3, DMat3)],
+}
+
 /// (r/R) × e_a: the derivative of (ω × r)_a with respect to ω R.
 #[inline]
 fn spin_arm(r: DVec3, radius: f64, a: usize) -> DVec3 {
@@ -367,20 +377,17 @@ impl Immersed {
     /// The viscous operator with the spheres' constraint applied to `x`:
     /// `y` is scratch (the full face field with the covered faces set from
     /// the free spheres' unknowns; held spheres' covered faces 0).
-    fn apply(
-        &self,
-        fluid: &BoxFluid,
-        kappa: f64,
-        free: &[usize],
-        excess: &[(DVec3, DMat3)],
-        x: &State,
-        y: &mut [Vec<f64>; 3],
-        out: &mut State,
-    ) {
+    fn apply(&self, sys: &System, x: &State, y: &mut [Vec<f64>; 3], out: &mut State) {
         // The wall term, implicit over the whole step: β = νΔt w/h² = 2κ w/h².
+        let System {
+            fluid,
+            kappa,
+            free,
+            excess,
+        } = *sys;
         let kh = 2.0 * kappa / (fluid.h() * fluid.h());
-        for a in 0..3 {
-            y[a].copy_from_slice(&x.u[a]);
+        for (ya, xa) in y.iter_mut().zip(&x.u) {
+            ya.copy_from_slice(xa);
         }
         for (k, &i) in free.iter().enumerate() {
             let r_b = self.bodies[i].radius;
@@ -506,8 +513,8 @@ impl Immersed {
             }
             let mut al: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
             fluid.viscous_apply(kappa, &l, &mut al);
-            for a in 0..3 {
-                b.u[a].iter_mut().zip(&al[a]).for_each(|(b, l)| *b -= l);
+            for (ba, la) in b.u.iter_mut().zip(&al) {
+                ba.iter_mut().zip(la).for_each(|(b, l)| *b -= l);
             }
         }
         let mut k = 0;
@@ -616,9 +623,13 @@ impl Immersed {
             u: std::array::from_fn(|_| vec![0.0; len]),
             d: vec![[0.0; 6]; free.len()],
         };
-        let iterations = self.conjugate_gradients(
-            fluid, kappa, &free, &excess, &b, &inv, &mut sol, &mut y, &mut q,
-        )?;
+        let sys = System {
+            fluid,
+            kappa,
+            free: &free,
+            excess: &excess,
+        };
+        let iterations = self.conjugate_gradients(&sys, &b, &inv, &mut sol, &mut y, &mut q)?;
 
         // û with the covered faces moving rigidly, and the forces.
         let mut u = sol.u;
@@ -685,13 +696,9 @@ impl Immersed {
     }
 
     /// Preconditioned CG on the coupled system from the guess in `sol`.
-    #[allow(clippy::too_many_arguments)]
     fn conjugate_gradients(
         &self,
-        fluid: &BoxFluid,
-        kappa: f64,
-        free: &[usize],
-        excess: &[(DVec3, DMat3)],
+        sys: &System,
         b: &State,
         inv: &State,
         sol: &mut State,
@@ -706,7 +713,8 @@ impl Immersed {
             sol.d.iter_mut().for_each(|d| *d = [0.0; 6]);
             return Ok(0);
         }
-        self.apply(fluid, kappa, free, excess, sol, y, q);
+        let fluid = sys.fluid;
+        self.apply(sys, sol, y, q);
         let mut r = b.clone();
         r.axpy(-1.0, q);
         let mut z = r.clone();
@@ -718,7 +726,7 @@ impl Immersed {
             if r.dot(&r).sqrt() <= tolerance {
                 return Ok(it);
             }
-            self.apply(fluid, kappa, free, excess, &p, y, q);
+            self.apply(sys, &p, y, q);
             let alpha = rz / p.dot(q);
             if !alpha.is_finite() {
                 return Err(Error::Numerical {
