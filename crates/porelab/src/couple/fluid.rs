@@ -392,6 +392,11 @@ impl BoxFluid {
         })
     }
 
+    /// Courant number of the step limit.
+    pub fn cfl(&self) -> f64 {
+        self.params.cfl
+    }
+
     /// Relative residual of the viscous solves.
     pub fn viscous_tolerance(&self) -> f64 {
         self.params.helmholtz_tolerance

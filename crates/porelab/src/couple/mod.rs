@@ -7,5 +7,11 @@
 //!   limited by advection, not by h²/ν; bounded TVD advection; incremental
 //!   projection).
 
+//! * [`immersed`]: spheres moving rigidly inside it, a sharp no-slip surface
+//!   and their velocities solved with the viscous system.
+//! * [`suspension`]: the DEM's spheres in the fluid, one coupled step.
+
 pub mod fluid;
 pub mod immersed;
+pub mod suspension;
+pub mod ten_cate;

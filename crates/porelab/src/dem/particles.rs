@@ -16,6 +16,10 @@ pub struct Particles {
     pub force: Vec<DVec3>,
     /// Total torque of the last force evaluation (N m).
     pub torque: Vec<DVec3>,
+    /// Force from outside the DEM, e.g. the fluid's (N), added every step.
+    pub external_force: Vec<DVec3>,
+    /// Torque from outside the DEM (N m), added every step.
+    pub external_torque: Vec<DVec3>,
     /// Radius (m).
     pub radius: Vec<f64>,
     /// Mass (kg).
@@ -59,6 +63,8 @@ impl Particles {
         self.omega.push(DVec3::ZERO);
         self.force.push(DVec3::ZERO);
         self.torque.push(DVec3::ZERO);
+        self.external_force.push(DVec3::ZERO);
+        self.external_torque.push(DVec3::ZERO);
         self.radius.push(radius);
         self.mass.push(mass);
         self.inv_mass.push(1.0 / mass);
@@ -80,6 +86,8 @@ impl Particles {
         apply(&mut self.omega, perm);
         apply(&mut self.force, perm);
         apply(&mut self.torque, perm);
+        apply(&mut self.external_force, perm);
+        apply(&mut self.external_torque, perm);
         apply(&mut self.radius, perm);
         apply(&mut self.mass, perm);
         apply(&mut self.inv_mass, perm);

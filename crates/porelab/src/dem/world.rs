@@ -529,6 +529,7 @@ impl Stepper {
         let rolling = w.rolling;
         let pairs = &w.pairs;
         let p = &mut w.particles;
+        let (ext_force, ext_torque) = (&p.external_force, &p.external_torque);
         let (pos, radius, mass, inv_mass, inv_inertia, material) = (
             &p.pos,
             &p.radius,
@@ -553,8 +554,8 @@ impl Stepper {
                         let (x, r, m) = (pos[i], radius[i], mass[i]);
                         // Gather the pair forces in a fixed order: pairs where i is first,
                         // then pairs where i is second (force and rolling torque reversed).
-                        let mut f = m * g;
-                        let mut t = DVec3::ZERO;
+                        let mut f = m * g + ext_force[i];
+                        let mut t = ext_torque[i];
                         let first =
                             pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize;
                         for q in first {
