@@ -4,6 +4,7 @@ mod bench;
 mod clay;
 mod config;
 mod consolidate;
+mod couple;
 mod flow;
 mod pack;
 mod plot;
@@ -43,6 +44,9 @@ enum Command {
     /// Streamlines and their tortuosity through a finished `flow` output.
     #[command(long_about = TRACE_HELP)]
     Trace(trace::TraceArgs),
+    /// Spheres settling through a resolved fluid: the DEM coupled with the Navier–Stokes solver.
+    #[command(long_about = COUPLE_HELP)]
+    Couple(couple::CoupleArgs),
     /// Clay: the double-layer calculator and the platelet oedometer.
     #[command(subcommand)]
     Clay(clay::ClayCommand),
@@ -51,8 +55,8 @@ enum Command {
     Bench(bench::BenchCommand),
     /// Print a built-in default experiment to stdout, a template to edit.
     Config {
-        /// Which: pack (examples/quick.toml), run (examples/run_default.toml) or
-        /// clay (examples/clay_na_1e-3.toml).
+        /// Which: pack (examples/quick.toml), run (examples/run_default.toml),
+        /// clay (examples/clay_na_1e-3.toml) or couple (examples/settling_sphere.toml).
         #[arg(value_enum, default_value = "pack")]
         kind: ConfigKind,
     },
@@ -64,6 +68,7 @@ enum ConfigKind {
     Pack,
     Run,
     Clay,
+    Couple,
 }
 
 const RUN_HELP: &str = "Run the SIMSOLS experiment end to end (Roubtsova & Chekired, Table 1).
@@ -89,6 +94,32 @@ A failed or interrupted stage leaves the finished ones intact; --resume continue
 the last finished stage and refuses when the configuration changed, except [study]
 (or --resolution-study): a study added to or changed in a finished run runs alone. A fresh run into a
 folder that holds an earlier run removes that run's outputs first.";
+
+const COUPLE_HELP: &str = "Spheres settling through a resolved fluid (SIMSOLS §2.3, Figs. 4–5).
+
+DEM spheres (Hertz–Mindlin contacts, the box bottom as a wall) move through an
+incompressible Newtonian fluid in a closed box with no-slip walls, resolved on the MAC grid:
+each face inside a sphere moves with it, the faces beside it see its surface at its true
+distance, and the fluid's viscous step and the spheres' velocities are solved together
+(exact momentum exchange, stable for any density ratio). The fluid step is limited by
+advection only (Crank–Nicolson viscous terms, TVD advection); the DEM takes its own
+sub-steps with the hydrodynamic force held. No lubrication correction.
+
+Without CONFIG the built-in default runs: ten Cate et al. (2002) case E2, a nylon sphere
+settling in silicone oil, at 6 cells per diameter (about 1.5 minutes on two cores).
+Sections: [fluid] density_kg_m3, viscosity_pa_s; [box] size_m (x, y, z), cell_size_m;
+[particles] density_kg_m3, youngs_modulus_pa, poisson_ratio, friction, restitution;
+[[sphere]] position_m, diameter_m (one table per sphere); [run] duration_s,
+frame_interval_s, cfl, max_dt_s; [reference] source, terminal_velocity_m_s. Unknown keys
+are errors.
+
+Writes under --out: particles.csv (every step: time, id, position, velocity, hydrodynamic
+force and torque), frames/particles_NNNN.vtp and frames/fluid_NNNN.vti (velocity and
+pressure) every frame_interval_s, couple.pvd (the time series for ParaView), height.png
+and velocity.png (the tracked spheres against time, with the measured terminal velocity),
+summary.json (largest speed, Reynolds number, the reference and its error, steps, time per
+step). Files are rewritten whole at every frame, so an interrupted run keeps the frames
+it finished.";
 
 const PACK_HELP: &str = "Prepare a granular sample the way a laboratory does.
 
@@ -168,6 +199,7 @@ fn main() {
         Command::Rev(args) => rev::run(args),
         Command::Flow(args) => flow::run(args),
         Command::Trace(args) => trace::run(args),
+        Command::Couple(args) => couple::run(args),
         Command::Clay(cmd) => clay::run(cmd),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Config { kind } => {
@@ -177,6 +209,7 @@ fn main() {
                     ConfigKind::Pack => config::QUICK_TOML,
                     ConfigKind::Run => run::DEFAULT_RUN_TOML,
                     ConfigKind::Clay => consolidate::DEFAULT_TOML,
+                    ConfigKind::Couple => couple::DEFAULT_TOML,
                 }
             );
             Ok(())

@@ -10,8 +10,10 @@
 //! * [`clay`]: the oedometer test of a 2D montmorillonite platelet assembly.
 //! * [`run`]: the SIMSOLS experiment end to end, with its Table 1 report.
 //! * [`rev`]: the representative elementary volume (slices, moulds, cubes).
+//! * [`couple`]: DEM spheres settling through a resolved fluid.
 
 pub mod clay;
+pub mod couple;
 pub mod flow;
 pub mod pack;
 pub mod rev;

@@ -1,0 +1,370 @@
+//! The coupled experiment (`porelab couple`): DEM spheres settling through a
+//! resolved fluid in a closed box.
+//!
+//! [`CoupleConfig`] is the experiment as given (units in the key names,
+//! unknown keys rejected; the defaults are ten Cate et al.'s (2002) E2 case
+//! at 6 cells per diameter); [`CoupleConfig::setup`] builds the coupled
+//! [`Suspension`]; [`Record`] is one row of the particle time series.
+
+use crate::couple::fluid::{BoxFluid, FluidParams};
+use crate::couple::suspension::Suspension;
+use crate::dem::{World, WorldParams};
+use crate::error::{require_positive, require_range, Error, Result};
+use crate::material::Solid;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// A `porelab couple` experiment.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoupleConfig {
+    /// The fluid.
+    pub fluid: FluidCfg,
+    /// The box and its grid.
+    #[serde(rename = "box")]
+    pub domain: BoxCfg,
+    /// The spheres' material.
+    #[serde(default)]
+    pub particles: ParticleCfg,
+    /// The spheres, released at rest.
+    pub sphere: Vec<SphereCfg>,
+    /// Duration, step and output.
+    #[serde(default)]
+    pub run: RunCfg,
+    /// A measured terminal velocity to compare with.
+    #[serde(default)]
+    pub reference: Option<ReferenceCfg>,
+}
+
+/// `[fluid]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidCfg {
+    /// Density (kg/m³).
+    pub density_kg_m3: f64,
+    /// Dynamic viscosity (Pa s).
+    pub viscosity_pa_s: f64,
+}
+
+/// `[box]`: a closed box with no-slip walls, from the origin.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxCfg {
+    /// Edges along x, y, z (m).
+    pub size_m: [f64; 3],
+    /// Cell edge (m); every edge must hold a whole number of cells.
+    pub cell_size_m: f64,
+}
+
+/// `[particles]`: the spheres' solid (the box walls are glass).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleCfg {
+    /// Density (kg/m³).
+    pub density_kg_m3: f64,
+    /// Young's modulus (Pa).
+    pub youngs_modulus_pa: f64,
+    /// Poisson's ratio.
+    pub poisson_ratio: f64,
+    /// Sliding friction coefficient.
+    pub friction: f64,
+    /// Dry coefficient of restitution.
+    pub restitution: f64,
+}
+
+impl Default for ParticleCfg {
+    /// Nylon, as ten Cate et al.'s sphere.
+    fn default() -> Self {
+        let s = crate::couple::ten_cate::nylon();
+        ParticleCfg {
+            density_kg_m3: s.density_kg_m3,
+            youngs_modulus_pa: s.youngs_modulus_pa,
+            poisson_ratio: s.poisson_ratio,
+            friction: s.friction,
+            restitution: s.restitution,
+        }
+    }
+}
+
+/// `[[sphere]]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereCfg {
+    /// Centre at release (m).
+    pub position_m: [f64; 3],
+    /// Diameter (m).
+    pub diameter_m: f64,
+}
+
+/// `[run]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunCfg {
+    /// Simulated time (s).
+    #[serde(default = "duration")]
+    pub duration_s: f64,
+    /// Interval between ParaView frames (s).
+    #[serde(default = "frame_interval")]
+    pub frame_interval_s: f64,
+    /// Courant number of the fluid step.
+    #[serde(default = "cfl")]
+    pub cfl: f64,
+    /// Longest fluid step (s).
+    #[serde(default = "max_dt")]
+    pub max_dt_s: f64,
+}
+
+fn duration() -> f64 {
+    3.0
+}
+fn frame_interval() -> f64 {
+    0.1
+}
+fn cfl() -> f64 {
+    0.3
+}
+fn max_dt() -> f64 {
+    0.01
+}
+
+impl Default for RunCfg {
+    fn default() -> Self {
+        RunCfg {
+            duration_s: duration(),
+            frame_interval_s: frame_interval(),
+            cfl: cfl(),
+            max_dt_s: max_dt(),
+        }
+    }
+}
+
+/// `[reference]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceCfg {
+    /// Where the number comes from.
+    pub source: String,
+    /// Measured terminal (largest) settling velocity (m/s).
+    pub terminal_velocity_m_s: f64,
+}
+
+/// One row of `particles.csv`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Record {
+    /// Time (s).
+    pub time_s: f64,
+    /// Sphere id (order in the file).
+    pub id: usize,
+    /// Centre (m).
+    pub position_m: [f64; 3],
+    /// Velocity (m/s).
+    pub velocity_m_s: [f64; 3],
+    /// Hydrodynamic force of the last step (N).
+    pub force_n: [f64; 3],
+    /// Hydrodynamic torque of the last step (N m).
+    pub torque_n_m: [f64; 3],
+}
+
+/// The header of `particles.csv`.
+pub const CSV_HEADER: &str = "time_s,id,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,fx_n,fy_n,fz_n,tx_n_m,ty_n_m,tz_n_m";
+
+impl Record {
+    /// The CSV row.
+    pub fn csv(&self) -> String {
+        let [x, y, z] = self.position_m;
+        let [u, v, w] = self.velocity_m_s;
+        let [fx, fy, fz] = self.force_n;
+        let [tx, ty, tz] = self.torque_n_m;
+        format!(
+            "{},{},{x:e},{y:e},{z:e},{u:e},{v:e},{w:e},{fx:e},{fy:e},{fz:e},{tx:e},{ty:e},{tz:e}",
+            self.time_s, self.id
+        )
+    }
+}
+
+/// Wall-time model of a coupled step: about this many cell updates per
+/// second on two threads (40 × 40 × 64 cells, 0.19 s per step, this
+/// machine), in proportion to the threads up to two.
+pub const ASSUMED_CELL_STEPS_PER_S: f64 = 5.4e5;
+
+/// What a run will take.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct CoupleEstimate {
+    /// Fluid cells.
+    pub cells: usize,
+    /// Cells per diameter of the smallest sphere.
+    pub cells_per_diameter: f64,
+    /// Fluid steps at the longest step (a lower bound).
+    pub steps: usize,
+    /// Memory (bytes).
+    pub bytes: f64,
+    /// Wall time (s) at the longest step.
+    pub seconds: f64,
+}
+
+impl CoupleConfig {
+    /// Checks every value; errors name the key.
+    pub fn validate(&self) -> Result<()> {
+        require_positive("fluid.density_kg_m3", self.fluid.density_kg_m3)?;
+        require_positive("fluid.viscosity_pa_s", self.fluid.viscosity_pa_s)?;
+        let h = self.domain.cell_size_m;
+        require_positive("box.cell_size_m", h)?;
+        for (a, &l) in self.domain.size_m.iter().enumerate() {
+            require_positive(&format!("box.size_m[{a}]"), l)?;
+            let n = l / h;
+            if (n - n.round()).abs() > 1e-6 * n || n.round() < 4.0 {
+                return Err(Error::invalid(
+                    &format!("box.size_m[{a}]"),
+                    l,
+                    &format!(
+                        "must hold a whole number (≥ 4) of cells of box.cell_size_m = {h} m (it holds {n:.3})"
+                    ),
+                ));
+            }
+        }
+        let p = &self.particles;
+        self.solid().validate("particles")?;
+        require_positive("particles.density_kg_m3", p.density_kg_m3)?;
+        if self.sphere.is_empty() {
+            return Err(Error::invalid(
+                "sphere",
+                "[]",
+                "give at least one [[sphere]] with position_m and diameter_m",
+            ));
+        }
+        for (i, s) in self.sphere.iter().enumerate() {
+            let key = format!("sphere[{i}]");
+            require_positive(&format!("{key}.diameter_m"), s.diameter_m)?;
+            let r = 0.5 * s.diameter_m;
+            for a in 0..3 {
+                let x = s.position_m[a];
+                if x - r < 0.0 || x + r > self.domain.size_m[a] {
+                    return Err(Error::invalid(
+                        &format!("{key}.position_m[{a}]"),
+                        x,
+                        &format!(
+                            "the sphere must lie inside the box: between {r} and {} m",
+                            self.domain.size_m[a] - r
+                        ),
+                    ));
+                }
+            }
+            if s.diameter_m < 4.0 * h {
+                return Err(Error::invalid(
+                    &format!("{key}.diameter_m"),
+                    s.diameter_m,
+                    &format!(
+                        "resolves the sphere with {:.1} cells; at least 4 cells per diameter are needed (lower box.cell_size_m)",
+                        s.diameter_m / h
+                    ),
+                ));
+            }
+            for (j, o) in self.sphere.iter().enumerate().take(i) {
+                let d = DVec3::from_array(s.position_m).distance(DVec3::from_array(o.position_m));
+                if d < 0.5 * (s.diameter_m + o.diameter_m) {
+                    return Err(Error::invalid(
+                        &format!("{key}.position_m"),
+                        format!("{:?}", s.position_m),
+                        &format!("overlaps sphere[{j}]"),
+                    ));
+                }
+            }
+        }
+        let r = &self.run;
+        require_positive("run.duration_s", r.duration_s)?;
+        require_positive("run.frame_interval_s", r.frame_interval_s)?;
+        require_range("run.cfl", r.cfl, 0.01, 1.0)?;
+        require_positive("run.max_dt_s", r.max_dt_s)?;
+        if let Some(re) = &self.reference {
+            require_positive("reference.terminal_velocity_m_s", re.terminal_velocity_m_s)?;
+        }
+        Ok(())
+    }
+
+    fn solid(&self) -> Solid {
+        let p = &self.particles;
+        Solid {
+            youngs_modulus_pa: p.youngs_modulus_pa,
+            poisson_ratio: p.poisson_ratio,
+            density_kg_m3: p.density_kg_m3,
+            friction: p.friction,
+            rolling_friction: 0.0,
+            restitution: p.restitution,
+        }
+    }
+
+    /// Cells along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.domain
+            .size_m
+            .map(|l| (l / self.domain.cell_size_m).round() as usize)
+    }
+
+    /// Size, memory and time, before any work.
+    pub fn estimate(&self) -> CoupleEstimate {
+        let cells: usize = self.dims().iter().product();
+        let d_min = self
+            .sphere
+            .iter()
+            .map(|s| s.diameter_m)
+            .fold(f64::INFINITY, f64::min);
+        let steps = (self.run.duration_s / self.run.max_dt_s).ceil() as usize;
+        let threads = rayon::current_num_threads().min(2) as f64;
+        CoupleEstimate {
+            cells,
+            cells_per_diameter: d_min / self.domain.cell_size_m,
+            steps,
+            // Velocity, guess, advection ×2, CG vectors ×4, scratch: about
+            // 40 f64 per cell with the multigrid.
+            bytes: 40.0 * 8.0 * cells as f64,
+            seconds: steps as f64 * cells as f64 / (ASSUMED_CELL_STEPS_PER_S * threads / 2.0),
+        }
+    }
+
+    /// The coupled fluid and spheres at release.
+    pub fn setup(&self) -> Result<Suspension> {
+        self.validate()?;
+        let params = FluidParams {
+            cfl: self.run.cfl,
+            max_dt_s: self.run.max_dt_s,
+            ..FluidParams::default()
+        };
+        let fluid = BoxFluid::new(
+            self.dims(),
+            self.domain.cell_size_m,
+            [false; 3],
+            self.fluid.viscosity_pa_s / self.fluid.density_kg_m3,
+            params,
+        )?;
+        let mut world = World::new(WorldParams::new(self.solid(), Solid::glass()))?;
+        world.walls.base_z = Some(0.0);
+        for s in &self.sphere {
+            world.add_sphere(DVec3::from_array(s.position_m), 0.5 * s.diameter_m, 0, 0);
+        }
+        let r_min = self
+            .sphere
+            .iter()
+            .map(|s| 0.5 * s.diameter_m)
+            .fold(f64::INFINITY, f64::min);
+        let limits = world.time_step_limits(r_min, 0.5);
+        Suspension::new(fluid, world, self.fluid.density_kg_m3, limits.auto_s)
+    }
+
+    /// The records of every sphere now.
+    pub fn records(s: &Suspension) -> Vec<Record> {
+        let p = s.world.particles.in_input_order();
+        (0..p.len())
+            .map(|i| {
+                let hy = s.hydro(i);
+                Record {
+                    time_s: s.time(),
+                    id: i,
+                    position_m: p.pos[i].to_array(),
+                    velocity_m_s: p.vel[i].to_array(),
+                    force_n: hy.force.to_array(),
+                    torque_n_m: hy.torque.to_array(),
+                }
+            })
+            .collect()
+    }
+}
