@@ -100,10 +100,8 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
     } else {
         let b = ProgressBar::new((cfg.run.duration_s * 1e3).round() as u64);
         b.set_style(
-            ProgressStyle::with_template(
-                "[{elapsed_precise}] {bar:30} {msg} (about {eta} left)",
-            )
-            .unwrap(),
+            ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {msg} (about {eta} left)")
+                .unwrap(),
         );
         b
     };
@@ -191,7 +189,10 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
                 100.0 * (max_speed[0] / r.terminal_velocity_m_s - 1.0),
                 r.source
             ),
-            None => format!("largest settling speed of sphere 0: {:.4} m/s", max_speed[0]),
+            None => format!(
+                "largest settling speed of sphere 0: {:.4} m/s",
+                max_speed[0]
+            ),
         };
         eprintln!("{line}");
         eprintln!(
@@ -284,6 +285,23 @@ fn write_frame(
             velocity[3 * m + a] = (0.5 * (lower + upper)) as f32;
         }
     }
+    // 1 where a cell centre lies inside a sphere.
+    let mut solid = vec![0f32; len];
+    let h = fluid.h();
+    for (x, r) in p.pos.iter().zip(&p.radius) {
+        let lo = |a: usize| (((x[a] - r) / h - 0.5).floor().max(0.0)) as usize;
+        let hi = |a: usize| ((((x[a] + r) / h - 0.5).ceil()) as usize).min(n[a] - 1);
+        for k in lo(2)..=hi(2) {
+            for j in lo(1)..=hi(1) {
+                for i in lo(0)..=hi(0) {
+                    let c = glam::DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * h;
+                    if c.distance(*x) <= *r {
+                        solid[porelab::numerics::linear_index(n, [i, j, k])] = 1.0;
+                    }
+                }
+            }
+        }
+    }
     let rho = cfg.fluid.density_kg_m3;
     let pressure: Vec<f32> = fluid.p.iter().map(|&p| (rho * p) as f32).collect();
     let vti = vtk::image_data_cells(
@@ -291,6 +309,11 @@ fn write_frame(
         fluid.h(),
         [0.0; 3],
         &[
+            vtk::CellArray {
+                name: "solid_fraction",
+                components: 1,
+                values: &solid,
+            },
             vtk::CellArray {
                 name: "pressure_pa",
                 components: 1,

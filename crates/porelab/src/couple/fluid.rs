@@ -353,14 +353,27 @@ impl BoxFluid {
 
     /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²)
     /// with the spheres of `immersed` moving rigidly inside the fluid: the
-    /// viscous solve is coupled with their velocities ([`Immersed::solve`]),
-    /// which it updates, before the projection.
+    /// viscous solve is coupled with their velocities ([`Immersed::solve`]).
     pub fn step(&mut self, dt: f64, accel: DVec3, immersed: &mut Immersed) -> Result<StepInfo> {
+        self.step_with(dt, accel, immersed, |_, _| Ok(()))
+    }
+
+    /// [`Self::step`] with `before_projection(û, immersed)` called on the
+    /// provisional velocity after the coupled solve (the DEM moves the
+    /// spheres there and puts their final velocities into their faces).
+    pub fn step_with(
+        &mut self,
+        dt: f64,
+        accel: DVec3,
+        immersed: &mut Immersed,
+        before_projection: impl FnOnce(&mut [Vec<f64>; 3], &mut Immersed) -> Result<()>,
+    ) -> Result<StepInfo> {
         crate::error::require_positive("time step (s)", dt)?;
         let kappa = 0.5 * self.nu * dt;
         let (rhs, adv) = self.provisional_rhs(dt, accel);
         let mut new_u = self.field.u.clone();
         let viscous_iterations = immersed.solve(self, kappa, dt, &rhs, &mut new_u)?;
+        before_projection(&mut new_u, immersed)?;
         if let Some(bad) = new_u.iter().flat_map(|c| c.iter()).find(|v| !v.is_finite()) {
             return Err(Error::Numerical {
                 solver: "coupled fluid".into(),

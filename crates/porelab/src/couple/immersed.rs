@@ -262,6 +262,19 @@ impl Immersed {
         }))
     }
 
+    /// Puts the rigid velocity of each sphere, (U, ω) in `motion` (in the
+    /// order of [`Self::bodies`]), into its covered faces of `u` (after the
+    /// contacts changed it: the fluid inside a sphere is part of it).
+    pub fn set_rigid(&self, u: &mut [Vec<f64>; 3], motion: &[(DVec3, DVec3)]) {
+        for (f, &(vel, omega)) in self.faces.iter().zip(motion) {
+            for (a, ua) in u.iter_mut().enumerate() {
+                for &(m, r) in &f.covered[a] {
+                    ua[m] = vel[a] + omega.cross(r)[a];
+                }
+            }
+        }
+    }
+
     /// Visits the active faces of component `a` within `reach` of `centre`:
     /// `f(unwrapped index, linear index, offset from the centre)`.
     fn visit(

@@ -11,12 +11,19 @@
 //! 3. the DEM advances Δt in n sub-steps (its own stable step) with F_h − ρ_f V g
 //!    (the DEM adds m g itself) and T_h **held** over the fluid step, and the
 //!    contacts. The fluid's momentum balance holds exactly: the DEM receives
-//!    F_h Δt, the fluid lost it.
+//!    F_h Δt, the fluid lost it;
+//! 4. the fluid inside each sphere takes the sphere's final velocity (the
+//!    contact impulse changes the whole sphere, its fluid too) before the
+//!    projection, so that the pressure sees a sphere stopped by a wall as
+//!    stopped.
 //!
-//! No lubrication correction: a gap narrower than a cell is resolved only as
-//! far as the grid resolves it, so the drainage force before a contact is
-//! underestimated and the rebound is damped by the contact's restitution and
-//! the resolved drag only (see `docs/findings.md`).
+//! **Lubrication.** A gap δ narrower than a cell is not resolved: below
+//! δ_c = h the normal lubrication force of the Stokes asymptote,
+//! F = −6πμ R_e² v_n (1/δ − 1/δ_c) (sphere–wall R_e = R; sphere–sphere
+//! R_e = R₁R₂/(R₁ + R₂)), with δ ≥ δ_min = 10⁻² R_e, is added at every DEM
+//! sub-step (Brändle de Motta et al. 2013 form; it vanishes at δ_c, where the
+//! grid takes over). It also damps a sphere resting on a wall, whose contact
+//! would otherwise oscillate against the held fluid force.
 
 use super::fluid::{BoxFluid, StepInfo};
 use super::immersed::{Body, Hydro, Immersed};
@@ -34,12 +41,16 @@ pub struct Suspension {
     pub rho_f: f64,
     /// Longest DEM sub-step (s).
     pub dem_dt_max: f64,
+    /// Dynamic viscosity for the lubrication force (Pa s); 0 disables it.
+    pub lubrication_viscosity_pa_s: f64,
     immersed: Immersed,
     stepper: Stepper,
     /// Mean contact force over the last step, by sphere id (N).
     contact: Vec<DVec3>,
     /// The fluid's action of the last step, by sphere id.
     hydro: Vec<Hydro>,
+    /// Each sphere's displacement over the last step / Δt, by id (m/s).
+    velocity: Vec<DVec3>,
 }
 
 /// What one coupled step did.
@@ -59,15 +70,24 @@ impl Suspension {
         crate::error::require_positive("fluid density (kg/m³)", rho_f)?;
         crate::error::require_positive("DEM time step (s)", dem_dt_max)?;
         let n = world.particles.len();
+        let world_velocity = world.particles.in_input_order().vel;
+        let mu = fluid.nu * rho_f;
         Ok(Suspension {
             fluid,
             world,
             rho_f,
             dem_dt_max,
+            lubrication_viscosity_pa_s: mu,
             immersed: Immersed::new(Vec::new(), rho_f),
             stepper: Stepper::new(),
             contact: vec![DVec3::ZERO; n],
             hydro: vec![Hydro::default(); n],
+            velocity: (0..n)
+                .map(|i| {
+                    let p = &world_velocity;
+                    p[i]
+                })
+                .collect(),
         })
     }
 
@@ -81,11 +101,20 @@ impl Suspension {
         self.hydro[id]
     }
 
+    /// The velocity of the sphere with `id` over the last step: its
+    /// displacement / Δt (m/s). The fluid sees the spheres move with it: the
+    /// DEM's instantaneous velocity of a sphere resting on a wall oscillates
+    /// with its contact, tens of times per fluid step, and sampling it would
+    /// feed that oscillation back through the held force.
+    pub fn velocity(&self, id: usize) -> DVec3 {
+        self.velocity[id]
+    }
+
     /// The next step length: the fluid's advective limit, with the spheres'
     /// speed in it, capped at `max_dt` (s).
     pub fn next_dt(&self, max_dt: f64) -> f64 {
         let h = self.fluid.h();
-        let v = self.world.particles.max_speed();
+        let v = self.velocity.iter().map(|v| v.length()).fold(0.0, f64::max);
         let dt = self.fluid.stable_dt();
         let by_spheres = if v > 0.0 {
             self.fluid.cfl() * h / v
@@ -102,7 +131,7 @@ impl Suspension {
         self.immersed.bodies = (0..p.len())
             .map(|i| Body {
                 pos: p.pos[i],
-                vel: p.vel[i],
+                vel: self.velocity[p.id[i] as usize],
                 omega: p.omega[i],
                 radius: p.radius[i],
                 mass: p.mass[i],
@@ -115,25 +144,68 @@ impl Suspension {
                 (buoyant + self.contact[p.id[i] as usize], DVec3::ZERO)
             })
             .collect();
-        let info = self.fluid.step(dt, DVec3::ZERO, &mut self.immersed)?;
-        let p = &mut self.world.particles;
-        for i in 0..p.len() {
-            let hy = self.immersed.hydro[i];
-            let buoyancy = -self.rho_f * self.immersed.bodies[i].volume() * g;
-            p.external_force[i] = hy.force + buoyancy;
-            p.external_torque[i] = hy.torque;
-            self.hydro[p.id[i] as usize] = hy;
-        }
-        let substeps = (dt / self.dem_dt_max).ceil().max(1.0) as usize;
-        self.world.dt = dt / substeps as f64;
+        let (mu, h) = (self.lubrication_viscosity_pa_s, self.fluid.h());
+        let (world, stepper, hydro, velocity, rho_f, dem_dt_max) = (
+            &mut self.world,
+            &mut self.stepper,
+            &mut self.hydro,
+            &mut self.velocity,
+            self.rho_f,
+            self.dem_dt_max,
+        );
         let mut contact = vec![DVec3::ZERO; self.contact.len()];
-        for _ in 0..substeps {
-            self.stepper.step(&mut self.world);
-            let p = &self.world.particles;
-            for i in 0..p.len() {
-                contact[p.id[i] as usize] += p.force[i] - p.mass[i] * g - p.external_force[i];
-            }
-        }
+        let mut substeps = 0;
+        let info =
+            self.fluid
+                .step_with(dt, DVec3::ZERO, &mut self.immersed, |u_hat, immersed| {
+                    let p = &mut world.particles;
+                    // The held force by id (the DEM may reorder its spheres).
+                    let mut held = vec![DVec3::ZERO; p.len()];
+                    for i in 0..p.len() {
+                        let hy = immersed.hydro[i];
+                        let buoyancy = -rho_f * immersed.bodies[i].volume() * g;
+                        held[p.id[i] as usize] = hy.force + buoyancy;
+                        p.external_torque[i] = hy.torque;
+                        hydro[p.id[i] as usize] = hy;
+                    }
+                    substeps = (dt / dem_dt_max).ceil().max(1.0) as usize;
+                    world.dt = dt / substeps as f64;
+                    // The DEM keeps its order over the fluid step: the spheres'
+                    // order may change only when it rebuilds its lists, so map
+                    // by id.
+                    let ids: Vec<u32> = world.particles.id.clone();
+                    let start: Vec<DVec3> = world.particles.pos.clone();
+                    for _ in 0..substeps {
+                        let lub = lubrication(world, mu, h);
+                        let p = &mut world.particles;
+                        for i in 0..p.len() {
+                            p.external_force[i] = held[p.id[i] as usize] + lub[i];
+                        }
+                        stepper.step(world);
+                        let p = &world.particles;
+                        for i in 0..p.len() {
+                            contact[p.id[i] as usize] +=
+                                p.force[i] - p.mass[i] * g - p.external_force[i];
+                        }
+                    }
+                    let p = &world.particles;
+                    let mut slot = vec![0usize; p.len()];
+                    for (i, &id) in p.id.iter().enumerate() {
+                        slot[id as usize] = i;
+                    }
+                    let motion: Vec<(DVec3, DVec3)> = ids
+                        .iter()
+                        .zip(&start)
+                        .map(|(&id, &x0)| {
+                            let i = slot[id as usize];
+                            let v = (p.pos[i] - x0) / dt;
+                            velocity[id as usize] = v;
+                            (v, p.omega[i])
+                        })
+                        .collect();
+                    immersed.set_rigid(u_hat, &motion);
+                    Ok(())
+                })?;
         for c in &mut contact {
             *c /= substeps as f64;
         }
@@ -145,6 +217,48 @@ impl Suspension {
     }
 }
 
+/// The normal lubrication force on every sphere (N) for the gaps below the
+/// cell `h` (m), to the base of the world and between spheres (all pairs,
+/// for the few spheres of the coupled runs), at viscosity `mu` (Pa s).
+fn lubrication(world: &World, mu: f64, h: f64) -> Vec<DVec3> {
+    let p = &world.particles;
+    let mut f = vec![DVec3::ZERO; p.len()];
+    if mu == 0.0 {
+        return f;
+    }
+    // −6πμ R² v_n (1/δ − 1/δ_c) along the normal n (from the other surface).
+    let force = |r_e: f64, gap: f64, v_n: f64| -> f64 {
+        let gap = gap.max(1e-2 * r_e);
+        if gap >= h {
+            0.0
+        } else {
+            -6.0 * std::f64::consts::PI * mu * r_e * r_e * v_n * (1.0 / gap - 1.0 / h)
+        }
+    };
+    if let Some(z0) = world.walls.base_z {
+        for i in 0..p.len() {
+            let gap = p.pos[i].z - p.radius[i] - z0;
+            f[i].z += force(p.radius[i], gap, p.vel[i].z);
+        }
+    }
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let d = p.pos[i] - p.pos[j];
+            let dist = d.length();
+            let gap = dist - p.radius[i] - p.radius[j];
+            if gap >= h {
+                continue;
+            }
+            let n = d / dist;
+            let r_e = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+            let fi = force(r_e, gap, (p.vel[i] - p.vel[j]).dot(n)) * n;
+            f[i] += fi;
+            f[j] -= fi;
+        }
+    }
+    f
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::ten_cate;
@@ -154,23 +268,30 @@ mod tests {
     #[test]
     #[ignore]
     fn ten_cate_probe() {
-        let cpd: f64 = std::env::var("CPD").map(|s| s.parse().unwrap()).unwrap_or(6.0);
-        let case: usize = std::env::var("CASE").map(|s| s.parse().unwrap()).unwrap_or(1);
+        let cpd: f64 = std::env::var("CPD")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(6.0);
+        let case: usize = std::env::var("CASE")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(1);
         let oil = ten_cate::CASES[case];
         let mut s = ten_cate::setup(&oil, cpd, FluidParams::default()).unwrap();
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
-        while s.time() < 4.0 {
+        let t_end: f64 = std::env::var("T_END")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(4.0);
+        while s.time() < t_end {
             let dt = s.next_dt(0.01);
             let info = s.step(dt).unwrap();
             let p = &s.world.particles;
-            vmax = vmax.max(-p.vel[0].z);
+            vmax = vmax.max(-s.velocity(0).z);
             if s.fluid.steps % 10 == 0 {
                 eprintln!(
                     "t {:.3} z {:.4} vz {:.4} ({:+.1} %) {:?} {:.2} s/step",
                     s.time(),
                     p.pos[0].z,
-                    p.vel[0].z,
+                    s.velocity(0).z,
                     100.0 * (vmax / oil.terminal_velocity_m_s - 1.0),
                     info,
                     clock.elapsed().as_secs_f64() / s.fluid.steps as f64

@@ -157,7 +157,7 @@ pub struct Record {
     pub id: usize,
     /// Centre (m).
     pub position_m: [f64; 3],
-    /// Velocity (m/s).
+    /// Velocity over the last step: displacement / Δt (m/s).
     pub velocity_m_s: [f64; 3],
     /// Hydrodynamic force of the last step (N).
     pub force_n: [f64; 3],
@@ -166,7 +166,8 @@ pub struct Record {
 }
 
 /// The header of `particles.csv`.
-pub const CSV_HEADER: &str = "time_s,id,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,fx_n,fy_n,fz_n,tx_n_m,ty_n_m,tz_n_m";
+pub const CSV_HEADER: &str =
+    "time_s,id,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,fx_n,fy_n,fz_n,tx_n_m,ty_n_m,tz_n_m";
 
 impl Record {
     /// The CSV row.
@@ -360,7 +361,7 @@ impl CoupleConfig {
                     time_s: s.time(),
                     id: i,
                     position_m: p.pos[i].to_array(),
-                    velocity_m_s: p.vel[i].to_array(),
+                    velocity_m_s: s.velocity(i).to_array(),
                     force_n: hy.force.to_array(),
                     torque_n_m: hy.torque.to_array(),
                 }

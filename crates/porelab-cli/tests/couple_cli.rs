@@ -1,0 +1,108 @@
+//! `porelab couple`: the built-in ten Cate E2 experiment end to end, its
+//! outputs read back (VTK by the VTK library), and bad experiments refused.
+
+mod common;
+use common::*;
+
+/// Issue #12: ten Cate et al. (2002) E2 at 6 cells per diameter, the coarse
+/// case of CI. The largest settling speed is within 5 % of the measured
+/// 0.060 m/s (−2.6 % on this grid), the sphere stops on the bottom (its
+/// centre within 2 % of a radius of z = R, at rest) and every output is
+/// whole: a row per step, frames every 0.1 s that VTK reads, the plots.
+#[test]
+fn couple_settles_the_ten_cate_e2_sphere() {
+    let out = scratch("couple-e2");
+    let (code, _, err) = run(&["couple", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let s = summary(&out);
+    let e = s["reference"]["relative_error"].as_f64().unwrap();
+    assert!(
+        e.abs() < 0.05,
+        "terminal velocity off by {:+.1} %",
+        100.0 * e
+    );
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    let csv = std::fs::read_to_string(out.join("particles.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        rows.len(),
+        steps + 2,
+        "header, release and one row per step"
+    );
+    let last: Vec<f64> = rows
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let r = 0.0075;
+    assert!((last[4] - r).abs() < 0.02 * r, "final height {}", last[4]);
+    assert!(last[7].abs() < 1e-3, "final velocity {}", last[7]);
+    for f in ["height.png", "velocity.png", "couple.pvd"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let pvd = std::fs::read_to_string(out.join("couple.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), 2 * 31, "{pvd}");
+    let frames = out.join("frames");
+    if let Some(text) = vtk_check(&[
+        frames.join("fluid_0010.vti"),
+        frames.join("particles_0010.vtp"),
+    ]) {
+        assert!(text.contains("cells=40x40x64"), "{text}");
+        assert!(text.contains("solid=0.0,1.0"), "{text}");
+        assert!(text.contains("points=1 verts=1"), "{text}");
+    }
+}
+
+/// Bad experiments are refused before any work (exit 2), naming the key.
+#[test]
+fn couple_rejects_bad_experiments() {
+    let dir = scratch("couple-bad");
+    let base = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../examples/settling_sphere.toml"),
+    )
+    .unwrap();
+    let cases = [
+        (
+            "viscosity_pa_s = 0.212",
+            "viscosity_pa_s = 0.212\nviscosity = 1",
+            "unknown field `viscosity`",
+        ),
+        (
+            "cell_size_m = 0.0025",
+            "cell_size_m = 0.003",
+            "box.size_m[0]",
+        ),
+        (
+            "cell_size_m = 0.0025",
+            "cell_size_m = 0.005",
+            "sphere[0].diameter_m",
+        ),
+        (
+            "position_m = [0.05, 0.05, 0.1275]",
+            "position_m = [0.05, 0.05, 0.159]",
+            "sphere[0].position_m[2]",
+        ),
+        (
+            "viscosity_pa_s = 0.212",
+            "viscosity_pa_s = -1",
+            "fluid.viscosity_pa_s",
+        ),
+        ("cfl = 0.3", "cfl = 3", "run.cfl"),
+    ];
+    for (k, (from, to, message)) in cases.iter().enumerate() {
+        assert!(base.contains(from));
+        let file = dir.join(format!("bad_{k}.toml"));
+        std::fs::write(&file, base.replacen(from, to, 1)).unwrap();
+        let (code, _, err) = run(&[
+            "couple",
+            file.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{to}: {err}");
+        assert!(err.contains(message) && err.contains("bad_"), "{to}: {err}");
+        assert!(!dir.join("out/summary.json").exists());
+    }
+}
