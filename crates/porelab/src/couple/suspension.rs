@@ -236,9 +236,9 @@ fn lubrication(world: &World, mu: f64, h: f64) -> Vec<DVec3> {
         }
     };
     if let Some(z0) = world.walls.base_z {
-        for i in 0..p.len() {
+        for (i, fi) in f.iter_mut().enumerate() {
             let gap = p.pos[i].z - p.radius[i] - z0;
-            f[i].z += force(p.radius[i], gap, p.vel[i].z);
+            fi.z += force(p.radius[i], gap, p.vel[i].z);
         }
     }
     for i in 0..p.len() {
@@ -262,35 +262,32 @@ fn lubrication(world: &World, mu: f64, h: f64) -> Vec<DVec3> {
 #[cfg(test)]
 mod tests {
     use super::super::ten_cate;
-    use super::*;
     use crate::couple::fluid::FluidParams;
 
+    /// The ten Cate cases at any resolution, printed (not a check: the CI
+    /// check is `porelab couple` on E2, tests/couple_cli.rs; these figures
+    /// are in docs/verification.md):
+    /// `CPD=6 CASE=0 cargo test --release -p porelab --lib ten_cate_cases -- --ignored --nocapture`
+    /// (CASE 0–3 for E1–E4, CPD cells per diameter: 6, 7.5, 9, 12 or 15).
     #[test]
-    #[ignore]
-    fn ten_cate_probe() {
-        let cpd: f64 = std::env::var("CPD")
-            .map(|s| s.parse().unwrap())
-            .unwrap_or(6.0);
-        let case: usize = std::env::var("CASE")
-            .map(|s| s.parse().unwrap())
-            .unwrap_or(1);
+    #[ignore = "minutes per case; a documented command"]
+    fn ten_cate_cases() {
+        let cpd: f64 = std::env::var("CPD").map_or(6.0, |s| s.parse().unwrap());
+        let case: usize = std::env::var("CASE").map_or(1, |s| s.parse().unwrap());
+        let t_end: f64 = std::env::var("T_END").map_or(4.0, |s| s.parse().unwrap());
         let oil = ten_cate::CASES[case];
         let mut s = ten_cate::setup(&oil, cpd, FluidParams::default()).unwrap();
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
-        let t_end: f64 = std::env::var("T_END")
-            .map(|s| s.parse().unwrap())
-            .unwrap_or(4.0);
         while s.time() < t_end {
             let dt = s.next_dt(0.01);
             let info = s.step(dt).unwrap();
-            let p = &s.world.particles;
             vmax = vmax.max(-s.velocity(0).z);
-            if s.fluid.steps % 10 == 0 {
+            if s.fluid.steps.is_multiple_of(10) {
                 eprintln!(
                     "t {:.3} z {:.4} vz {:.4} ({:+.1} %) {:?} {:.2} s/step",
                     s.time(),
-                    p.pos[0].z,
+                    s.world.particles.pos[0].z,
                     s.velocity(0).z,
                     100.0 * (vmax / oil.terminal_velocity_m_s - 1.0),
                     info,
