@@ -3,11 +3,12 @@
 
 use crate::config::in_file;
 use crate::plot::{self, Chart, Series, Style};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use porelab::couple::suspension::Suspension;
-use porelab::experiment::couple::{CoupleConfig, Record, CSV_HEADER};
+use porelab::experiment::couple::{CoupleConfig, CoupleRun, Record, CSV_HEADER};
 use porelab::io::{vtk, write_atomic};
+use porelab::voxel::VoxelGrid;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -94,7 +95,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             porelab::numerics::human_time(est.seconds)
         );
     }
-    let mut s = cfg.setup().map_err(in_file(file))?;
+    let mut run = CoupleRun::new(cfg).map_err(in_file(file))?;
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
@@ -105,128 +106,66 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         );
         b
     };
-    let mut rows: Vec<Record> = CoupleConfig::records(&s);
+    let mut rows: Vec<Record> = run.records();
     let mut frames: Vec<(f64, String, String)> = Vec::new();
-    write_frame(&args.out, &s, cfg, &mut frames)?;
+    write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
     let mut next_frame = cfg.run.frame_interval_s;
-    let mut steps = 0usize;
-    let mut dem_substeps = 0usize;
-    let mut fluid_s = 0.0;
-    let mut max_speed: Vec<f64> = vec![0.0; cfg.sphere.len()];
-    while s.time() < cfg.run.duration_s * (1.0 - 1e-12) {
-        let dt = s
-            .next_dt(cfg.run.max_dt_s)
-            .min(cfg.run.duration_s - s.time());
-        let t0 = std::time::Instant::now();
-        let info = s.step(dt).map_err(in_file(file))?;
-        fluid_s += t0.elapsed().as_secs_f64();
-        steps += 1;
-        dem_substeps += info.dem_substeps;
-        let now = CoupleConfig::records(&s);
-        for (m, r) in max_speed.iter_mut().zip(&now) {
-            let v = r.velocity_m_s;
-            *m = m.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
-        }
-        check_side_walls(cfg, &now)?;
+    while !run.done() {
+        let (info, now) = run.step().map_err(in_file(file))?;
         rows.extend(now.iter().copied());
-        if s.time() >= next_frame - 1e-9 || s.time() >= cfg.run.duration_s * (1.0 - 1e-12) {
-            write_frame(&args.out, &s, cfg, &mut frames)?;
+        let t = run.suspension.time();
+        if t >= next_frame - 1e-9 || run.done() {
+            write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
             write_csv(&args.out, &rows)?;
             next_frame += cfg.run.frame_interval_s;
         }
-        let r0 = &now[0];
-        bar.set_position((s.time() * 1e3).round() as u64);
+        bar.set_position((t * 1e3).round() as u64);
         bar.set_message(format!(
-            "t {:.3} s, sphere 0 at z {:.4} m, v_z {:+.4} m/s, step {:.1e} s",
-            s.time(),
-            r0.position_m[2],
-            r0.velocity_m_s[2],
-            dt
+            "t {t:.3} s, sphere 0 at z {:.4} m, v_z {:+.4} m/s, step {:.1e} s",
+            now[0].position_m[2], now[0].velocity_m_s[2], info.fluid.dt
         ));
     }
     bar.finish_and_clear();
-    write_csv(&args.out, &rows)?;
     plots(&args.out, cfg, &rows)?;
     let wall_s = clock.elapsed().as_secs_f64();
-    let reference = cfg.reference.as_ref().map(|r| {
-        serde_json::json!({
-            "source": r.source,
-            "terminal_velocity_m_s": r.terminal_velocity_m_s,
-            "simulated_m_s": max_speed[0],
-            "relative_error": max_speed[0] / r.terminal_velocity_m_s - 1.0,
-        })
-    });
-    let nu = cfg.fluid.viscosity_pa_s / cfg.fluid.density_kg_m3;
+    let sm = &run.summary;
     let mut summary = serde_json::json!({
         "config": cfg,
-        "grid": n,
-        "cells_per_diameter": est.cells_per_diameter,
-        "steps": steps,
-        "dem_substeps": dem_substeps,
-        "simulated_time_s": s.time(),
-        "largest_speed_m_s": max_speed,
-        "reynolds_number_of_largest_speed": max_speed.iter().zip(&cfg.sphere)
-            .map(|(v, sp)| v * sp.diameter_m / nu).collect::<Vec<_>>(),
-        "reference": reference,
         "wall_time_s": wall_s,
-        "seconds_per_step": fluid_s / steps.max(1) as f64,
-        "seconds_per_simulated_second": fluid_s / s.time().max(1e-300),
         "threads": rayon::current_num_threads(),
-        "lubrication": "none: gaps below a cell are resolved only as far as the grid resolves them",
-        "force_coupling": "hydrodynamic force and torque held over the DEM sub-steps of each fluid step",
     });
+    if let (Some(o), serde_json::Value::Object(m)) =
+        (summary.as_object_mut(), serde_json::to_value(sm)?)
+    {
+        o.extend(m);
+    }
     crate::provenance(&mut summary);
     write_atomic(
         &args.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     if !args.quiet {
-        let line = match &cfg.reference {
+        let line = match &sm.reference {
             Some(r) => format!(
                 "largest settling speed {:.4} m/s against {:.4} m/s measured ({:+.1} %, {})",
-                max_speed[0],
+                r.simulated_m_s,
                 r.terminal_velocity_m_s,
-                100.0 * (max_speed[0] / r.terminal_velocity_m_s - 1.0),
+                100.0 * r.relative_error,
                 r.source
             ),
             None => format!(
                 "largest settling speed of sphere 0: {:.4} m/s",
-                max_speed[0]
+                sm.largest_speed_m_s[0]
             ),
         };
         eprintln!("{line}");
         eprintln!(
-            "{steps} steps in {} ({:.3} s per step); written to {}",
+            "{} steps in {} ({:.3} s per step); written to {}",
+            sm.steps,
             porelab::numerics::human_time(wall_s),
-            fluid_s / steps.max(1) as f64,
+            sm.seconds_per_step,
             args.out.display()
         );
-    }
-    Ok(())
-}
-
-/// The DEM has no side walls: a sphere that reaches one stops the run.
-fn check_side_walls(cfg: &CoupleConfig, now: &[Record]) -> Result<()> {
-    for (r, sp) in now.iter().zip(&cfg.sphere) {
-        let rad = 0.5 * sp.diameter_m;
-        for a in 0..2 {
-            let x = r.position_m[a];
-            if x < rad || x > cfg.domain.size_m[a] - rad {
-                return Err(anyhow!(
-                    "sphere {} touched a side wall of the box at t = {:.3} s: the side walls \
-                     are not DEM walls yet; place the spheres farther from them",
-                    r.id,
-                    r.time_s
-                ));
-            }
-        }
-        if r.position_m[2] > cfg.domain.size_m[2] - rad {
-            return Err(anyhow!(
-                "sphere {} touched the lid of the box at t = {:.3} s",
-                r.id,
-                r.time_s
-            ));
-        }
     }
     Ok(())
 }
@@ -271,37 +210,14 @@ fn write_frame(
     let n = fluid.dims();
     let len = n[0] * n[1] * n[2];
     let mut velocity = vec![0f32; 3 * len];
-    for m in 0..len {
-        let c = porelab::numerics::coords(n, m);
+    for (m, v) in velocity.chunks_exact_mut(3).enumerate() {
+        let c = fluid.cell_velocity(m);
         for a in 0..3 {
-            let lower = fluid.field.u[a][m];
-            let mut cu = c;
-            cu[a] += 1;
-            let upper = if cu[a] < n[a] {
-                fluid.field.u[a][porelab::numerics::linear_index(n, cu)]
-            } else {
-                0.0
-            };
-            velocity[3 * m + a] = (0.5 * (lower + upper)) as f32;
+            v[a] = c[a] as f32;
         }
     }
-    // 1 where a cell centre lies inside a sphere.
-    let mut solid = vec![0f32; len];
-    let h = fluid.h();
-    for (x, r) in p.pos.iter().zip(&p.radius) {
-        let lo = |a: usize| (((x[a] - r) / h - 0.5).floor().max(0.0)) as usize;
-        let hi = |a: usize| ((((x[a] + r) / h - 0.5).ceil()) as usize).min(n[a] - 1);
-        for k in lo(2)..=hi(2) {
-            for j in lo(1)..=hi(1) {
-                for i in lo(0)..=hi(0) {
-                    let c = glam::DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * h;
-                    if c.distance(*x) <= *r {
-                        solid[porelab::numerics::linear_index(n, [i, j, k])] = 1.0;
-                    }
-                }
-            }
-        }
-    }
+    let mut grid = VoxelGrid::new(n, fluid.h(), glam::DVec3::ZERO);
+    grid.rasterize_spheres(&p.pos, &p.radius, [false; 3], 2);
     let rho = cfg.fluid.density_kg_m3;
     let pressure: Vec<f32> = fluid.p.iter().map(|&p| (rho * p) as f32).collect();
     let vti = vtk::image_data_cells(
@@ -312,7 +228,7 @@ fn write_frame(
             vtk::CellArray {
                 name: "solid_fraction",
                 components: 1,
-                values: &solid,
+                values: &grid.solid,
             },
             vtk::CellArray {
                 name: "pressure_pa",

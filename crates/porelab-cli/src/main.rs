@@ -103,7 +103,8 @@ each face inside a sphere moves with it, the faces beside it see its surface at 
 distance, and the fluid's viscous step and the spheres' velocities are solved together
 (exact momentum exchange, stable for any density ratio). The fluid step is limited by
 advection only (Crank–Nicolson viscous terms, TVD advection); the DEM takes its own
-sub-steps with the hydrodynamic force held. No lubrication correction.
+sub-steps with the hydrodynamic force held, and a normal lubrication force acts across
+gaps narrower than one cell.
 
 Without CONFIG the built-in default runs: ten Cate et al. (2002) case E2, a nylon sphere
 settling in silicone oil, at 6 cells per diameter (about 1.5 minutes on two cores).

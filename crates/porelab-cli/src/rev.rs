@@ -132,22 +132,7 @@ pub fn run(args: RevArgs) -> Result<()> {
             }
             summary["e_max"] = serde_json::json!({ "points": points, "rule": rule });
         }
-        // What the studies need, before any work: refuse what cannot fit.
-    if parts.contains(&Part::Emax) {
-        let (spheres, secs) =
-            porelab::experiment::rev::emax_estimate(&cfg.pack, &cfg.rev.mould_ratios)
-                .map_err(in_file(&file))?;
-        if !args.quiet {
-            eprintln!(
-                "  e_max study: {} moulds, about {spheres:.0} spheres in all, about {} (at {:.0e} \
-                 particle-steps/s)",
-                cfg.rev.mould_ratios.len(),
-                porelab::numerics::human_time(secs),
-                porelab::experiment::pack::assumed_particle_steps_per_s()
-            );
-        }
-    }
-    if parts.contains(&Part::Cubes) {
+        if parts.contains(&Part::Cubes) {
             let (points, rule) = cubes(&cfg, out, args.quiet)?;
             for p in points.iter().filter(|p| p.permeability_m2.is_some() && !p.converged) {
                 invalid.push(format!("the {} d50 cube did not converge", p.edge_d50));

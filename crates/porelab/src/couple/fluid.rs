@@ -87,6 +87,9 @@ pub struct BoxFluid {
     mg: Multigrid,
     /// Advection of the previous step and that step's length.
     previous: Option<([Vec<f64>; 3], f64)>,
+    /// Buffers of a step, kept between steps: this step's advection, the
+    /// right-hand side and the provisional velocity.
+    scratch: [[Vec<f64>; 3]; 3],
 }
 
 /// The van Leer limited value at a face from the upwind-upwind, upwind and
@@ -140,6 +143,7 @@ impl BoxFluid {
             params,
             mg: Multigrid::new(dims, h, bc),
             previous: None,
+            scratch: Default::default(),
         })
     }
 
@@ -236,16 +240,8 @@ impl BoxFluid {
         s / (self.field.h * self.field.h)
     }
 
-    /// Applies `f(a, c, m)` to every face of component `a`, in parallel over
-    /// z-planes; inactive (wall) faces get 0.
-    fn per_face(&self, a: usize, f: impl Fn([usize; 3], usize) -> f64 + Sync) -> Vec<f64> {
-        let n = self.field.dims;
-        let mut out = vec![0.0; n[0] * n[1] * n[2]];
-        self.per_face_into(a, &mut out, f);
-        out
-    }
-
-    /// [`Self::per_face`] into `out`.
+    /// Sets every face of component `a` in `out` to `f(c, m)`, in parallel
+    /// over z-planes; inactive (wall) faces get 0.
     fn per_face_into(
         &self,
         a: usize,
@@ -307,27 +303,39 @@ impl BoxFluid {
 
     /// Diagonal of [`Self::viscous_apply`]: 1 + κ/h² (6 + one per tangential
     /// wall ghost −x); 0 on the wall faces.
-    pub(crate) fn viscous_diagonal(&self, kappa: f64) -> [Vec<f64>; 3] {
+    pub(crate) fn viscous_diagonal(&self, kappa: f64, out: &mut [Vec<f64>; 3]) {
         let n = self.field.dims;
         let h2 = self.field.h * self.field.h;
-        std::array::from_fn(|a| {
-            self.per_face(a, |c, _| {
+        let len = self.field.u[0].len();
+        for (a, o) in out.iter_mut().enumerate() {
+            o.resize(len, 0.0);
+            self.per_face_into(a, o, |c, _| {
                 let ghosts = (0..3)
                     .filter(|&b| b != a && !self.periodic(b) && (c[b] == 0 || c[b] + 1 == n[b]))
                     .count() as f64;
                 1.0 + kappa / h2 * (6.0 + ghosts)
-            })
-        })
+            });
+        }
     }
 
-    /// The right-hand side of the Crank–Nicolson step per component,
-    /// uⁿ + Δt(N − ∇pⁿ + a) + κ∇²uⁿ, and this step's advection N.
-    fn provisional_rhs(&self, dt: f64, accel: DVec3) -> ([Vec<f64>; 3], [Vec<f64>; 3]) {
+    /// This step's advection N into `adv` and the right-hand side of the
+    /// Crank–Nicolson step per component, uⁿ + Δt(N − ∇pⁿ + a) + κ∇²uⁿ, into
+    /// `rhs`.
+    fn provisional_rhs(
+        &self,
+        dt: f64,
+        accel: DVec3,
+        adv: &mut [Vec<f64>; 3],
+        rhs: &mut [Vec<f64>; 3],
+    ) {
         let n = self.field.dims;
         let h = self.field.h;
         let u = &self.field.u;
-        let adv: [Vec<f64>; 3] =
-            std::array::from_fn(|a| self.per_face(a, |c, _| self.advection_at(u, a, c)));
+        let len = u[0].len();
+        for (a, v) in adv.iter_mut().enumerate() {
+            v.resize(len, 0.0);
+            self.per_face_into(a, v, |c, _| self.advection_at(u, a, c));
+        }
         let (c_now, c_old) = match &self.previous {
             Some((_, dt_old)) => {
                 let r = dt / dt_old;
@@ -336,19 +344,20 @@ impl BoxFluid {
             None => (1.0, 0.0),
         };
         let kappa = 0.5 * self.nu * dt;
-        let rhs = std::array::from_fn(|a| {
+        for (a, r) in rhs.iter_mut().enumerate() {
             let old = self.previous.as_ref().map(|(o, _)| &o[a]);
-            self.per_face(a, |c, m| {
+            let adv = &adv[a];
+            r.resize(len, 0.0);
+            self.per_face_into(a, r, |c, m| {
                 // An active face has its lower cell in the grid or, on a
                 // periodic axis, wrapped.
                 let mut d = c;
                 d[a] = if c[a] > 0 { c[a] - 1 } else { n[a] - 1 };
                 let grad = (self.p[m] - self.p[linear_index(n, d)]) / h;
-                let nl = c_now * adv[a][m] + old.map_or(0.0, |o| c_old * o[m]);
+                let nl = c_now * adv[m] + old.map_or(0.0, |o| c_old * o[m]);
                 u[a][m] + dt * (nl - grad + accel[a]) + kappa * self.laplacian_at(&u[a], a, c, m)
-            })
-        });
-        (rhs, adv)
+            });
+        }
     }
 
     /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²)
@@ -370,8 +379,11 @@ impl BoxFluid {
     ) -> Result<StepInfo> {
         crate::error::require_positive("time step (s)", dt)?;
         let kappa = 0.5 * self.nu * dt;
-        let (rhs, adv) = self.provisional_rhs(dt, accel);
-        let mut new_u = self.field.u.clone();
+        let [mut adv, mut rhs, mut new_u] = std::mem::take(&mut self.scratch);
+        self.provisional_rhs(dt, accel, &mut adv, &mut rhs);
+        for (n, u) in new_u.iter_mut().zip(&self.field.u) {
+            n.clone_from(u);
+        }
         let viscous_iterations = immersed.solve(self, kappa, dt, &rhs, &mut new_u)?;
         before_projection(&mut new_u, immersed)?;
         if let Some(bad) = new_u.iter().flat_map(|c| c.iter()).find(|v| !v.is_finite()) {
@@ -383,7 +395,7 @@ impl BoxFluid {
                 cause: "the step is too long for the flow: lower the CFL number".into(),
             });
         }
-        self.field.u = new_u;
+        std::mem::swap(&mut self.field.u, &mut new_u);
         let (phi, info) = self.field.project(
             &mut self.mg,
             &MgParams {
@@ -395,7 +407,13 @@ impl BoxFluid {
             .par_iter_mut()
             .zip(&phi)
             .for_each(|(p, f)| *p += f / dt);
+        // The previous advection's buffers take the next step's.
+        let spare = match self.previous.take() {
+            Some((old, _)) => old,
+            None => Default::default(),
+        };
         self.previous = Some((adv, dt));
+        self.scratch = [spare, rhs, new_u];
         self.time += dt;
         self.steps += 1;
         Ok(StepInfo {
@@ -403,6 +421,12 @@ impl BoxFluid {
             viscous_iterations,
             pressure_cycles: info.cycles,
         })
+    }
+
+    /// Cell-centred velocity of cell `m` (m/s): the mean of its two faces
+    /// per axis (the wall faces are 0).
+    pub fn cell_velocity(&self, m: usize) -> [f64; 3] {
+        crate::flow::geometry::cell_velocity(self.field.dims, &self.field.u, m)
     }
 
     /// Courant number of the step limit.

@@ -139,17 +139,47 @@ pub struct Immersed {
     /// Per component and face: 1 + the index of the sphere covering it, 0 in
     /// the fluid.
     owner: [Vec<u32>; 3],
+    work: Work,
 }
 
 /// The CG unknowns: the fluid faces and six velocities per free sphere (U,
 /// then ω R so that every unknown is a velocity).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 struct State {
     u: [Vec<f64>; 3],
     d: Vec<[f64; 6]>,
 }
 
+/// The solve's vectors, kept between steps (no allocation per step).
+#[derive(Clone, Debug, Default)]
+struct Work {
+    b: State,
+    inv: State,
+    q: State,
+    r: State,
+    z: State,
+    p: State,
+    y: [Vec<f64>; 3],
+}
+
 impl State {
+    /// `len` faces per component and `spheres` free spheres, contents
+    /// unspecified.
+    fn fit(&mut self, len: usize, spheres: usize) {
+        for u in &mut self.u {
+            u.resize(len, 0.0);
+        }
+        self.d.resize(spheres, [0.0; 6]);
+    }
+
+    /// self = x.
+    fn assign(&mut self, x: &State) {
+        for (a, b) in self.u.iter_mut().zip(&x.u) {
+            a.copy_from_slice(b);
+        }
+        self.d.copy_from_slice(&x.d);
+    }
+
     fn dot(&self, o: &State) -> f64 {
         let len = self.u[0].len();
         let faces = chunked_sum(len, |m| {
@@ -216,6 +246,8 @@ struct System<'a> {
     kappa: f64,
     free: &'a [usize],
     excess: &'a [(DVec3, DMat3)],
+    /// Per sphere: its position in `free`, or `usize::MAX` when held.
+    unknown: &'a [usize],
 }
 
 /// (r/R) × e_a: the derivative of (ω × r)_a with respect to ω R.
@@ -397,6 +429,7 @@ impl Immersed {
             kappa,
             free,
             excess,
+            unknown,
         } = *sys;
         let kh = 2.0 * kappa / (fluid.h() * fluid.h());
         for (ya, xa) in y.iter_mut().zip(&x.u) {
@@ -411,13 +444,9 @@ impl Immersed {
             }
         }
         fluid.viscous_apply(kappa, y, &mut out.u);
-        let mut k_of = vec![usize::MAX; self.bodies.len()];
-        for (k, &i) in free.iter().enumerate() {
-            k_of[i] = k;
-        }
         for (i, f) in self.faces.iter().enumerate() {
             let r_b = self.bodies[i].radius;
-            let k = k_of[i];
+            let k = unknown[i];
             let mut od = [0.0; 6];
             for a in 0..3 {
                 for &(m, r, w) in &f.wall[a] {
@@ -506,17 +535,26 @@ impl Immersed {
 
         // Right-hand side: the fluid's, less the held spheres' rigid motion
         // (lifted), and the free spheres' momentum equations.
-        let mut b = State {
-            u: rhs.clone(),
-            d: vec![[0.0; 6]; free.len()],
-        };
+        let len = rhs[0].len();
+        let mut w = std::mem::take(&mut self.work);
+        for s in [&mut w.b, &mut w.inv, &mut w.q, &mut w.r, &mut w.z, &mut w.p] {
+            s.fit(len, free.len());
+        }
+        for y in &mut w.y {
+            y.resize(len, 0.0);
+        }
+        let b = &mut w.b;
+        for (b, r) in b.u.iter_mut().zip(rhs) {
+            b.copy_from_slice(r);
+        }
         let moving_held = self
             .bodies
             .iter()
             .any(|b| b.held && (b.vel != DVec3::ZERO || b.omega != DVec3::ZERO));
         if moving_held {
-            let len = rhs[0].len();
-            let mut l: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
+            // The lift l and (I − κ∇²) l in two of the CG's vectors.
+            let (l, al) = (&mut w.r.u, &mut w.q.u);
+            l.iter_mut().for_each(|v| v.fill(0.0));
             for (body, f) in self.bodies.iter().zip(&self.faces).filter(|(b, _)| b.held) {
                 for (a, la) in l.iter_mut().enumerate() {
                     for &(m, r) in &f.covered[a] {
@@ -524,9 +562,8 @@ impl Immersed {
                     }
                 }
             }
-            let mut al: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
-            fluid.viscous_apply(kappa, &l, &mut al);
-            for (ba, la) in b.u.iter_mut().zip(&al) {
+            fluid.viscous_apply(kappa, l, al);
+            for (ba, la) in b.u.iter_mut().zip(al.iter()) {
                 ba.iter_mut().zip(la).for_each(|(b, l)| *b -= l);
             }
         }
@@ -569,40 +606,39 @@ impl Immersed {
 
         // Jacobi preconditioner: the fluid's diagonal plus the wall terms;
         // the spheres' from the covered and wall faces' diagonals.
-        let diag = fluid.viscous_diagonal(kappa);
-        let mut inv = State {
-            u: diag.clone(),
-            d: vec![[0.0; 6]; free.len()],
-        };
-        let mut k = 0;
-        for (body, f) in self.bodies.iter().zip(&self.faces) {
+        let inv = &mut w.inv;
+        fluid.viscous_diagonal(kappa, &mut inv.u);
+        for (k, &i) in free.iter().enumerate() {
+            let (body, f) = (&self.bodies[i], &self.faces[i]);
+            let (mass, inertia) = excess[k];
             let mut dd = [0.0; 6];
             for a in 0..3 {
-                for &(m, r, w) in &f.wall[a] {
-                    inv.u[a][m] += kh * w;
+                // The wall faces' β and the covered faces' diagonals, moved
+                // onto U and ω R.
+                let weighted = f.wall[a]
+                    .iter()
+                    .map(|&(_, r, w)| (r, kh * w))
+                    .chain(f.covered[a].iter().map(|&(m, r)| (r, inv.u[a][m])));
+                for (r, d) in weighted {
                     let s = spin_arm(r, body.radius, a);
-                    dd[a] += kh * w;
+                    dd[a] += d;
                     for q in 0..3 {
-                        dd[3 + q] += kh * w * s[q] * s[q];
+                        dd[3 + q] += d * s[q] * s[q];
                     }
                 }
-                for &(m, r) in &f.covered[a] {
-                    inv.u[a][m] = 0.0;
-                    let s = spin_arm(r, body.radius, a);
-                    dd[a] += diag[a][m];
-                    for q in 0..3 {
-                        dd[3 + q] += diag[a][m] * s[q] * s[q];
-                    }
-                }
+                dd[a] += mass[a];
+                dd[3 + a] += inertia.col(a)[a];
             }
-            if !body.held {
-                let (mass, inertia) = excess[k];
-                for a in 0..3 {
-                    dd[a] += mass[a];
-                    dd[3 + a] += inertia.col(a)[a];
+            inv.d[k] = dd.map(|v| if v > 0.0 { 1.0 / v } else { 1.0 });
+        }
+        for f in &self.faces {
+            for a in 0..3 {
+                for &(m, _, w) in &f.wall[a] {
+                    inv.u[a][m] += kh * w;
                 }
-                inv.d[k] = dd.map(|v| if v > 0.0 { 1.0 / v } else { 1.0 });
-                k += 1;
+                for &(m, _) in &f.covered[a] {
+                    inv.u[a][m] = 0.0;
+                }
             }
         }
         for ia in inv.u.iter_mut() {
@@ -623,26 +659,27 @@ impl Immersed {
                 })
                 .collect(),
         };
-        for (ua, ia) in sol.u.iter_mut().zip(&inv.u) {
+        for (ua, ia) in sol.u.iter_mut().zip(&w.inv.u) {
             for (u, i) in ua.iter_mut().zip(ia) {
                 if *i == 0.0 {
                     *u = 0.0;
                 }
             }
         }
-        let len = rhs[0].len();
-        let mut y: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
-        let mut q = State {
-            u: std::array::from_fn(|_| vec![0.0; len]),
-            d: vec![[0.0; 6]; free.len()],
-        };
+        let mut unknown = vec![usize::MAX; self.bodies.len()];
+        for (k, &i) in free.iter().enumerate() {
+            unknown[i] = k;
+        }
         let sys = System {
             fluid,
             kappa,
             free: &free,
             excess: &excess,
+            unknown: &unknown,
         };
-        let iterations = self.conjugate_gradients(&sys, &b, &inv, &mut sol, &mut y, &mut q)?;
+        let iterations = self.conjugate_gradients(&sys, &mut w, &mut sol);
+        self.work = w;
+        let iterations = iterations?;
 
         // û with the covered faces moving rigidly, and the forces.
         let mut u = sol.u;
@@ -709,15 +746,16 @@ impl Immersed {
     }
 
     /// Preconditioned CG on the coupled system from the guess in `sol`.
-    fn conjugate_gradients(
-        &self,
-        sys: &System,
-        b: &State,
-        inv: &State,
-        sol: &mut State,
-        y: &mut [Vec<f64>; 3],
-        q: &mut State,
-    ) -> Result<usize> {
+    fn conjugate_gradients(&self, sys: &System, w: &mut Work, sol: &mut State) -> Result<usize> {
+        let Work {
+            b,
+            inv,
+            q,
+            r,
+            z,
+            p,
+            y,
+        } = w;
         let b_norm = b.dot(b).sqrt();
         if b_norm == 0.0 {
             sol.u
@@ -728,18 +766,17 @@ impl Immersed {
         }
         let fluid = sys.fluid;
         self.apply(sys, sol, y, q);
-        let mut r = b.clone();
+        r.assign(b);
         r.axpy(-1.0, q);
-        let mut z = r.clone();
-        z.scaled(&r, inv);
-        let mut p = z.clone();
-        let mut rz = r.dot(&z);
+        z.scaled(r, inv);
+        p.assign(z);
+        let mut rz = r.dot(z);
         let tolerance = fluid.viscous_tolerance() * b_norm;
         for it in 0..2000 {
-            if r.dot(&r).sqrt() <= tolerance {
+            if r.dot(r).sqrt() <= tolerance {
                 return Ok(it);
             }
-            self.apply(sys, &p, y, q);
+            self.apply(sys, p, y, q);
             let alpha = rz / p.dot(q);
             if !alpha.is_finite() {
                 return Err(Error::Numerical {
@@ -750,18 +787,18 @@ impl Immersed {
                     cause: "a velocity became NaN or infinite: lower the CFL number".into(),
                 });
             }
-            sol.axpy(alpha, &p);
+            sol.axpy(alpha, p);
             r.axpy(-alpha, q);
-            z.scaled(&r, inv);
-            let rz_new = r.dot(&z);
-            p.xpay(&z, rz_new / rz);
+            z.scaled(r, inv);
+            let rz_new = r.dot(z);
+            p.xpay(z, rz_new / rz);
             rz = rz_new;
         }
         Err(Error::Numerical {
             solver: "viscous CG of the coupled fluid".into(),
             iteration: fluid.steps,
             quantity: "relative residual".into(),
-            value: format!("{:e}", r.dot(&r).sqrt() / b_norm),
+            value: format!("{:e}", r.dot(r).sqrt() / b_norm),
             cause: "2000 iterations without convergence".into(),
         })
     }
@@ -969,5 +1006,37 @@ mod tests {
         eprintln!("spurious currents / g Δt every 25 steps: {shown:?}");
         assert!(history.windows(2).all(|w| w[1] < w[0]), "{history:?}");
         assert!(*history.last().unwrap() < 1e-3, "{history:?}");
+    }
+
+    /// The coupled step is bit-identical on 1 and 2 threads (a free sphere
+    /// pushed through a closed box for 10 steps).
+    #[test]
+    fn the_coupled_step_does_not_depend_on_the_thread_count() {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let n = 16;
+                let h = 1.0 / n as f64;
+                let mut fl =
+                    BoxFluid::new([n; 3], h, [false; 3], 0.05, FluidParams::default()).unwrap();
+                let mut immersed =
+                    Immersed::new(vec![Body::free(DVec3::splat(0.45), 3.2 * h, 1.5)], 1.0);
+                immersed.external[0] = (DVec3::new(0.01, 0.0, -0.05), DVec3::ZERO);
+                for _ in 0..10 {
+                    let dt = fl.stable_dt().min(0.02);
+                    fl.step(dt, DVec3::ZERO, &mut immersed).unwrap();
+                    advance(&mut immersed, dt);
+                }
+                (fl.field.u.clone(), fl.p.clone(), immersed.bodies[0])
+            })
+        };
+        let (u1, p1, b1) = run(1);
+        let (u2, p2, b2) = run(2);
+        assert!(u1 == u2 && p1 == p2, "the fluid differs");
+        assert_eq!(b1, b2);
+        assert!(b1.vel.z < 0.0);
     }
 }

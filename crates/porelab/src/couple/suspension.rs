@@ -51,6 +51,8 @@ pub struct Suspension {
     hydro: Vec<Hydro>,
     /// Each sphere's displacement over the last step / Δt, by id (m/s).
     velocity: Vec<DVec3>,
+    /// Scratch: the lubrication force of each sphere (N).
+    lubrication: Vec<DVec3>,
 }
 
 /// What one coupled step did.
@@ -82,12 +84,8 @@ impl Suspension {
             stepper: Stepper::new(),
             contact: vec![DVec3::ZERO; n],
             hydro: vec![Hydro::default(); n],
-            velocity: (0..n)
-                .map(|i| {
-                    let p = &world_velocity;
-                    p[i]
-                })
-                .collect(),
+            velocity: world_velocity,
+            lubrication: Vec::new(),
         })
     }
 
@@ -145,11 +143,12 @@ impl Suspension {
             })
             .collect();
         let (mu, h) = (self.lubrication_viscosity_pa_s, self.fluid.h());
-        let (world, stepper, hydro, velocity, rho_f, dem_dt_max) = (
+        let (world, stepper, hydro, velocity, lub, rho_f, dem_dt_max) = (
             &mut self.world,
             &mut self.stepper,
             &mut self.hydro,
             &mut self.velocity,
+            &mut self.lubrication,
             self.rho_f,
             self.dem_dt_max,
         );
@@ -176,7 +175,7 @@ impl Suspension {
                     let ids: Vec<u32> = world.particles.id.clone();
                     let start: Vec<DVec3> = world.particles.pos.clone();
                     for _ in 0..substeps {
-                        let lub = lubrication(world, mu, h);
+                        lubrication(world, mu, h, lub);
                         let p = &mut world.particles;
                         for i in 0..p.len() {
                             p.external_force[i] = held[p.id[i] as usize] + lub[i];
@@ -217,14 +216,15 @@ impl Suspension {
     }
 }
 
-/// The normal lubrication force on every sphere (N) for the gaps below the
-/// cell `h` (m), to the base of the world and between spheres (all pairs,
-/// for the few spheres of the coupled runs), at viscosity `mu` (Pa s).
-fn lubrication(world: &World, mu: f64, h: f64) -> Vec<DVec3> {
+/// The normal lubrication force on every sphere (N) into `f`, for the gaps
+/// below the cell `h` (m), to the base of the world and between spheres (all
+/// pairs, for the few spheres of the coupled runs), at viscosity `mu` (Pa s).
+fn lubrication(world: &World, mu: f64, h: f64, f: &mut Vec<DVec3>) {
     let p = &world.particles;
-    let mut f = vec![DVec3::ZERO; p.len()];
+    f.clear();
+    f.resize(p.len(), DVec3::ZERO);
     if mu == 0.0 {
-        return f;
+        return;
     }
     // −6πμ R² v_n (1/δ − 1/δ_c) along the normal n (from the other surface).
     let force = |r_e: f64, gap: f64, v_n: f64| -> f64 {
@@ -256,7 +256,6 @@ fn lubrication(world: &World, mu: f64, h: f64) -> Vec<DVec3> {
             f[j] -= fi;
         }
     }
-    f
 }
 
 #[cfg(test)]

@@ -4,10 +4,12 @@
 //! [`CoupleConfig`] is the experiment as given (units in the key names,
 //! unknown keys rejected; the defaults are ten Cate et al.'s (2002) E2 case
 //! at 6 cells per diameter); [`CoupleConfig::setup`] builds the coupled
-//! [`Suspension`]; [`Record`] is one row of the particle time series.
+//! [`Suspension`]; [`CoupleRun`] advances it step by step on state the caller
+//! owns, with [`Record`] the rows of the particle time series and
+//! [`CoupleSummary`] the typed report.
 
 use crate::couple::fluid::{BoxFluid, FluidParams};
-use crate::couple::suspension::Suspension;
+use crate::couple::suspension::{CoupledStep, Suspension};
 use crate::dem::{World, WorldParams};
 use crate::error::{require_positive, require_range, Error, Result};
 use crate::material::Solid;
@@ -184,9 +186,9 @@ impl Record {
 }
 
 /// Wall-time model of a coupled step: about this many cell updates per
-/// second on two threads (40 × 40 × 64 cells, 0.19 s per step, this
+/// second on two threads (40 × 40 × 64 cells, 0.152 s per step, this
 /// machine), in proportion to the threads up to two.
-pub const ASSUMED_CELL_STEPS_PER_S: f64 = 5.4e5;
+pub const ASSUMED_CELL_STEPS_PER_S: f64 = 6.7e5;
 
 /// What a run will take.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -367,5 +369,161 @@ impl CoupleConfig {
                 }
             })
             .collect()
+    }
+}
+
+/// The measured terminal velocity beside the simulated one.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceComparison {
+    /// Where the measurement comes from.
+    pub source: String,
+    /// Measured (m/s).
+    pub terminal_velocity_m_s: f64,
+    /// The largest settling speed of sphere 0 (m/s).
+    pub simulated_m_s: f64,
+    /// simulated / measured − 1.
+    pub relative_error: f64,
+}
+
+/// What a coupled run did: the measures of `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct CoupleSummary {
+    /// Cells along x, y, z.
+    pub grid: [usize; 3],
+    /// Cells per diameter of the smallest sphere.
+    pub cells_per_diameter: f64,
+    /// Fluid steps.
+    pub steps: usize,
+    /// DEM sub-steps in all.
+    pub dem_substeps: usize,
+    /// Simulated time (s).
+    pub simulated_time_s: f64,
+    /// Largest speed of each sphere (m/s).
+    pub largest_speed_m_s: Vec<f64>,
+    /// Reynolds number ρ_f v d/μ of each sphere's largest speed.
+    pub reynolds_number_of_largest_speed: Vec<f64>,
+    /// The comparison with `[reference]`, if given.
+    pub reference: Option<ReferenceComparison>,
+    /// Wall time per coupled step (s).
+    pub seconds_per_step: f64,
+    /// Wall time per simulated second.
+    pub seconds_per_simulated_second: f64,
+    /// The lubrication model.
+    pub lubrication: &'static str,
+    /// How the fluid's force acts on the DEM.
+    pub force_coupling: &'static str,
+}
+
+/// A coupled run in progress: the suspension and what it did so far.
+pub struct CoupleRun<'a> {
+    cfg: &'a CoupleConfig,
+    /// The fluid and the spheres.
+    pub suspension: Suspension,
+    /// The report so far.
+    pub summary: CoupleSummary,
+    step_seconds: f64,
+}
+
+impl<'a> CoupleRun<'a> {
+    /// The experiment `cfg` at release.
+    pub fn new(cfg: &'a CoupleConfig) -> Result<Self> {
+        let suspension = cfg.setup()?;
+        let est = cfg.estimate();
+        let n = cfg.sphere.len();
+        Ok(CoupleRun {
+            cfg,
+            suspension,
+            summary: CoupleSummary {
+                grid: cfg.dims(),
+                cells_per_diameter: est.cells_per_diameter,
+                steps: 0,
+                dem_substeps: 0,
+                simulated_time_s: 0.0,
+                largest_speed_m_s: vec![0.0; n],
+                reynolds_number_of_largest_speed: vec![0.0; n],
+                reference: None,
+                seconds_per_step: 0.0,
+                seconds_per_simulated_second: 0.0,
+                lubrication: "normal Stokes lubrication force below a gap of one cell, \
+                              at every DEM sub-step",
+                force_coupling: "hydrodynamic force and torque held over the DEM sub-steps \
+                                 of each fluid step",
+            },
+            step_seconds: 0.0,
+        })
+    }
+
+    /// Whether `run.duration_s` is reached.
+    pub fn done(&self) -> bool {
+        self.suspension.time() >= self.cfg.run.duration_s * (1.0 - 1e-12)
+    }
+
+    /// The spheres now.
+    pub fn records(&self) -> Vec<Record> {
+        CoupleConfig::records(&self.suspension)
+    }
+
+    /// One coupled step (the advective limit, capped by `run.max_dt_s` and
+    /// the time left); returns the spheres after it. A sphere that reaches a
+    /// side wall or the lid ends the run with an error: only the bottom is a
+    /// DEM wall.
+    pub fn step(&mut self) -> Result<(CoupledStep, Vec<Record>)> {
+        let (cfg, s) = (self.cfg, &mut self.suspension);
+        let dt = s
+            .next_dt(cfg.run.max_dt_s)
+            .min(cfg.run.duration_s - s.time());
+        let clock = std::time::Instant::now();
+        let info = s.step(dt)?;
+        self.step_seconds += clock.elapsed().as_secs_f64();
+        let now = self.records();
+        cfg.check_inside(&now)?;
+        let nu = cfg.fluid.viscosity_pa_s / cfg.fluid.density_kg_m3;
+        let sm = &mut self.summary;
+        sm.steps += 1;
+        sm.dem_substeps += info.dem_substeps;
+        sm.simulated_time_s = self.suspension.time();
+        for (i, r) in now.iter().enumerate() {
+            let v = DVec3::from_array(r.velocity_m_s).length();
+            if v > sm.largest_speed_m_s[i] {
+                sm.largest_speed_m_s[i] = v;
+                sm.reynolds_number_of_largest_speed[i] = v * cfg.sphere[i].diameter_m / nu;
+            }
+        }
+        sm.reference = cfg.reference.as_ref().map(|re| ReferenceComparison {
+            source: re.source.clone(),
+            terminal_velocity_m_s: re.terminal_velocity_m_s,
+            simulated_m_s: sm.largest_speed_m_s[0],
+            relative_error: sm.largest_speed_m_s[0] / re.terminal_velocity_m_s - 1.0,
+        });
+        sm.seconds_per_step = self.step_seconds / sm.steps as f64;
+        sm.seconds_per_simulated_second = self.step_seconds / sm.simulated_time_s;
+        Ok((info, now))
+    }
+}
+
+impl CoupleConfig {
+    /// Refuses spheres past the side walls or the lid (they are not DEM
+    /// walls).
+    fn check_inside(&self, now: &[Record]) -> Result<()> {
+        for (r, sp) in now.iter().zip(&self.sphere) {
+            let rad = 0.5 * sp.diameter_m;
+            let side = (0..2).any(|a| {
+                let x = r.position_m[a];
+                x < rad || x > self.domain.size_m[a] - rad
+            });
+            let what = if side {
+                "a side wall of the box: the side walls are not DEM walls yet; place the \
+                 spheres farther from them"
+            } else if r.position_m[2] > self.domain.size_m[2] - rad {
+                "the lid of the box: the lid is not a DEM wall"
+            } else {
+                continue;
+            };
+            return Err(Error::Procedure(format!(
+                "sphere {} touched {what} (t = {:.3} s)",
+                r.id, r.time_s
+            )));
+        }
+        Ok(())
     }
 }

@@ -59,6 +59,16 @@ pub fn up(n: [usize; 3], c: [usize; 3], a: usize) -> usize {
     linear_index(n, q)
 }
 
+/// Cell-centred velocity of cell `m` from the face velocities `u` (a face
+/// indexed like the cell on its upper side): the mean of its two faces per
+/// axis, the upper one wrapped (on a bounded axis the wrapped face 0 is the
+/// wall, whose velocity is 0).
+#[inline]
+pub fn cell_velocity(dims: [usize; 3], u: &[Vec<f64>; 3], m: usize) -> [f64; 3] {
+    let c = coords(dims, m);
+    std::array::from_fn(|a| 0.5 * (u[a][m] + u[a][up(dims, c, a)]))
+}
+
 impl FaceGeometry {
     /// Classifies the faces from their signed distances `d` (m).
     pub fn from_distances(dims: [usize; 3], h: f64, d: &[Vec<f32>; 3]) -> Self {

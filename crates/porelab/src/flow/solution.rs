@@ -76,8 +76,7 @@ impl FlowField {
     /// Cell-centred velocity of cell `m`: the mean of its two faces per axis.
     #[inline]
     pub fn cell_velocity(&self, m: usize) -> [f64; 3] {
-        let c = coords(self.dims, m);
-        std::array::from_fn(|a| 0.5 * (self.u[a][m] + self.u[a][up(self.dims, c, a)]))
+        crate::flow::geometry::cell_velocity(self.dims, &self.u, m)
     }
 
     /// Hydraulic tortuosity Σ|u| / Σ u_axis over the cell-centred velocities of
