@@ -111,7 +111,8 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
     write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
     let mut next_frame = cfg.run.frame_interval_s;
     while !run.done() {
-        let (info, now) = run.step().map_err(in_file(file))?;
+        // Run-time failures keep their type: a numerical one exits 3.
+        let (info, now) = run.step()?;
         rows.extend(now.iter().copied());
         let t = run.suspension.time();
         if t >= next_frame - 1e-9 || run.done() {
