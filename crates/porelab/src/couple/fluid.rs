@@ -228,6 +228,18 @@ impl BoxFluid {
     /// ∇²x of component `a` at face `c` (1/m² × the unit of x).
     #[inline]
     pub(crate) fn laplacian_at(&self, x: &[f64], a: usize, c: [usize; 3], m: usize) -> f64 {
+        let n = self.field.dims;
+        if (0..3).all(|b| c[b] >= 1 && c[b] + 1 < n[b]) {
+            // Interior: no wrap, no mirror; a lower neighbour on face 0 of a
+            // bounded axis is the wall face, which holds 0 as `at` returns.
+            // The same sums in the same order as below.
+            let (sy, sz) = (n[0], n[0] * n[1]);
+            let mut s = -6.0 * x[m];
+            s += x[m - 1] + x[m + 1];
+            s += x[m - sy] + x[m + sy];
+            s += x[m - sz] + x[m + sz];
+            return s / (self.field.h * self.field.h);
+        }
         let ci = c.map(|v| v as isize);
         let mut s = -6.0 * x[m];
         for b in 0..3 {

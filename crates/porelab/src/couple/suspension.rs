@@ -267,7 +267,8 @@ mod tests {
     /// check is `porelab couple` on E2, tests/couple_cli.rs; these figures
     /// are in docs/verification.md):
     /// `CPD=6 CASE=0 cargo test --release -p porelab --lib ten_cate_cases -- --ignored --nocapture`
-    /// (CASE 0–3 for E1–E4, CPD cells per diameter: 6, 7.5, 9, 12 or 15).
+    /// (CASE 0–3 for E1–E4, CPD cells per diameter: 6, 7.5, 9, 12 or 15;
+    /// T_END the simulated time, 4 s; MAX_DT the longest step, 0.01 s).
     #[test]
     #[ignore = "minutes per case; a documented command"]
     fn ten_cate_cases() {
@@ -279,7 +280,8 @@ mod tests {
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
         while s.time() < t_end {
-            let dt = s.next_dt(0.01);
+            let max_dt: f64 = std::env::var("MAX_DT").map_or(0.01, |s| s.parse().unwrap());
+            let dt = s.next_dt(max_dt);
             let info = s.step(dt).unwrap();
             vmax = vmax.max(-s.velocity(0).z);
             if s.fluid.steps.is_multiple_of(10) {

@@ -527,3 +527,150 @@ impl CoupleConfig {
         Ok(())
     }
 }
+
+/// A sphere's approach to the bottom and its rebound.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Rebound {
+    /// Dynamic viscosity of the fluid (Pa s).
+    pub viscosity_pa_s: f64,
+    /// Largest settling speed before the first contact (m/s).
+    pub impact_speed_m_s: f64,
+    /// Stokes number of the approach, ρ_p v d/(9μ).
+    pub stokes_number: f64,
+    /// Reynolds number of the approach, ρ_f v d/μ.
+    pub reynolds_number: f64,
+    /// Largest upward speed after the contact / the impact speed.
+    pub effective_restitution: f64,
+    /// The dry restitution of the sphere–bottom contact.
+    pub dry_restitution: f64,
+}
+
+/// A steel sphere (d = 6 mm, 7800 kg/m³) dropped from 40 mm onto the bottom
+/// of a 36 × 36 × 60 mm box of a fluid of density 1000 kg/m³ and viscosity
+/// `viscosity_pa_s`, at 6 cells per diameter: the rebound experiment of
+/// Gondret, Lance & Petit (2002) on one grid.
+pub fn rebound_config(viscosity_pa_s: f64) -> CoupleConfig {
+    CoupleConfig {
+        fluid: FluidCfg {
+            density_kg_m3: 1000.0,
+            viscosity_pa_s,
+        },
+        domain: BoxCfg {
+            size_m: [0.036, 0.036, 0.06],
+            cell_size_m: 0.001,
+        },
+        particles: ParticleCfg {
+            density_kg_m3: 7800.0,
+            youngs_modulus_pa: 2e11,
+            poisson_ratio: 0.3,
+            friction: 0.3,
+            restitution: 0.97,
+        },
+        sphere: vec![SphereCfg {
+            position_m: [0.018, 0.018, 0.04],
+            diameter_m: 0.006,
+        }],
+        run: RunCfg {
+            duration_s: 1.0,
+            frame_interval_s: 1.0,
+            cfl: 0.3,
+            max_dt_s: 0.002,
+        },
+        reference: None,
+    }
+}
+
+/// Drops sphere 0 of `cfg` onto the bottom and measures its rebound: the
+/// impact speed is the largest settling speed before it first turns upward
+/// within a cell of the bottom (the approach, before the last gap's drainage
+/// slows it), the rebound the largest upward speed (the displacement over a
+/// fluid step / Δt) until it comes down again; 0 when it settles without
+/// turning.
+pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
+    let mut run = CoupleRun::new(cfg)?;
+    let (r, d) = (0.5 * cfg.sphere[0].diameter_m, cfg.sphere[0].diameter_m);
+    let h = cfg.domain.cell_size_m;
+    // The rebound starts when the sphere turns upward within a cell of the
+    // bottom (the contact itself lasts microseconds, inside one fluid step).
+    let mut rebounding = false;
+    let (mut approach, mut up, mut gap): (f64, f64, f64) = (0.0, 0.0, f64::INFINITY);
+    while !run.done() {
+        let (_, now) = run.step()?;
+        let vz = now[0].velocity_m_s[2];
+        gap = now[0].position_m[2] - r;
+        if !rebounding {
+            approach = approach.max(-vz);
+            rebounding = vz > 0.0 && gap < h;
+        }
+        if rebounding {
+            if vz < 0.0 {
+                break;
+            }
+            up = up.max(vz);
+        }
+    }
+    // A sphere that settles into the last cell without turning does not
+    // rebound; one still farther off did not arrive.
+    if !rebounding && gap > h {
+        return Err(Error::Procedure(format!(
+            "the sphere did not reach the bottom in {} s (gap {gap:.2e} m)",
+            cfg.run.duration_s
+        )));
+    }
+    let v = approach;
+    let (mu, rho_p, rho_f) = (
+        cfg.fluid.viscosity_pa_s,
+        cfg.particles.density_kg_m3,
+        cfg.fluid.density_kg_m3,
+    );
+    Ok(Rebound {
+        viscosity_pa_s: mu,
+        impact_speed_m_s: v,
+        stokes_number: rho_p * v * d / (9.0 * mu),
+        reynolds_number: rho_f * v * d / mu,
+        effective_restitution: up / v,
+        dry_restitution: Solid::glass().restitution,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fluid damps the rebound as the Stokes number falls (Gondret et
+    /// al. 2002: no rebound below St ≈ 10, e/e_dry → 1 above St ≈ 1000;
+    /// Legendre et al. 2006 fit e/e_dry = exp(−35/St)): printed for five
+    /// viscosities with
+    /// `cargo test --release -p porelab --lib rebound -- --ignored --nocapture`
+    /// (MU=a,b,… for other viscosities; figures in docs/findings.md).
+    #[test]
+    #[ignore = "about two minutes; a documented command"]
+    fn rebound_against_the_stokes_number() {
+        let list: Vec<f64> = std::env::var("MU").map_or(vec![1.0, 0.3, 0.1, 0.05, 0.03], |s| {
+            s.split(',').map(|x| x.parse().unwrap()).collect()
+        });
+        let mut last: Option<Rebound> = None;
+        for mu in list {
+            let r = measure_rebound(&rebound_config(mu)).unwrap();
+            // The fluid takes energy: never above the dry restitution, none
+            // left below St = 10, more left at a higher Stokes number.
+            let e = r.effective_restitution;
+            assert!(e < r.dry_restitution, "{r:?}");
+            if r.stokes_number < 10.0 {
+                assert_eq!(e, 0.0, "{r:?}");
+            }
+            if let Some(l) = last.filter(|l| l.stokes_number < r.stokes_number) {
+                assert!(e >= l.effective_restitution, "{l:?} then {r:?}");
+            }
+            last = Some(r);
+            eprintln!(
+                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (exp(−35/St) = {:.3})",
+                r.impact_speed_m_s,
+                r.stokes_number,
+                r.reynolds_number,
+                r.effective_restitution / r.dry_restitution,
+                (-35.0 / r.stokes_number).exp()
+            );
+        }
+    }
+}

@@ -9,6 +9,7 @@
 //! velocity field whose discrete divergence is zero to the solver tolerance.
 
 use super::multigrid::{Boundary, MgInfo, MgParams, Multigrid};
+use rayon::prelude::*;
 
 /// Face velocities on a MAC grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,16 +71,12 @@ impl MacField {
         }
     }
 
-    fn cells(&self) -> impl Iterator<Item = [usize; 3]> + '_ {
-        let n = self.dims;
-        (0..n[2]).flat_map(move |k| (0..n[1]).flat_map(move |j| (0..n[0]).map(move |i| [i, j, k])))
-    }
-
-    /// Discrete divergence D u per cell (1/s).
+    /// Discrete divergence D u per cell (1/s), in parallel over cells.
     pub fn divergence(&self) -> Vec<f64> {
-        self.cells()
-            .map(|c| {
-                let m = self.index(c);
+        (0..self.u[0].len())
+            .into_par_iter()
+            .map(|m| {
+                let c = crate::numerics::coords(self.dims, m);
                 (0..3)
                     .map(|a| {
                         let lower = if c[a] == 0 && self.bc[a] == Boundary::Closed {
@@ -95,25 +92,24 @@ impl MacField {
             .collect()
     }
 
-    /// u ← u − G p; wall faces stay at zero.
+    /// u ← u − G p; wall faces stay at zero. In parallel over z-planes.
     pub fn subtract_gradient(&mut self, p: &[f64]) {
         let n = self.dims;
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let c = [i, j, k];
-                    let m = self.index(c);
-                    for a in 0..3 {
-                        match self.down(c, a) {
-                            Some(d) => {
-                                let g = (p[m] - p[self.index(d)]) / self.h;
-                                self.u[a][m] -= g;
-                            }
-                            None => self.u[a][m] = 0.0,
-                        }
+        let plane = n[0] * n[1];
+        for a in 0..3 {
+            let mut ua = std::mem::take(&mut self.u[a]);
+            let field = &*self;
+            ua.par_chunks_mut(plane).enumerate().for_each(|(k, chunk)| {
+                for (q, u) in chunk.iter_mut().enumerate() {
+                    let c = [q % n[0], q / n[0], k];
+                    let m = k * plane + q;
+                    match field.down(c, a) {
+                        Some(d) => *u -= (p[m] - p[field.index(d)]) / field.h,
+                        None => *u = 0.0,
                     }
                 }
-            }
+            });
+            self.u[a] = ua;
         }
     }
 
