@@ -186,9 +186,9 @@ impl Record {
 }
 
 /// Wall-time model of a coupled step: about this many cell updates per
-/// second on two threads (40 × 40 × 64 cells, 0.152 s per step, this
+/// second on two threads (40 × 40 × 64 cells, 0.113–0.125 s per step, this
 /// machine), in proportion to the threads up to two.
-pub const ASSUMED_CELL_STEPS_PER_S: f64 = 6.7e5;
+pub const ASSUMED_CELL_STEPS_PER_S: f64 = 8.0e5;
 
 /// What a run will take.
 #[derive(Clone, Copy, Debug, Serialize)]
