@@ -768,3 +768,29 @@ fn interrupted_trace_and_rev_runs_leave_whole_files() {
         &["slices.csv", "emax.csv", "cubes.csv"],
     );
 }
+
+/// `couple` interrupted or killed mid-run leaves only whole files (frames,
+/// particles.csv, couple.pvd), and a rerun gives the uninterrupted series.
+#[test]
+fn an_interrupted_couple_run_leaves_whole_files() {
+    let dir = scratch("exit-interrupt-couple");
+    let couple = |out: &std::path::Path| -> Vec<String> {
+        [
+            "couple",
+            "--duration-s",
+            "0.3",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    interrupt_and_rerun(
+        &dir,
+        "couple",
+        &couple,
+        &[400, 1500, 3000],
+        &["particles.csv", "couple.pvd", "frames/particles_0003.vtp"],
+    );
+}
