@@ -12,6 +12,9 @@ use porelab::voxel::VoxelGrid;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The checkpoint, rewritten with every frame.
+const CHECKPOINT: &str = "checkpoint.bin";
+
 /// The default experiment (also `examples/settling_sphere.toml`).
 pub const DEFAULT_TOML: &str = include_str!("../../../examples/settling_sphere.toml");
 
@@ -26,6 +29,10 @@ pub struct CoupleArgs {
     /// Simulated time (s), instead of the file's run.duration_s.
     #[arg(long = "duration-s")]
     duration_s: Option<f64>,
+    /// Continue the run in --out from its last checkpoint (written with every
+    /// frame); only run.duration_s (or --duration-s) may differ.
+    #[arg(long)]
+    resume: bool,
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -42,19 +49,22 @@ pub fn parse(text: &str, file: &str) -> Result<CoupleConfig> {
 }
 
 pub fn run(args: CoupleArgs) -> Result<()> {
-    crate::clear_outputs(
-        &args.out,
-        &[
-            "summary.json",
-            "particles.csv",
-            "couple.pvd",
-            "height.png",
-            "velocity.png",
-        ],
-        &[],
-    )?;
     let frames = args.out.join("frames");
-    crate::clear_outputs(&frames, &[], &[("particles_", ".vtp"), ("fluid_", ".vti")])?;
+    if !args.resume {
+        crate::clear_outputs(
+            &args.out,
+            &[
+                "summary.json",
+                "particles.csv",
+                "couple.pvd",
+                "height.png",
+                "velocity.png",
+                CHECKPOINT,
+            ],
+            &[],
+        )?;
+        crate::clear_outputs(&frames, &[], &[("particles_", ".vtp"), ("fluid_", ".vti")])?;
+    }
     let (text, file) = crate::config::text_or_default(
         args.config.as_deref(),
         DEFAULT_TOML,
@@ -95,7 +105,38 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             porelab::numerics::human_time(est.seconds)
         );
     }
-    let mut run = CoupleRun::new(cfg).map_err(in_file(file))?;
+    let (mut run, mut rows, mut frames, mut next_frame) = if args.resume {
+        let path = args.out.join(CHECKPOINT);
+        let bytes = std::fs::read(&path).map_err(|e| {
+            anyhow::anyhow!(
+                "--resume: cannot read {} ({e}); run without --resume",
+                path.display()
+            )
+        })?;
+        let (run, extra) = CoupleRun::resume(cfg, &bytes, &path.display().to_string())?;
+        let frames: Vec<(f64, String, String)> = serde_json::from_value(extra["frames"].clone())?;
+        let next_frame = extra["next_frame"].as_f64().unwrap_or(0.0);
+        // The rows up to the checkpoint (a kill may have come between the
+        // two files).
+        let t = run.suspension.time();
+        let text = std::fs::read_to_string(args.out.join("particles.csv"))?;
+        let rows: Vec<Record> = text
+            .lines()
+            .skip(1)
+            .filter_map(Record::parse)
+            .filter(|r| r.time_s <= t)
+            .collect();
+        if !args.quiet {
+            eprintln!("resuming at t = {t} s from {}", path.display());
+        }
+        (run, rows, frames, next_frame)
+    } else {
+        let run = CoupleRun::new(cfg).map_err(in_file(file))?;
+        let rows = run.records();
+        let mut frames = Vec::new();
+        write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
+        (run, rows, frames, cfg.run.frame_interval_s)
+    };
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
@@ -106,10 +147,6 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         );
         b
     };
-    let mut rows: Vec<Record> = run.records();
-    let mut frames: Vec<(f64, String, String)> = Vec::new();
-    write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
-    let mut next_frame = cfg.run.frame_interval_s;
     while !run.done() {
         // Run-time failures keep their type: a numerical one exits 3.
         let (info, now) = run.step()?;
@@ -119,6 +156,8 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
             write_csv(&args.out, &rows)?;
             next_frame += cfg.run.frame_interval_s;
+            let extra = serde_json::json!({ "frames": frames, "next_frame": next_frame });
+            write_atomic(&args.out.join(CHECKPOINT), &run.checkpoint(extra))?;
         }
         bar.set_position((t * 1e3).round() as u64);
         bar.set_message(format!(

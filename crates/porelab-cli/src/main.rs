@@ -119,8 +119,10 @@ force and torque), frames/particles_NNNN.vtp and frames/fluid_NNNN.vti (velocity
 pressure) every frame_interval_s, couple.pvd (the time series for ParaView), height.png
 and velocity.png (the tracked spheres against time, with the measured terminal velocity),
 summary.json (largest speed, Reynolds number, the reference and its error, steps, time per
-step). Files are rewritten whole at every frame, so an interrupted run keeps the frames
-it finished.";
+step), checkpoint.bin (the state to continue from). Files are rewritten whole at every
+frame, so an interrupted run keeps the frames it finished, and --resume continues it from
+its last checkpoint, byte for byte as if it had not stopped (a longer --duration-s extends
+a finished run; any other change of the experiment is refused).";
 
 const PACK_HELP: &str = "Prepare a granular sample the way a laboratory does.
 

@@ -106,3 +106,98 @@ fn couple_rejects_bad_experiments() {
         assert!(!dir.join("out/summary.json").exists());
     }
 }
+
+/// A killed run continued with --resume from its last checkpoint gives the
+/// uninterrupted run's particles.csv, couple.pvd and frames byte for byte; a
+/// longer --duration-s extends a finished run; a changed experiment or a
+/// folder without a checkpoint is refused.
+#[test]
+fn couple_resumes_from_its_last_checkpoint() {
+    let dir = scratch("couple-resume");
+    let (whole, cut) = (dir.join("whole"), dir.join("cut"));
+    let args = |out: &std::path::Path, d: &str| {
+        vec![
+            "couple".to_string(),
+            "--duration-s".into(),
+            d.into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+            "--quiet".into(),
+        ]
+    };
+    let run_args = |a: Vec<String>| run(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    let (code, _, err) = run_args(args(&whole, "0.4"));
+    assert_eq!(code, 0, "{err}");
+    // Killed once its first checkpoint (t = 0.1 s) is written.
+    let mut child = porelab()
+        .args(args(&cut, "0.4"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !cut.join("checkpoint.bin").exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    child.wait().unwrap();
+    assert!(
+        !cut.join("summary.json").exists(),
+        "the run finished before the kill"
+    );
+    let mut resume = args(&cut, "0.4");
+    resume.push("--resume".into());
+    let (code, _, err) = run_args(resume);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "particles.csv",
+        "couple.pvd",
+        "frames/fluid_0004.vti",
+        "frames/particles_0004.vtp",
+    ] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f} of the resumed run differs"
+        );
+    }
+    // A finished run extended.
+    let mut longer = args(&cut, "0.5");
+    longer.push("--resume".into());
+    let (code, _, err) = run_args(longer);
+    assert_eq!(code, 0, "{err}");
+    let t = summary(&cut)["simulated_time_s"].as_f64().unwrap();
+    assert!((t - 0.5).abs() < 1e-9, "{t}");
+    // A changed experiment, and no checkpoint.
+    let changed = dir.join("changed.toml");
+    std::fs::write(
+        &changed,
+        porelab_default().replace("viscosity_pa_s = 0.212", "viscosity_pa_s = 0.3"),
+    )
+    .unwrap();
+    let (code, _, err) = run(&[
+        "couple",
+        changed.to_str().unwrap(),
+        "--out",
+        cut.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("another experiment"), "{err}");
+    let (code, _, err) = run(&[
+        "couple",
+        "--out",
+        dir.join("empty").to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("checkpoint.bin"), "{err}");
+}
+
+fn porelab_default() -> String {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../examples/settling_sphere.toml"),
+    )
+    .unwrap()
+}

@@ -441,6 +441,55 @@ impl BoxFluid {
         crate::flow::geometry::cell_velocity(self.field.dims, &self.field.u, m)
     }
 
+    /// The state a continued march needs, appended to `out`: time, steps,
+    /// the previous step's length (0 before the first), the face velocities,
+    /// the pressure and the previous advection.
+    pub fn save_state(&self, out: &mut Vec<f64>) {
+        out.push(self.time);
+        out.push(self.steps as f64);
+        out.push(self.previous.as_ref().map_or(0.0, |p| p.1));
+        for u in &self.field.u {
+            out.extend_from_slice(u);
+        }
+        out.extend_from_slice(&self.p);
+        if let Some((adv, _)) = &self.previous {
+            for a in adv {
+                out.extend_from_slice(a);
+            }
+        }
+    }
+
+    /// Restores what [`Self::save_state`] wrote, from `values` (advanced
+    /// past it).
+    pub fn restore_state(&mut self, values: &mut std::slice::Iter<f64>) -> Result<()> {
+        let short = || Error::Procedure("the checkpoint ends early".into());
+        let mut next = || values.next().copied().ok_or_else(short);
+        self.time = next()?;
+        self.steps = next()? as usize;
+        let dt_old = next()?;
+        let len = self.p.len();
+        let mut read = |v: &mut Vec<f64>| -> Result<()> {
+            for x in v.iter_mut().take(len) {
+                *x = values.next().copied().ok_or_else(short)?;
+            }
+            Ok(())
+        };
+        for u in &mut self.field.u {
+            read(u)?;
+        }
+        read(&mut self.p)?;
+        self.previous = if dt_old > 0.0 {
+            let mut adv: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
+            for a in &mut adv {
+                read(a)?;
+            }
+            Some((adv, dt_old))
+        } else {
+            None
+        };
+        Ok(())
+    }
+
     /// Courant number of the step limit.
     pub fn cfl(&self) -> f64 {
         self.params.cfl

@@ -99,6 +99,88 @@ impl Suspension {
         self.hydro[id]
     }
 
+    /// The state a continued run needs, as numbers: the fluid's
+    /// ([`BoxFluid::save_state`]), the DEM time, and per sphere in id order
+    /// its position, velocity, spin, last force and torque, external force
+    /// and torque, mean contact force, velocity over the step and the
+    /// fluid's action (42 numbers). The DEM's contact histories are not kept:
+    /// a run continued while spheres touch restarts their tangential springs.
+    pub fn save_state(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        self.fluid.save_state(&mut out);
+        out.push(self.world.time);
+        let p = &self.world.particles;
+        let mut slot = vec![0usize; p.len()];
+        for (i, &id) in p.id.iter().enumerate() {
+            slot[id as usize] = i;
+        }
+        for (id, &i) in slot.iter().enumerate() {
+            let hy = self.hydro[id];
+            for v in [
+                p.pos[i],
+                p.vel[i],
+                p.omega[i],
+                p.force[i],
+                p.torque[i],
+                p.external_force[i],
+                p.external_torque[i],
+                self.contact[id],
+                self.velocity[id],
+                hy.force,
+                hy.torque,
+                hy.velocity,
+                hy.omega,
+            ] {
+                out.extend_from_slice(&v.to_array());
+            }
+        }
+        out
+    }
+
+    /// Restores what [`Self::save_state`] wrote into a suspension set up
+    /// from the same experiment.
+    pub fn restore_state(&mut self, values: &[f64]) -> Result<()> {
+        let mut it = values.iter();
+        self.fluid.restore_state(&mut it)?;
+        let rest: Vec<f64> = it.copied().collect();
+        let n = self.world.particles.len();
+        if rest.len() != 1 + 39 * n {
+            return Err(crate::error::Error::Procedure(format!(
+                "the checkpoint holds {} numbers for the spheres, {} expected: it was \
+                 written for another experiment",
+                rest.len(),
+                1 + 39 * n
+            )));
+        }
+        self.world.time = rest[0];
+        let p = &mut self.world.particles;
+        let v = |i: usize, k: usize| {
+            let b = 1 + 39 * i + 3 * k;
+            DVec3::new(rest[b], rest[b + 1], rest[b + 2])
+        };
+        for id in 0..n {
+            // A world just set up holds its spheres in id order.
+            let i = p.id.iter().position(|&x| x as usize == id).unwrap_or(id);
+            p.pos[i] = v(id, 0);
+            p.vel[i] = v(id, 1);
+            p.omega[i] = v(id, 2);
+            p.force[i] = v(id, 3);
+            p.torque[i] = v(id, 4);
+            p.external_force[i] = v(id, 5);
+            p.external_torque[i] = v(id, 6);
+            self.contact[id] = v(id, 7);
+            self.velocity[id] = v(id, 8);
+            self.hydro[id] = Hydro {
+                force: v(id, 9),
+                torque: v(id, 10),
+                velocity: v(id, 11),
+                omega: v(id, 12),
+            };
+        }
+        self.world.invalidate_neighbors();
+        Ok(())
+    }
+
     /// The velocity of the sphere with `id` over the last step: its
     /// displacement / Δt (m/s). The fluid sees the spheres move with it: the
     /// DEM's instantaneous velocity of a sphere resting on a wall oscillates

@@ -150,6 +150,17 @@ pub struct ReferenceCfg {
     pub terminal_velocity_m_s: f64,
 }
 
+/// The first line of a checkpoint names its format.
+const CHECKPOINT_FORMAT: &str = "porelab couple checkpoint 1";
+
+/// The experiment as JSON text without `run.duration_s`, which a resumed run
+/// may change.
+fn resumable_text(cfg: &CoupleConfig) -> String {
+    let mut c = cfg.clone();
+    c.run.duration_s = 0.0;
+    serde_json::to_string(&c).expect("a config serialises")
+}
+
 /// One row of `particles.csv`.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Record {
@@ -172,6 +183,27 @@ pub const CSV_HEADER: &str =
     "time_s,id,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,fx_n,fy_n,fz_n,tx_n_m,ty_n_m,tz_n_m";
 
 impl Record {
+    /// The record of a row written by [`Record::csv`] (exact: the numbers are
+    /// written in their shortest exact form).
+    pub fn parse(line: &str) -> Option<Record> {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().ok())
+            .collect::<Option<Vec<f64>>>()?;
+        if v.len() != 14 {
+            return None;
+        }
+        let three = |k: usize| [v[k], v[k + 1], v[k + 2]];
+        Some(Record {
+            time_s: v[0],
+            id: v[1] as usize,
+            position_m: three(2),
+            velocity_m_s: three(5),
+            force_n: three(8),
+            torque_n_m: three(11),
+        })
+    }
+
     /// The CSV row.
     pub fn csv(&self) -> String {
         let [x, y, z] = self.position_m;
@@ -373,7 +405,7 @@ impl CoupleConfig {
 }
 
 /// The measured terminal velocity beside the simulated one.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ReferenceComparison {
     /// Where the measurement comes from.
     pub source: String,
@@ -386,7 +418,7 @@ pub struct ReferenceComparison {
 }
 
 /// What a coupled run did: the measures of `summary.json`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CoupleSummary {
     /// Cells along x, y, z.
     pub grid: [usize; 3],
@@ -409,9 +441,9 @@ pub struct CoupleSummary {
     /// Wall time per simulated second.
     pub seconds_per_simulated_second: f64,
     /// The lubrication model.
-    pub lubrication: &'static str,
+    pub lubrication: String,
     /// How the fluid's force acts on the DEM.
-    pub force_coupling: &'static str,
+    pub force_coupling: String,
 }
 
 /// A coupled run in progress: the suspension and what it did so far.
@@ -445,12 +477,86 @@ impl<'a> CoupleRun<'a> {
                 seconds_per_step: 0.0,
                 seconds_per_simulated_second: 0.0,
                 lubrication: "normal Stokes lubrication force below a gap of one cell, \
-                              at every DEM sub-step",
+                              at every DEM sub-step"
+                    .into(),
                 force_coupling: "hydrodynamic force and torque held over the DEM sub-steps \
-                                 of each fluid step",
+                                 of each fluid step"
+                    .into(),
             },
             step_seconds: 0.0,
         })
+    }
+
+    /// The checkpoint of the run now: a JSON line (the experiment, the
+    /// report so far and the caller's `extra`) and the suspension's state as
+    /// little-endian f64 ([`Suspension::save_state`]).
+    pub fn checkpoint(&self, extra: serde_json::Value) -> Vec<u8> {
+        let values = self.suspension.save_state();
+        let header = serde_json::json!({
+            "format": CHECKPOINT_FORMAT,
+            "experiment": resumable_text(self.cfg),
+            "summary": self.summary,
+            "step_seconds": self.step_seconds,
+            "values": values.len(),
+            "extra": extra,
+        });
+        let mut out = serde_json::to_vec(&header).expect("a JSON value");
+        out.push(b'\n');
+        out.reserve(8 * values.len());
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    /// The run of `cfg` continued from the checkpoint `bytes` (from file
+    /// `name`), and the caller's `extra`. Refused when the experiment
+    /// differs from the checkpoint's in anything but `run.duration_s`.
+    pub fn resume(
+        cfg: &'a CoupleConfig,
+        bytes: &[u8],
+        name: &str,
+    ) -> Result<(Self, serde_json::Value)> {
+        let bad = |why: &str| Error::Io {
+            path: name.into(),
+            message: format!("not a porelab couple checkpoint: {why}"),
+        };
+        let line = bytes
+            .iter()
+            .position(|&b| b == b'\n')
+            .ok_or_else(|| bad("no header line"))?;
+        let header: serde_json::Value =
+            serde_json::from_slice(&bytes[..line]).map_err(|e| bad(&e.to_string()))?;
+        if header["format"] != CHECKPOINT_FORMAT {
+            return Err(bad("unknown format"));
+        }
+        if header["experiment"].as_str() != Some(resumable_text(cfg).as_str()) {
+            return Err(Error::Procedure(format!(
+                "{name} was written for another experiment: only run.duration_s may change \
+                 on --resume; run without --resume to start again"
+            )));
+        }
+        let count = header["values"]
+            .as_u64()
+            .ok_or_else(|| bad("no value count"))? as usize;
+        let raw = &bytes[line + 1..];
+        if raw.len() != 8 * count {
+            return Err(bad(&format!(
+                "{} bytes of state, {} expected (cut short?)",
+                raw.len(),
+                8 * count
+            )));
+        }
+        let values: Vec<f64> = raw
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        let mut run = CoupleRun::new(cfg)?;
+        run.suspension.restore_state(&values)?;
+        run.summary =
+            serde_json::from_value(header["summary"].clone()).map_err(|e| bad(&e.to_string()))?;
+        run.step_seconds = header["step_seconds"].as_f64().unwrap_or(0.0);
+        Ok((run, header["extra"].clone()))
     }
 
     /// Whether `run.duration_s` is reached.
