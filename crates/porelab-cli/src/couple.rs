@@ -5,7 +5,7 @@ use crate::config::in_file;
 use crate::plot::{self, Chart, Series, Style};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use porelab::couple::suspension::Suspension;
+use porelab::couple::suspension::{CoupledStep, Suspension};
 use porelab::experiment::couple::{CoupleConfig, CoupleRun, Record, CSV_HEADER};
 use porelab::io::{vtk, write_atomic};
 use porelab::voxel::VoxelGrid;
@@ -59,6 +59,9 @@ pub fn run(args: CoupleArgs) -> Result<()> {
                 "couple.pvd",
                 "height.png",
                 "velocity.png",
+                "bed_profile.csv",
+                "bed_profile.png",
+                "dry_bed.vtp",
                 CHECKPOINT,
             ],
             &[],
@@ -93,8 +96,8 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
     if !args.quiet {
         eprintln!(
             "{} sphere(s) in a {}×{}×{} box of {} mm cells ({:.1} cells per smallest diameter), \
-             {:.2} GB; at least {} steps, about {} or more",
-            cfg.sphere.len(),
+             {:.2} GB; about {} steps, {}",
+            cfg.spheres().map_err(in_file(file))?.len(),
             n[0],
             n[1],
             n[2],
@@ -160,13 +163,17 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             write_atomic(&args.out.join(CHECKPOINT), &run.checkpoint(extra))?;
         }
         bar.set_position((t * 1e3).round() as u64);
-        bar.set_message(format!(
-            "t {t:.3} s, sphere 0 at z {:.4} m, v_z {:+.4} m/s, step {:.1e} s",
-            now[0].position_m[2], now[0].velocity_m_s[2], info.fluid.dt
-        ));
+        bar.set_message(progress_line(&now, &info));
     }
     bar.finish_and_clear();
-    plots(&args.out, cfg, &rows)?;
+    plots(&args.out, cfg, run.spheres().len(), &rows)?;
+    let dry_world = run.measure_bed()?;
+    if let Some(w) = &dry_world {
+        write_spheres(&args.out.join("dry_bed.vtp"), w)?;
+    }
+    if let Some(bed) = &run.summary.bed {
+        write_bed_profile(&args.out, bed)?;
+    }
     let wall_s = clock.elapsed().as_secs_f64();
     let sm = &run.summary;
     let mut summary = serde_json::json!({
@@ -199,6 +206,24 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             ),
         };
         eprintln!("{line}");
+        if let Some(b) = &sm.bed {
+            let dry = b.dry.as_ref().map_or(String::new(), |d| {
+                format!(
+                    "; dry: e = {:.3} ({:.3} in the core), surface at {:.2} mm; the fluid changes e by {:+.3}",
+                    d.void_ratio,
+                    d.core_void_ratio.unwrap_or(f64::NAN),
+                    d.surface_height_m * 1e3,
+                    b.void_ratio_change.unwrap_or(f64::NAN)
+                )
+            });
+            eprintln!(
+                "settled bed in the fluid: e = {:.3} ({:.3} in the core), surface at {:.2} mm after {:.2} s{dry}",
+                b.wet.void_ratio,
+                b.wet.core_void_ratio.unwrap_or(f64::NAN),
+                b.wet.surface_height_m * 1e3,
+                b.wet.time_s
+            );
+        }
         eprintln!(
             "{} steps in {} ({:.3} s per step); written to {}",
             sm.steps,
@@ -207,6 +232,104 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             args.out.display()
         );
     }
+    if let Some(b) = &sm.bed {
+        let moving: Vec<String> = std::iter::once(("in the fluid", &b.wet))
+            .chain(b.dry.iter().map(|d| ("dry", d)))
+            .filter(|(_, m)| !m.at_rest)
+            .map(|(what, m)| {
+                format!(
+                    "the bed {what} is not at rest after {:.2} s (RMS speed {:.2e} m/s)",
+                    m.time_s, m.rms_speed_m_s
+                )
+            })
+            .collect();
+        if !moving.is_empty() {
+            return Err(crate::NotConverged(format!(
+                "{}; the files are written (bed.*.at_rest in summary.json): raise run.duration_s",
+                moving.join("; ")
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// The progress line: sphere 0 alone, or the mean height and the fastest
+/// of many; the step and its solver iterations.
+fn progress_line(now: &[Record], info: &CoupledStep) -> String {
+    let f = &info.fluid;
+    let step = format!(
+        "step {:.1e} s (CG {}, V-cycles {})",
+        f.dt, f.viscous_iterations, f.pressure_cycles
+    );
+    if now.len() == 1 {
+        return format!(
+            "t {:.3} s, sphere 0 at z {:.4} m, v_z {:+.4} m/s, {step}",
+            now[0].time_s, now[0].position_m[2], now[0].velocity_m_s[2]
+        );
+    }
+    let z = now.iter().map(|r| r.position_m[2]).sum::<f64>() / now.len() as f64;
+    let v = now
+        .iter()
+        .map(|r| glam::DVec3::from_array(r.velocity_m_s).length())
+        .fold(0.0, f64::max);
+    format!(
+        "t {:.3} s, {} spheres, mean z {z:.4} m, fastest {v:.4} m/s, {step}",
+        now[0].time_s,
+        now.len()
+    )
+}
+
+/// bed_profile.csv: the void ratio per slice of the bed in the fluid and,
+/// if deposited, dry.
+fn write_bed_profile(out: &Path, bed: &porelab::experiment::couple::BedReport) -> Result<()> {
+    let mut text = String::from("bed,z_lo_m,z_hi_m,solid_fraction,void_ratio\n");
+    for (name, m) in std::iter::once(("wet", &bed.wet)).chain(bed.dry.iter().map(|d| ("dry", d))) {
+        for s in &m.profile {
+            writeln!(
+                text,
+                "{name},{:e},{:e},{:e},{:e}",
+                s.z_lo_m, s.z_hi_m, s.solid_fraction, s.void_ratio
+            )?;
+        }
+    }
+    write_atomic(&out.join("bed_profile.csv"), text.as_bytes())?;
+    let series = std::iter::once(("in the fluid", &bed.wet))
+        .chain(bed.dry.iter().map(|d| ("dry", d)))
+        .map(|(label, m)| Series {
+            label: label.into(),
+            points: m
+                .profile
+                .iter()
+                .map(|s| (s.void_ratio, 0.5 * (s.z_lo_m + s.z_hi_m) * 1e3))
+                .collect(),
+            style: Style::Line,
+        })
+        .collect();
+    plot::draw(
+        &out.join("bed_profile.png"),
+        &Chart {
+            title: "Void ratio of the settled bed".into(),
+            x_label: "void ratio e".into(),
+            y_label: "height (mm)".into(),
+            log_x: false,
+            series,
+        },
+    )?;
+    Ok(())
+}
+
+/// The spheres of `world` as a ParaView point set (radius, id).
+fn write_spheres(path: &Path, world: &porelab::dem::World) -> Result<()> {
+    let p = world.particles.in_input_order();
+    let vtp = vtk::polydata_points(
+        &p.pos,
+        &[
+            vtk::PointArray::Scalar("radius", &p.radius),
+            vtk::PointArray::Int("id", &p.id),
+        ],
+    );
+    write_atomic(path, vtp.as_bytes())?;
     Ok(())
 }
 
@@ -299,8 +422,8 @@ fn write_frame(
 
 /// height.png and velocity.png: the centre height and the vertical velocity
 /// of up to six spheres against time (SIMSOLS Fig. 5, ten Cate Fig. 4).
-fn plots(out: &Path, cfg: &CoupleConfig, rows: &[Record]) -> Result<()> {
-    let tracked = cfg.sphere.len().min(6);
+fn plots(out: &Path, cfg: &CoupleConfig, spheres: usize, rows: &[Record]) -> Result<()> {
+    let tracked = spheres.min(6);
     let series = |f: &dyn Fn(&Record) -> f64| -> Vec<Series> {
         (0..tracked)
             .map(|id| Series {

@@ -107,6 +107,140 @@ fn couple_rejects_bad_experiments() {
     }
 }
 
+/// `examples/sedimentation.toml` shrunk to 24 beads in a 9.6 × 9.6 × 20 mm
+/// box, with further replacements.
+fn small_sedimentation(more: &[(&str, &str)]) -> String {
+    let mut t = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/sedimentation.toml"),
+    )
+    .unwrap();
+    let shrink = [
+        (
+            "size_m = [0.016, 0.016, 0.044]",
+            "size_m = [0.0096, 0.0096, 0.02]",
+        ),
+        ("count = 300", "count = 24"),
+        ("z_range_m = [0.005, 0.0436]", "z_range_m = [0.004, 0.0196]"),
+    ];
+    for (from, to) in shrink.iter().chain(more) {
+        assert!(t.contains(from), "{from}");
+        t = t.replacen(from, to, 1);
+    }
+    t
+}
+
+/// Issue #12: beads of a `[cloud]` settle through the fluid into the box
+/// (its bottom and sides are DEM walls) until at rest, and the bed is
+/// measured beside the same beads deposited dry: both at rest, every bead
+/// inside the box, void ratios of a granular bed (0.3 < e < 3) with a
+/// profile whose solid fractions lie in (0, 1), the wet deposition slower
+/// than the dry one; bed_profile.csv and .png and dry_bed.vtp (read by VTK)
+/// are written.
+#[test]
+fn couple_sediments_a_cloud_of_beads_and_measures_the_bed() {
+    let dir = scratch("couple-sediment");
+    let cfg = dir.join("sediment.toml");
+    std::fs::write(&cfg, small_sedimentation(&[])).unwrap();
+    let out = dir.join("out");
+    let (code, _, err) = run(&[
+        "couple",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let s = summary(&out);
+    let bed = &s["bed"];
+    for which in ["wet", "dry"] {
+        let m = &bed[which];
+        assert_eq!(m["at_rest"], true, "{which}: {m}");
+        let e = m["void_ratio"].as_f64().unwrap();
+        assert!(e > 0.3 && e < 3.0, "{which}: e = {e}");
+        for sl in m["profile"].as_array().unwrap() {
+            let f = sl["solid_fraction"].as_f64().unwrap();
+            assert!(f > 0.0 && f < 1.0, "{which}: {sl}");
+        }
+    }
+    assert!(
+        bed["wet"]["time_s"].as_f64().unwrap() > bed["dry"]["time_s"].as_f64().unwrap(),
+        "{bed}"
+    );
+    let change = bed["void_ratio_change"].as_f64().unwrap();
+    let (wet, dry) = (
+        bed["wet"]["void_ratio"].as_f64().unwrap(),
+        bed["dry"]["void_ratio"].as_f64().unwrap(),
+    );
+    assert!((change - (wet - dry)).abs() < 1e-12);
+    let csv = std::fs::read_to_string(out.join("particles.csv")).unwrap();
+    for row in csv.lines().skip(1) {
+        let v: Vec<f64> = row.split(',').map(|x| x.parse().unwrap()).collect();
+        // Within the walls, to the contact overlap (1 % of the smallest radius).
+        let tol = 0.01 * 0.0009;
+        for (a, l) in [(2usize, 0.0096), (3, 0.0096), (4, 0.02)] {
+            assert!(v[a] > 0.0009 - tol && v[a] < l - 0.0009 + tol, "{row}");
+        }
+    }
+    let profile = std::fs::read_to_string(out.join("bed_profile.csv")).unwrap();
+    assert!(profile.starts_with("bed,z_lo_m,z_hi_m,solid_fraction,void_ratio\n"));
+    assert!(
+        profile.contains("\nwet,") && profile.contains("\ndry,"),
+        "{profile}"
+    );
+    assert!(out.join("bed_profile.png").is_file());
+    if let Some(text) = vtk_check(&[out.join("dry_bed.vtp")]) {
+        assert!(text.contains("points=24 verts=24"), "{text}");
+    }
+}
+
+/// A cloud that cannot be placed, or is given badly, is refused before any
+/// work (exit 2), naming the key.
+#[test]
+fn couple_rejects_bad_clouds() {
+    let dir = scratch("couple-bad-cloud");
+    let cases: [(&[(&str, &str)], &str); 5] = [
+        (&[("count = 24", "count = 400")], "cloud.count"),
+        (
+            &[(
+                "diameter_m = [0.0018, 0.0022]",
+                "diameter_m = [0.0022, 0.0018]",
+            )],
+            "cloud.diameter_m[1]",
+        ),
+        (
+            &[("z_range_m = [0.004, 0.0196]", "z_range_m = [0.004, 0.03]")],
+            "cloud.z_range_m[1]",
+        ),
+        (
+            &[("seed = 1", "seed = 1\nspacing = 2")],
+            "unknown field `spacing`",
+        ),
+        (
+            &[(
+                "dry_comparison = true",
+                "dry_comparison = true\nrest_speed_m_s = 0",
+            )],
+            "bed.rest_speed_m_s",
+        ),
+    ];
+    for (k, (more, message)) in cases.iter().enumerate() {
+        let file = dir.join(format!("bad_{k}.toml"));
+        std::fs::write(&file, small_sedimentation(more)).unwrap();
+        let (code, _, err) = run(&[
+            "couple",
+            file.to_str().unwrap(),
+            "--out",
+            dir.join("out").to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{message}: {err}");
+        assert!(
+            err.contains(message) && err.contains("bad_"),
+            "{message}: {err}"
+        );
+        assert!(!dir.join("out/summary.json").exists());
+    }
+}
+
 /// A killed run continued with --resume from its last checkpoint gives the
 /// uninterrupted run's particles.csv, couple.pvd and frames byte for byte; a
 /// longer --duration-s extends a finished run; a changed experiment or a

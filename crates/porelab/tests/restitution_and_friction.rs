@@ -108,6 +108,50 @@ fn normal_restitution_equals_input_sphere_wall() {
     }
 }
 
+/// The four sides of a rectangular box are walls like the base: a sphere
+/// thrown at each side, and one into a corner (both sides at once), comes
+/// back with e times its normal speed (within 2 %, as above; frictionless,
+/// so that one side's friction does not slow the motion toward the other).
+#[test]
+fn normal_restitution_off_the_box_sides() {
+    let (r, v, e) = (1e-3, 0.5, 0.6);
+    let size = [0.01, 0.008];
+    for dir in [
+        DVec3::X,
+        DVec3::NEG_X,
+        DVec3::Y,
+        DVec3::NEG_Y,
+        DVec3::new(1.0, 1.0, 0.0),
+    ] {
+        let mut w = world(solid(e, 0.0), ContactModel::HertzMindlin);
+        w.walls.box_xy = Some(size);
+        // Start a hair away from the side(s) the sphere is thrown at.
+        let mut start = DVec3::new(0.5 * size[0], 0.5 * size[1], 0.0);
+        for a in 0..2 {
+            if dir[a] > 0.0 {
+                start[a] = size[a] - r - 1e-6;
+            } else if dir[a] < 0.0 {
+                start[a] = r + 1e-6;
+            }
+        }
+        w.add_sphere(start, r, 0, 0);
+        w.particles.vel[0] = v * dir;
+        set_auto_step(&mut w, r, v);
+        let inside = move |w: &World| {
+            let p = w.particles.pos[0];
+            p.x >= r && p.x <= size[0] - r && p.y >= r && p.y <= size[1] - r
+        };
+        collide(&mut w, inside);
+        let got = w.particles.vel[0];
+        for a in 0..2 {
+            if dir[a] != 0.0 {
+                let ratio = -got[a] / (v * dir[a]);
+                assert!((ratio / e - 1.0).abs() < 0.02, "{dir:?} axis {a}: {ratio}");
+            }
+        }
+    }
+}
+
 #[test]
 fn oblique_impact_in_gross_sliding() {
     let (r, vn, vt, mu, e) = (1e-3, 0.2, 1.0, 0.3, 0.7);

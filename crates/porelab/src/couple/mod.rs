@@ -6,12 +6,14 @@
 //!   semi-implicitly (Crank–Nicolson viscous terms, so that the step is
 //!   limited by advection, not by h²/ν; bounded TVD advection; incremental
 //!   projection).
-
 //! * [`immersed`]: spheres moving rigidly inside it, a sharp no-slip surface
 //!   and their velocities solved with the viscous system.
+//! * [`lubrication`]: the normal force of gaps narrower than a cell.
 //! * [`suspension`]: the DEM's spheres in the fluid, one coupled step.
+//! * [`ten_cate`]: the settling-sphere experiment of ten Cate et al. (2002).
 
 pub mod fluid;
 pub mod immersed;
+pub mod lubrication;
 pub mod suspension;
 pub mod ten_cate;

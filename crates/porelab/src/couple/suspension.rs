@@ -17,16 +17,14 @@
 //!    projection, so that the pressure sees a sphere stopped by a wall as
 //!    stopped.
 //!
-//! **Lubrication.** A gap δ narrower than a cell is not resolved: below
-//! δ_c = h the normal lubrication force of the Stokes asymptote,
-//! F = −6πμ R_e² v_n (1/δ − 1/δ_c) (sphere–wall R_e = R; sphere–sphere
-//! R_e = R₁R₂/(R₁ + R₂)), with δ ≥ δ_min = 10⁻² R_e, is added at every DEM
-//! sub-step (Brändle de Motta et al. 2013 form; it vanishes at δ_c, where the
-//! grid takes over). It also damps a sphere resting on a wall, whose contact
-//! would otherwise oscillate against the held fluid force.
+//! **Lubrication.** A gap narrower than a cell gets the normal lubrication
+//! force of [`super::lubrication`] at every DEM sub-step (sphere–base,
+//! sphere–side and sphere–sphere). It also damps a sphere resting on a wall,
+//! whose contact would otherwise oscillate against the held fluid force.
 
 use super::fluid::{BoxFluid, StepInfo};
 use super::immersed::{Body, Hydro, Immersed};
+use super::lubrication::Lubrication;
 use crate::dem::{Stepper, World};
 use crate::error::Result;
 use glam::DVec3;
@@ -51,8 +49,9 @@ pub struct Suspension {
     hydro: Vec<Hydro>,
     /// Each sphere's displacement over the last step / Δt, by id (m/s).
     velocity: Vec<DVec3>,
-    /// Scratch: the lubrication force of each sphere (N).
-    lubrication: Vec<DVec3>,
+    /// The lubrication force and its pair list (its `roughness_m` is the
+    /// surfaces' roughness).
+    pub lubrication: Lubrication,
 }
 
 /// What one coupled step did.
@@ -85,7 +84,7 @@ impl Suspension {
             contact: vec![DVec3::ZERO; n],
             hydro: vec![Hydro::default(); n],
             velocity: world_velocity,
-            lubrication: Vec::new(),
+            lubrication: Lubrication::default(),
         })
     }
 
@@ -257,10 +256,10 @@ impl Suspension {
                     let ids: Vec<u32> = world.particles.id.clone();
                     let start: Vec<DVec3> = world.particles.pos.clone();
                     for _ in 0..substeps {
-                        lubrication(world, mu, h, lub);
+                        lub.compute(world, mu, h);
                         let p = &mut world.particles;
                         for i in 0..p.len() {
-                            p.external_force[i] = held[p.id[i] as usize] + lub[i];
+                            p.external_force[i] = held[p.id[i] as usize] + lub.force[i];
                         }
                         stepper.step(world);
                         let p = &world.particles;
@@ -295,48 +294,6 @@ impl Suspension {
             fluid: info,
             dem_substeps: substeps,
         })
-    }
-}
-
-/// The normal lubrication force on every sphere (N) into `f`, for the gaps
-/// below the cell `h` (m), to the base of the world and between spheres (all
-/// pairs, for the few spheres of the coupled runs), at viscosity `mu` (Pa s).
-fn lubrication(world: &World, mu: f64, h: f64, f: &mut Vec<DVec3>) {
-    let p = &world.particles;
-    f.clear();
-    f.resize(p.len(), DVec3::ZERO);
-    if mu == 0.0 {
-        return;
-    }
-    // −6πμ R² v_n (1/δ − 1/δ_c) along the normal n (from the other surface).
-    let force = |r_e: f64, gap: f64, v_n: f64| -> f64 {
-        let gap = gap.max(1e-2 * r_e);
-        if gap >= h {
-            0.0
-        } else {
-            -6.0 * std::f64::consts::PI * mu * r_e * r_e * v_n * (1.0 / gap - 1.0 / h)
-        }
-    };
-    if let Some(z0) = world.walls.base_z {
-        for (i, fi) in f.iter_mut().enumerate() {
-            let gap = p.pos[i].z - p.radius[i] - z0;
-            fi.z += force(p.radius[i], gap, p.vel[i].z);
-        }
-    }
-    for i in 0..p.len() {
-        for j in i + 1..p.len() {
-            let d = p.pos[i] - p.pos[j];
-            let dist = d.length();
-            let gap = dist - p.radius[i] - p.radius[j];
-            if gap >= h {
-                continue;
-            }
-            let n = d / dist;
-            let r_e = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
-            let fi = force(r_e, gap, (p.vel[i] - p.vel[j]).dot(n)) * n;
-            f[i] += fi;
-            f[j] -= fi;
-        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! Analytic walls: the mould base (a horizontal plane), the mould wall (an inner
-//! cylinder about the z axis), both moved together by a prescribed vertical
-//! motion, and a free rigid surcharge plate.
+//! cylinder about the z axis, or the four sides of a rectangular box from the
+//! origin), moved together by a prescribed vertical motion, and a free rigid
+//! surcharge plate.
 
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -75,6 +76,9 @@ pub struct Walls {
     pub base_z: Option<f64>,
     /// Inner radius of the mould cylinder about the z axis (m); `None` for no cylinder.
     pub cylinder_radius: Option<f64>,
+    /// Edges along x and y (m) of a rectangular mould whose sides are the
+    /// planes x = 0, x = Lx, y = 0, y = Ly; `None` for no side planes.
+    pub box_xy: Option<[f64; 2]>,
     /// The surcharge plate, if placed.
     pub plate: Option<Plate>,
     /// Motion of the base and cylinder.
@@ -83,8 +87,9 @@ pub struct Walls {
     pub material: u16,
 }
 
-/// Number of wall slots with contact history per particle: base, cylinder, plate.
-pub const WALL_SLOTS: usize = 3;
+/// Number of wall slots with contact history per particle: base, cylinder,
+/// plate, the box side along x (x = 0 or Lx), the box side along y.
+pub const WALL_SLOTS: usize = 5;
 
 /// A sphere–wall contact found by the geometry functions: unit normal from the
 /// sphere centre toward the wall, overlap and the wall's velocity.
@@ -142,6 +147,34 @@ pub fn contact_sphere_cylinder(
     Some(WallContact {
         n: DVec3::new(pos.x / rho, pos.y / rho, 0.0),
         delta: rho + r - radius,
+        wall_velocity: DVec3::new(0.0, 0.0, wall_vz),
+    })
+}
+
+/// Sphere between the planes x_a = 0 and x_a = `length` (axis `a`, 0 or 1),
+/// the solid outside: the contact with the nearer plane, if any (a sphere
+/// narrower than the box touches one at most).
+#[inline(always)]
+pub fn contact_sphere_sides(
+    pos: DVec3,
+    r: f64,
+    a: usize,
+    length: f64,
+    wall_vz: f64,
+) -> Option<WallContact> {
+    let x = pos[a];
+    let (delta, sign) = if x < r {
+        (r - x, -1.0)
+    } else if x > length - r {
+        (x + r - length, 1.0)
+    } else {
+        return None;
+    };
+    let mut n = DVec3::ZERO;
+    n[a] = sign;
+    Some(WallContact {
+        n,
+        delta,
         wall_velocity: DVec3::new(0.0, 0.0, wall_vz),
     })
 }

@@ -24,8 +24,8 @@ use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
 use super::particles::Particles;
 use super::timestep;
 use super::walls::{
-    contact_sphere_ceiling, contact_sphere_cylinder, contact_sphere_floor, WallContact, Walls,
-    WALL_SLOTS,
+    contact_sphere_ceiling, contact_sphere_cylinder, contact_sphere_floor, contact_sphere_sides,
+    WallContact, Walls, WALL_SLOTS,
 };
 use crate::error::{Error, Result};
 use crate::material::Solid;
@@ -519,6 +519,7 @@ impl Stepper {
         let (u, u_dot) = w.walls.motion.at(w.time);
         let base = w.walls.base_z.map(|z| z + u);
         let cyl = w.walls.cylinder_radius;
+        let sides = w.walls.box_xy;
         let plate = w.walls.plate;
         let dt = w.dt;
         let h = 0.5 * dt;
@@ -585,6 +586,12 @@ impl Stepper {
                                 contact_sphere_ceiling(x, r, pl.z, pl.vz)
                                     .map(|c| (c, m * pl.mass / (m + pl.mass)))
                             }),
+                            sides
+                                .and_then(|l| contact_sphere_sides(x, r, 0, l[0], u_dot))
+                                .map(|c| (c, m)),
+                            sides
+                                .and_then(|l| contact_sphere_sides(x, r, 1, l[1], u_dot))
+                                .map(|c| (c, m)),
                         ];
                         let pc = &table[material[i] as usize];
                         for (slot, contact) in walls.iter().enumerate() {

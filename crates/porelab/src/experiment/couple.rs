@@ -28,8 +28,15 @@ pub struct CoupleConfig {
     /// The spheres' material.
     #[serde(default)]
     pub particles: ParticleCfg,
-    /// The spheres, released at rest.
+    /// Spheres placed one by one, released at rest.
+    #[serde(default)]
     pub sphere: Vec<SphereCfg>,
+    /// Many spheres placed at random, after the `[[sphere]]`s.
+    #[serde(default)]
+    pub cloud: Option<CloudCfg>,
+    /// Measure the settled bed (and deposit the same spheres dry).
+    #[serde(default)]
+    pub bed: Option<BedCfg>,
     /// Duration, step and output.
     #[serde(default)]
     pub run: RunCfg,
@@ -72,6 +79,10 @@ pub struct ParticleCfg {
     pub friction: f64,
     /// Dry coefficient of restitution.
     pub restitution: f64,
+    /// Surface roughness (m): the smallest gap the lubrication force sees;
+    /// by default 1 % of the (effective) radius.
+    #[serde(default)]
+    pub roughness_m: Option<f64>,
 }
 
 impl Default for ParticleCfg {
@@ -84,6 +95,7 @@ impl Default for ParticleCfg {
             poisson_ratio: s.poisson_ratio,
             friction: s.friction,
             restitution: s.restitution,
+            roughness_m: None,
         }
     }
 }
@@ -96,6 +108,83 @@ pub struct SphereCfg {
     pub position_m: [f64; 3],
     /// Diameter (m).
     pub diameter_m: f64,
+}
+
+/// `[cloud]`: spheres placed at random without overlap (random sequential
+/// addition, largest first) in a layer of the box, released at rest.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CloudCfg {
+    /// Number of spheres.
+    pub count: usize,
+    /// Smallest and largest diameter (m); uniform between them.
+    pub diameter_m: [f64; 2],
+    /// Heights between which the spheres lie whole (m).
+    pub z_range_m: [f64; 2],
+    /// Clearance between spheres, and from the walls, at release (m);
+    /// by default one cell.
+    #[serde(default)]
+    pub gap_m: Option<f64>,
+    /// Seed of the placement and of the diameters.
+    #[serde(default = "seed")]
+    pub seed: u64,
+}
+
+fn seed() -> u64 {
+    1
+}
+
+impl CloudCfg {
+    fn validate(&self, cfg: &CoupleConfig) -> Result<()> {
+        if self.count == 0 {
+            return Err(Error::invalid("cloud.count", 0, "give at least one sphere"));
+        }
+        let [d0, d1] = self.diameter_m;
+        require_positive("cloud.diameter_m[0]", d0)?;
+        if d1 < d0 {
+            return Err(Error::invalid(
+                "cloud.diameter_m[1]",
+                d1,
+                &format!("must be at least cloud.diameter_m[0] = {d0} m"),
+            ));
+        }
+        let [z0, z1] = self.z_range_m;
+        let lz = cfg.domain.size_m[2];
+        require_range("cloud.z_range_m[0]", z0, 0.0, lz)?;
+        if z1 > lz || z1 - z0 < d1 {
+            return Err(Error::invalid(
+                "cloud.z_range_m[1]",
+                z1,
+                &format!(
+                    "must lie at most at the lid ({lz} m) and at least a largest diameter ({d1} m) above cloud.z_range_m[0] = {z0} m"
+                ),
+            ));
+        }
+        if let Some(g) = self.gap_m {
+            require_range("cloud.gap_m", g, 0.0, d1)?;
+        }
+        Ok(())
+    }
+}
+
+/// `[bed]`: when present, the run ends when every sphere is at rest (or at
+/// `run.duration_s`), and the bed is measured: free surface, void ratio, and
+/// their profile; with `dry_comparison`, the same spheres from the same
+/// release are also deposited without fluid.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BedCfg {
+    /// Also deposit the spheres dry, as a reference.
+    #[serde(default = "yes")]
+    pub dry_comparison: bool,
+    /// Rest: the RMS speed of the spheres below this (m/s); by default
+    /// 0.005 √(g d) for the mean diameter d, the tolerance of `pack`.
+    #[serde(default)]
+    pub rest_speed_m_s: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// `[run]`.
@@ -219,8 +308,15 @@ impl Record {
 
 /// Wall-time model of a coupled step: about this many cell updates per
 /// second on two threads (40 × 40 × 64 cells, 0.113–0.125 s per step, this
-/// machine), in proportion to the threads up to two.
+/// machine), in proportion to the threads up to two, plus
+/// [`ASSUMED_SECONDS_PER_SPHERE_STEP`] per sphere.
 pub const ASSUMED_CELL_STEPS_PER_S: f64 = 8.0e5;
+
+/// The cost of a sphere per coupled step on two threads (s): its faces in
+/// the coupled solve, its DEM sub-steps and the iterations a crowd of them
+/// adds (fitted to examples/sedimentation.toml, 300 spheres on 40 × 40 ×
+/// 110 cells, 0.6–0.85 s per step, this machine).
+pub const ASSUMED_SECONDS_PER_SPHERE_STEP: f64 = 1.5e-3;
 
 /// What a run will take.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -260,15 +356,32 @@ impl CoupleConfig {
         let p = &self.particles;
         self.solid().validate("particles")?;
         require_positive("particles.density_kg_m3", p.density_kg_m3)?;
-        if self.sphere.is_empty() {
+        if let Some(k) = p.roughness_m {
+            require_range("particles.roughness_m", k, f64::MIN_POSITIVE, h)?;
+        }
+        if let Some(c) = &self.cloud {
+            c.validate(self)?;
+        }
+        if let Some(b) = &self.bed {
+            if let Some(v) = b.rest_speed_m_s {
+                require_positive("bed.rest_speed_m_s", v)?;
+            }
+        }
+        let spheres = self.spheres()?;
+        if spheres.is_empty() {
             return Err(Error::invalid(
                 "sphere",
                 "[]",
-                "give at least one [[sphere]] with position_m and diameter_m",
+                "give at least one [[sphere]] with position_m and diameter_m, or a [cloud]",
             ));
         }
-        for (i, s) in self.sphere.iter().enumerate() {
-            let key = format!("sphere[{i}]");
+        let explicit = self.sphere.len();
+        for (i, s) in spheres.iter().enumerate() {
+            let key = if i < explicit {
+                format!("sphere[{i}]")
+            } else {
+                format!("cloud (sphere {i})")
+            };
             require_positive(&format!("{key}.diameter_m"), s.diameter_m)?;
             let r = 0.5 * s.diameter_m;
             for a in 0..3 {
@@ -294,7 +407,9 @@ impl CoupleConfig {
                     ),
                 ));
             }
-            for (j, o) in self.sphere.iter().enumerate().take(i) {
+            // The cloud's own spheres are placed apart; check every pair
+            // with a [[sphere]].
+            for (j, o) in spheres.iter().enumerate().take(i.min(explicit)) {
                 let d = DVec3::from_array(s.position_m).distance(DVec3::from_array(o.position_m));
                 if d < 0.5 * (s.diameter_m + o.diameter_m) {
                     return Err(Error::invalid(
@@ -314,6 +429,55 @@ impl CoupleConfig {
             require_positive("reference.terminal_velocity_m_s", re.terminal_velocity_m_s)?;
         }
         Ok(())
+    }
+
+    /// Every sphere: the `[[sphere]]`s, then the `[cloud]`'s, placed from its
+    /// seed (the same list every time).
+    pub fn spheres(&self) -> Result<Vec<SphereCfg>> {
+        let mut out = self.sphere.clone();
+        if let Some(c) = &self.cloud {
+            let mut rng = crate::rng::Rng::new(c.seed, 0xc1_0d);
+            let [d0, d1] = c.diameter_m;
+            let radii: Vec<f64> = (0..c.count).map(|_| 0.5 * rng.range(d0, d1)).collect();
+            let gap = c.gap_m.unwrap_or(self.domain.cell_size_m);
+            let [z0, z1] = c.z_range_m;
+            let [lx, ly, _] = self.domain.size_m;
+            let pos = crate::lab::placement::place_in_slab(
+                &radii,
+                crate::lab::placement::Footprint::Rect([lx, ly]),
+                z0,
+                z1 - z0,
+                gap,
+                &mut rng,
+            )
+            .map_err(|e| {
+                Error::invalid(
+                    "cloud.count",
+                    c.count,
+                    &format!(
+                        "does not fit between the heights cloud.z_range_m = {:?} m with a clearance of {gap} m ({e}): lower cloud.count or widen the range",
+                        c.z_range_m
+                    ),
+                )
+            })?;
+            out.extend(pos.iter().zip(&radii).map(|(p, r)| SphereCfg {
+                position_m: p.to_array(),
+                diameter_m: 2.0 * r,
+            }));
+        }
+        Ok(out)
+    }
+
+    /// The smallest diameter given (m), without placing the cloud.
+    fn smallest_diameter(&self) -> f64 {
+        let cloud = self
+            .cloud
+            .as_ref()
+            .map_or(f64::INFINITY, |c| c.diameter_m[0]);
+        self.sphere
+            .iter()
+            .map(|s| s.diameter_m)
+            .fold(cloud, f64::min)
     }
 
     fn solid(&self) -> Solid {
@@ -338,13 +502,14 @@ impl CoupleConfig {
     /// Size, memory and time, before any work.
     pub fn estimate(&self) -> CoupleEstimate {
         let cells: usize = self.dims().iter().product();
-        let d_min = self
-            .sphere
-            .iter()
-            .map(|s| s.diameter_m)
-            .fold(f64::INFINITY, f64::min);
-        let steps = (self.run.duration_s / self.run.max_dt_s).ceil() as usize;
+        let d_min = self.smallest_diameter();
+        let r = &self.run;
+        let by_speed = r.duration_s * self.expected_speed_m_s() / (r.cfl * self.domain.cell_size_m);
+        let steps = (r.duration_s / r.max_dt_s).max(by_speed).ceil() as usize;
         let threads = rayon::current_num_threads().min(2) as f64;
+        let spheres = self.sphere.len() + self.cloud.as_ref().map_or(0, |c| c.count);
+        let per_step = cells as f64 / ASSUMED_CELL_STEPS_PER_S
+            + spheres as f64 * ASSUMED_SECONDS_PER_SPHERE_STEP;
         CoupleEstimate {
             cells,
             cells_per_diameter: d_min / self.domain.cell_size_m,
@@ -352,13 +517,44 @@ impl CoupleConfig {
             // Velocity, guess, advection ×2, CG vectors ×4, scratch: about
             // 40 f64 per cell with the multigrid.
             bytes: 40.0 * 8.0 * cells as f64,
-            seconds: steps as f64 * cells as f64 / (ASSUMED_CELL_STEPS_PER_S * threads / 2.0),
+            seconds: steps as f64 * per_step * 2.0 / threads,
         }
+    }
+
+    /// The settling speed to expect of the largest sphere (m/s): Stokes's
+    /// Δρ g d²/(18 μ), at most Newton's √(4 Δρ g d/(3 · 0.44 ρ_f)); it sets
+    /// the step length through the Courant number.
+    fn expected_speed_m_s(&self) -> f64 {
+        let d = self
+            .sphere
+            .iter()
+            .map(|s| s.diameter_m)
+            .chain(self.cloud.as_ref().map(|c| c.diameter_m[1]))
+            .fold(0.0, f64::max);
+        let (rho_f, mu) = (self.fluid.density_kg_m3, self.fluid.viscosity_pa_s);
+        let drho = (self.particles.density_kg_m3 - rho_f).abs();
+        let g = crate::material::STANDARD_GRAVITY_M_S2;
+        let stokes = drho * g * d * d / (18.0 * mu);
+        let newton = (4.0 * drho * g * d / (3.0 * 0.44 * rho_f)).sqrt();
+        stokes.min(newton)
+    }
+
+    /// The DEM world of the spheres at release: the material, the box's
+    /// bottom and sides as walls (the lid is not one), the spheres in order.
+    fn world(&self, spheres: &[SphereCfg]) -> Result<World> {
+        let mut world = World::new(WorldParams::new(self.solid(), Solid::glass()))?;
+        world.walls.base_z = Some(0.0);
+        world.walls.box_xy = Some([self.domain.size_m[0], self.domain.size_m[1]]);
+        for s in spheres {
+            world.add_sphere(DVec3::from_array(s.position_m), 0.5 * s.diameter_m, 0, 0);
+        }
+        Ok(world)
     }
 
     /// The coupled fluid and spheres at release.
     pub fn setup(&self) -> Result<Suspension> {
         self.validate()?;
+        let spheres = self.spheres()?;
         let params = FluidParams {
             cfl: self.run.cfl,
             max_dt_s: self.run.max_dt_s,
@@ -371,18 +567,12 @@ impl CoupleConfig {
             self.fluid.viscosity_pa_s / self.fluid.density_kg_m3,
             params,
         )?;
-        let mut world = World::new(WorldParams::new(self.solid(), Solid::glass()))?;
-        world.walls.base_z = Some(0.0);
-        for s in &self.sphere {
-            world.add_sphere(DVec3::from_array(s.position_m), 0.5 * s.diameter_m, 0, 0);
-        }
-        let r_min = self
-            .sphere
-            .iter()
-            .map(|s| 0.5 * s.diameter_m)
-            .fold(f64::INFINITY, f64::min);
+        let world = self.world(&spheres)?;
+        let r_min = 0.5 * self.smallest_diameter();
         let limits = world.time_step_limits(r_min, 0.5);
-        Suspension::new(fluid, world, self.fluid.density_kg_m3, limits.auto_s)
+        let mut s = Suspension::new(fluid, world, self.fluid.density_kg_m3, limits.auto_s)?;
+        s.lubrication.roughness_m = self.particles.roughness_m;
+        Ok(s)
     }
 
     /// The records of every sphere now.
@@ -428,6 +618,12 @@ pub struct CoupleSummary {
     pub steps: usize,
     /// DEM sub-steps in all.
     pub dem_substeps: usize,
+    /// Mean CG iterations of the coupled viscous solve per step.
+    #[serde(default)]
+    pub mean_viscous_iterations: f64,
+    /// Mean multigrid V-cycles of the projection per step.
+    #[serde(default)]
+    pub mean_pressure_cycles: f64,
     /// Simulated time (s).
     pub simulated_time_s: f64,
     /// Largest speed of each sphere (m/s).
@@ -444,11 +640,49 @@ pub struct CoupleSummary {
     pub lubrication: String,
     /// How the fluid's force acts on the DEM.
     pub force_coupling: String,
+    /// The settled bed, with `[bed]`, once measured.
+    #[serde(default)]
+    pub bed: Option<BedReport>,
+}
+
+/// A bed of spheres at the end of a deposition.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BedMeasure {
+    /// Simulated time of the deposition (s).
+    pub time_s: f64,
+    /// Whether every sphere was at rest ([`BedCfg::rest_speed_m_s`]).
+    pub at_rest: bool,
+    /// RMS speed of the spheres (m/s).
+    pub rms_speed_m_s: f64,
+    /// Mean height of the free surface seen from above (m).
+    pub surface_height_m: f64,
+    /// Void ratio between the bottom and the free surface.
+    pub void_ratio: f64,
+    /// Void ratio between one largest diameter above the bottom and one below
+    /// the surface (the bulk, without the layering at the bottom and the
+    /// roughness of the top); `None` when the bed is thinner than three
+    /// diameters.
+    pub core_void_ratio: Option<f64>,
+    /// Void ratio in slices one mean diameter thick.
+    pub profile: Vec<crate::measure::Slice>,
+}
+
+/// The settled bed in the fluid beside the same spheres deposited dry.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BedReport {
+    /// Settled in the fluid.
+    pub wet: BedMeasure,
+    /// The same spheres from the same release, without fluid (air).
+    pub dry: Option<BedMeasure>,
+    /// Wet void ratio − dry void ratio: what the fluid changes.
+    pub void_ratio_change: Option<f64>,
 }
 
 /// A coupled run in progress: the suspension and what it did so far.
 pub struct CoupleRun<'a> {
     cfg: &'a CoupleConfig,
+    /// Every sphere of the experiment, in id order.
+    spheres: Vec<SphereCfg>,
     /// The fluid and the spheres.
     pub suspension: Suspension,
     /// The report so far.
@@ -461,15 +695,19 @@ impl<'a> CoupleRun<'a> {
     pub fn new(cfg: &'a CoupleConfig) -> Result<Self> {
         let suspension = cfg.setup()?;
         let est = cfg.estimate();
-        let n = cfg.sphere.len();
+        let spheres = cfg.spheres()?;
+        let n = spheres.len();
         Ok(CoupleRun {
             cfg,
+            spheres,
             suspension,
             summary: CoupleSummary {
                 grid: cfg.dims(),
                 cells_per_diameter: est.cells_per_diameter,
                 steps: 0,
                 dem_substeps: 0,
+                mean_viscous_iterations: 0.0,
+                mean_pressure_cycles: 0.0,
                 simulated_time_s: 0.0,
                 largest_speed_m_s: vec![0.0; n],
                 reynolds_number_of_largest_speed: vec![0.0; n],
@@ -482,6 +720,7 @@ impl<'a> CoupleRun<'a> {
                 force_coupling: "hydrodynamic force and torque held over the DEM sub-steps \
                                  of each fluid step"
                     .into(),
+                bed: None,
             },
             step_seconds: 0.0,
         })
@@ -559,9 +798,59 @@ impl<'a> CoupleRun<'a> {
         Ok((run, header["extra"].clone()))
     }
 
-    /// Whether `run.duration_s` is reached.
+    /// Whether `run.duration_s` is reached or, with `[bed]`, every sphere is
+    /// at rest.
     pub fn done(&self) -> bool {
         self.suspension.time() >= self.cfg.run.duration_s * (1.0 - 1e-12)
+            || (self.cfg.bed.is_some() && self.at_rest().0)
+    }
+
+    /// Every sphere, in id order.
+    pub fn spheres(&self) -> &[SphereCfg] {
+        &self.spheres
+    }
+
+    /// Whether the spheres are at rest (after ten steps: they start at
+    /// rest): the RMS speed below the rest speed and none ten times faster;
+    /// and the RMS speed (m/s).
+    fn at_rest(&self) -> (bool, f64) {
+        let s = &self.suspension;
+        let n = self.spheres.len();
+        let speeds: Vec<f64> = (0..n).map(|i| s.velocity(i).length()).collect();
+        let rms = (speeds.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        let max = speeds.iter().cloned().fold(0.0, f64::max);
+        let tol = self.cfg.rest_speed();
+        (
+            self.summary.steps >= 10 && rms < tol && max < 10.0 * tol,
+            rms,
+        )
+    }
+
+    /// With `[bed]`: measures the bed now into the summary's `bed` and,
+    /// with `dry_comparison`, deposits the same spheres dry; returns the dry
+    /// world.
+    pub fn measure_bed(&mut self) -> Result<Option<World>> {
+        if self.cfg.bed.is_none() {
+            return Ok(None);
+        }
+        let (at_rest, rms) = self.at_rest();
+        let wet =
+            self.cfg
+                .bed_measure(&self.suspension.world, self.suspension.time(), at_rest, rms);
+        let (world, dry) = match self.cfg.bed.as_ref().is_some_and(|b| b.dry_comparison) {
+            true => {
+                let (w, m) = self.cfg.deposit_dry(&self.spheres)?;
+                (Some(w), Some(m))
+            }
+            false => (None, None),
+        };
+        let change = dry.as_ref().map(|d| wet.void_ratio - d.void_ratio);
+        self.summary.bed = Some(BedReport {
+            wet,
+            dry,
+            void_ratio_change: change,
+        });
+        Ok(world)
     }
 
     /// The spheres now.
@@ -582,17 +871,22 @@ impl<'a> CoupleRun<'a> {
         let info = s.step(dt)?;
         self.step_seconds += clock.elapsed().as_secs_f64();
         let now = self.records();
-        cfg.check_inside(&now)?;
+        cfg.check_inside(&now, &self.spheres)?;
         let nu = cfg.fluid.viscosity_pa_s / cfg.fluid.density_kg_m3;
         let sm = &mut self.summary;
         sm.steps += 1;
         sm.dem_substeps += info.dem_substeps;
+        let w = 1.0 / sm.steps as f64;
+        sm.mean_viscous_iterations +=
+            w * (info.fluid.viscous_iterations as f64 - sm.mean_viscous_iterations);
+        sm.mean_pressure_cycles +=
+            w * (info.fluid.pressure_cycles as f64 - sm.mean_pressure_cycles);
         sm.simulated_time_s = self.suspension.time();
         for (i, r) in now.iter().enumerate() {
             let v = DVec3::from_array(r.velocity_m_s).length();
             if v > sm.largest_speed_m_s[i] {
                 sm.largest_speed_m_s[i] = v;
-                sm.reynolds_number_of_largest_speed[i] = v * cfg.sphere[i].diameter_m / nu;
+                sm.reynolds_number_of_largest_speed[i] = v * self.spheres[i].diameter_m / nu;
             }
         }
         sm.reference = cfg.reference.as_ref().map(|re| ReferenceComparison {
@@ -608,29 +902,90 @@ impl<'a> CoupleRun<'a> {
 }
 
 impl CoupleConfig {
-    /// Refuses spheres past the side walls or the lid (they are not DEM
-    /// walls).
-    fn check_inside(&self, now: &[Record]) -> Result<()> {
-        for (r, sp) in now.iter().zip(&self.sphere) {
-            let rad = 0.5 * sp.diameter_m;
-            let side = (0..2).any(|a| {
-                let x = r.position_m[a];
-                x < rad || x > self.domain.size_m[a] - rad
-            });
-            let what = if side {
-                "a side wall of the box: the side walls are not DEM walls yet; place the \
-                 spheres farther from them"
-            } else if r.position_m[2] > self.domain.size_m[2] - rad {
-                "the lid of the box: the lid is not a DEM wall"
-            } else {
-                continue;
-            };
-            return Err(Error::Procedure(format!(
-                "sphere {} touched {what} (t = {:.3} s)",
-                r.id, r.time_s
-            )));
+    /// Refuses spheres past the lid (the bottom and the sides are DEM walls,
+    /// the lid is not).
+    fn check_inside(&self, now: &[Record], spheres: &[SphereCfg]) -> Result<()> {
+        for (r, sp) in now.iter().zip(spheres) {
+            if r.position_m[2] > self.domain.size_m[2] - 0.5 * sp.diameter_m {
+                return Err(Error::Procedure(format!(
+                    "sphere {} touched the lid of the box, which is not a DEM wall (t = {:.3} s)",
+                    r.id, r.time_s
+                )));
+            }
         }
         Ok(())
+    }
+
+    /// The rest speed of `[bed]` (m/s): as given, or 0.005 √(g d) for the
+    /// mean diameter d.
+    fn rest_speed(&self) -> f64 {
+        let given = self.bed.as_ref().and_then(|b| b.rest_speed_m_s);
+        given.unwrap_or_else(|| {
+            let d = self.mean_diameter();
+            0.005 * (crate::material::STANDARD_GRAVITY_M_S2 * d).sqrt()
+        })
+    }
+
+    fn mean_diameter(&self) -> f64 {
+        let mut sum: f64 = self.sphere.iter().map(|s| s.diameter_m).sum();
+        let mut n = self.sphere.len();
+        if let Some(c) = &self.cloud {
+            sum += c.count as f64 * 0.5 * (c.diameter_m[0] + c.diameter_m[1]);
+            n += c.count;
+        }
+        sum / n.max(1) as f64
+    }
+
+    /// The bed of `world`'s spheres after `time_s` (s) of deposition.
+    fn bed_measure(&self, world: &World, time_s: f64, at_rest: bool, rms: f64) -> BedMeasure {
+        let p = world.particles.in_input_order();
+        let bed = crate::measure::BoxBed {
+            pos: &p.pos,
+            radii: &p.radius,
+            size_xy: [self.domain.size_m[0], self.domain.size_m[1]],
+        };
+        let d_min = 2.0 * p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        let d_max = 2.0 * p.radius.iter().cloned().fold(0.0, f64::max);
+        let top = bed.surface_height(0.25 * d_min);
+        let core = (top - 2.0 * d_max > d_max).then(|| bed.void_ratio_between(d_max, top - d_max));
+        BedMeasure {
+            time_s,
+            at_rest,
+            rms_speed_m_s: rms,
+            surface_height_m: top,
+            void_ratio: bed.void_ratio_between(0.0, top),
+            core_void_ratio: core,
+            profile: bed.slice_profile(self.mean_diameter(), top),
+        }
+    }
+
+    /// The spheres from the same release deposited without fluid, in the
+    /// same box, until at rest (10 s at most): the world and its bed.
+    pub fn deposit_dry(&self, spheres: &[SphereCfg]) -> Result<(World, BedMeasure)> {
+        let mut world = self.world(spheres)?;
+        let g = crate::material::STANDARD_GRAVITY_M_S2;
+        let z_top = spheres.iter().map(|s| s.position_m[2]).fold(0.0, f64::max);
+        let impact = (2.0 * g * z_top).sqrt();
+        let limits = world.time_step_limits(0.5 * self.smallest_diameter(), impact);
+        world.set_time_step(None, &limits)?;
+        let tol = self.rest_speed();
+        let criterion = crate::lab::settle::SteadyCriterion {
+            speed_tolerance_m_s: tol,
+            check_interval_s: 0.01,
+            max_time_s: 10.0,
+        };
+        let fall = (2.0 * z_top / g).sqrt();
+        let mut stepper = crate::dem::Stepper::new();
+        let info = crate::lab::settle::settle(
+            &mut world,
+            &mut stepper,
+            0,
+            fall,
+            &criterion,
+            &mut |_, _| {},
+        );
+        let bed = self.bed_measure(&world, info.time_s, info.steady, info.rms_speed_m_s);
+        Ok((world, bed))
     }
 }
 
@@ -671,11 +1026,14 @@ pub fn rebound_config(viscosity_pa_s: f64) -> CoupleConfig {
             poisson_ratio: 0.3,
             friction: 0.3,
             restitution: 0.97,
+            roughness_m: None,
         },
         sphere: vec![SphereCfg {
             position_m: [0.018, 0.018, 0.04],
             diameter_m: 0.006,
         }],
+        cloud: None,
+        bed: None,
         run: RunCfg {
             duration_s: 1.0,
             frame_interval_s: 1.0,
@@ -748,7 +1106,8 @@ mod tests {
     /// Legendre et al. 2006 fit e/e_dry = exp(−35/St)): printed for five
     /// viscosities with
     /// `cargo test --release -p porelab --lib rebound -- --ignored --nocapture`
-    /// (MU=a,b,… for other viscosities; figures in docs/findings.md).
+    /// (MU=a,b,… for other viscosities, ROUGHNESS_M for the roughness;
+    /// figures in docs/findings.md).
     #[test]
     #[ignore = "about two minutes; a documented command"]
     fn rebound_against_the_stokes_number() {
@@ -757,7 +1116,11 @@ mod tests {
         });
         let mut last: Option<Rebound> = None;
         for mu in list {
-            let r = measure_rebound(&rebound_config(mu)).unwrap();
+            let mut cfg = rebound_config(mu);
+            cfg.particles.roughness_m = std::env::var("ROUGHNESS_M")
+                .ok()
+                .map(|s| s.parse().unwrap());
+            let r = measure_rebound(&cfg).unwrap();
             // The fluid takes energy: never above the dry restitution, none
             // left below St = 10, more left at a higher Stokes number.
             let e = r.effective_restitution;

@@ -1,6 +1,6 @@
-//! Random non-overlapping placement of spheres in a cylindrical slab
-//! (random sequential addition, largest sphere first), the starting
-//! arrangement of a deposition layer or of a poured bed.
+//! Random non-overlapping placement of spheres in a cylindrical or a
+//! rectangular slab (random sequential addition, largest sphere first), the
+//! starting arrangement of a deposition layer, a poured bed or a suspension.
 
 use crate::error::{Error, Result};
 use crate::rng::Rng;
@@ -8,6 +8,45 @@ use glam::DVec3;
 
 /// Attempts per sphere before the slab is declared too full.
 const ATTEMPTS: usize = 2000;
+
+/// The horizontal cross-section of a slab: a mould's disc about the z axis or
+/// a box's rectangle from the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Footprint {
+    /// The disc of this radius (m) about the z axis.
+    Disc(f64),
+    /// The rectangle [0, Lx] × [0, Ly] (m).
+    Rect([f64; 2]),
+}
+
+impl Footprint {
+    /// Lower corner and edges of the bounding rectangle (m).
+    fn bounds(&self) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Footprint::Disc(r) => ([-r, -r], [2.0 * r, 2.0 * r]),
+            Footprint::Rect(size) => ([0.0, 0.0], size),
+        }
+    }
+
+    /// A uniform random centre for a sphere of radius `r` kept `gap` (m)
+    /// from the sides; `None` if the sphere does not fit.
+    fn sample(&self, r: f64, gap: f64, rng: &mut Rng) -> Option<[f64; 2]> {
+        match *self {
+            Footprint::Disc(radius) => {
+                let reach = radius - r - gap;
+                (reach > 0.0).then(|| {
+                    let rho = reach * rng.uniform().sqrt();
+                    let phi = std::f64::consts::TAU * rng.uniform();
+                    [rho * phi.cos(), rho * phi.sin()]
+                })
+            }
+            Footprint::Rect([lx, ly]) => {
+                let m = r + gap;
+                (lx > 2.0 * m && ly > 2.0 * m).then(|| [rng.range(m, lx - m), rng.range(m, ly - m)])
+            }
+        }
+    }
+}
 
 /// Places spheres of radii `radii` (m) at random inside the cylinder of radius
 /// `cylinder_radius` about the z axis, between heights `z0` and `z0 + height`,
@@ -21,44 +60,71 @@ pub fn place_in_cylinder_slab(
     gap: f64,
     rng: &mut Rng,
 ) -> Result<Vec<DVec3>> {
+    place_in_slab(
+        radii,
+        Footprint::Disc(cylinder_radius),
+        z0,
+        height,
+        gap,
+        rng,
+    )
+}
+
+/// Places spheres of radii `radii` (m) at random in the slab of cross-section
+/// `footprint` between heights `z0` and `z0 + height` (random sequential
+/// addition, largest first), keeping a clearance `gap` (m) between spheres
+/// and from the sides. Returns the centres in the order of `radii`, or an
+/// error if the slab is too small.
+pub fn place_in_slab(
+    radii: &[f64],
+    footprint: Footprint,
+    z0: f64,
+    height: f64,
+    gap: f64,
+    rng: &mut Rng,
+) -> Result<Vec<DVec3>> {
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
     let cell = 2.0 * r_max + gap;
-    let nxy = ((2.0 * cylinder_radius) / cell).ceil() as usize + 1;
+    let (origin, edge) = footprint.bounds();
+    let [nx, ny] = edge.map(|l| (l / cell).ceil() as usize + 1);
     let nz = (height / cell).ceil() as usize + 1;
-    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nxy * nxy * nz];
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nx * ny * nz];
     let key = |p: DVec3| -> [usize; 3] {
         [
-            (((p.x + cylinder_radius) / cell) as usize).min(nxy - 1),
-            (((p.y + cylinder_radius) / cell) as usize).min(nxy - 1),
+            (((p.x - origin[0]) / cell) as usize).min(nx - 1),
+            (((p.y - origin[1]) / cell) as usize).min(ny - 1),
             (((p.z - z0) / cell).max(0.0) as usize).min(nz - 1),
         ]
     };
     let mut order: Vec<usize> = (0..radii.len()).collect();
     order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
     let mut pos = vec![DVec3::ZERO; radii.len()];
+    let too_small = |r: f64| {
+        Error::invalid(
+            "mould",
+            match footprint {
+                Footprint::Disc(radius) => format!("radius {radius} m, slab height {height} m"),
+                Footprint::Rect([lx, ly]) => format!("{lx} × {ly} m, slab height {height} m"),
+            },
+            &format!("too small for a sphere of radius {r} m"),
+        )
+    };
     for &k in &order {
         let r = radii[k];
-        let reach = cylinder_radius - r - gap;
-        if reach <= 0.0 || height < 2.0 * r + 2.0 * gap {
-            return Err(Error::invalid(
-                "mould",
-                format!("radius {cylinder_radius} m, slab height {height} m"),
-                &format!("too small for a sphere of radius {r} m"),
-            ));
+        if height < 2.0 * r + 2.0 * gap {
+            return Err(too_small(r));
         }
         let mut placed = false;
         for _ in 0..ATTEMPTS {
-            // Uniform in the disc of radius `reach`.
-            let rho = reach * rng.uniform().sqrt();
-            let phi = std::f64::consts::TAU * rng.uniform();
+            let [x, y] = footprint.sample(r, gap, rng).ok_or_else(|| too_small(r))?;
             let z = rng.range(z0 + r + gap, z0 + height - r - gap);
-            let p = DVec3::new(rho * phi.cos(), rho * phi.sin(), z);
+            let p = DVec3::new(x, y, z);
             let c = key(p);
             let mut free = true;
             'search: for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(nz - 1) {
-                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(nxy - 1) {
-                    for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(nxy - 1) {
-                        for &o in &grid[cx + nxy * (cy + nxy * cz)] {
+                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(ny - 1) {
+                    for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(nx - 1) {
+                        for &o in &grid[cx + nx * (cy + ny * cz)] {
                             let o = o as usize;
                             let min = r + radii[o] + gap;
                             if p.distance_squared(pos[o]) < min * min {
@@ -71,7 +137,7 @@ pub fn place_in_cylinder_slab(
             }
             if free {
                 pos[k] = p;
-                grid[c[0] + nxy * (c[1] + nxy * c[2])].push(k as u32);
+                grid[c[0] + nx * (c[1] + ny * c[2])].push(k as u32);
                 placed = true;
                 break;
             }
@@ -175,6 +241,32 @@ pub fn place_periodic_cube(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spheres_placed_in_a_box_do_not_overlap_and_keep_the_gap_to_the_sides() {
+        let mut rng = Rng::new(5, 0);
+        let radii: Vec<f64> = (0..300).map(|_| rng.range(0.9, 1.1)).collect();
+        let (size, gap) = ([16.0, 12.0], 0.05);
+        let p = place_in_slab(&radii, Footprint::Rect(size), 2.0, 30.0, gap, &mut rng).unwrap();
+        for i in 0..p.len() {
+            let r = radii[i] + gap;
+            assert!(p[i].x >= r && p[i].x <= size[0] - r, "{}", p[i]);
+            assert!(p[i].y >= r && p[i].y <= size[1] - r, "{}", p[i]);
+            assert!(p[i].z >= 2.0 + r && p[i].z <= 32.0 - r, "{}", p[i]);
+            for j in 0..i {
+                assert!(p[i].distance(p[j]) >= radii[i] + radii[j] + gap);
+            }
+        }
+        let tight = place_in_slab(
+            &[1.0],
+            Footprint::Rect([2.05, 9.0]),
+            0.0,
+            9.0,
+            gap,
+            &mut rng,
+        );
+        assert!(tight.unwrap_err().to_string().contains("too small"));
+    }
 
     #[test]
     fn placed_spheres_do_not_overlap_and_stay_inside() {

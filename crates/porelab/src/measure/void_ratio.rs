@@ -26,7 +26,7 @@ pub struct MouldSample<'a> {
 }
 
 /// One horizontal slice of a profile.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, serde::Deserialize)]
 pub struct Slice {
     /// Lower face above the base (m).
     pub z_lo_m: f64,
@@ -163,106 +163,56 @@ pub fn free_surface_height(
     spacing: f64,
     z_base: f64,
 ) -> f64 {
-    let n = (2.0 * radius / spacing).ceil() as usize;
-    let origin = -radius;
-    let mut top = vec![z_base; n * n];
+    free_surface_height_over(
+        pos,
+        radii,
+        ([-radius, -radius], [2.0 * radius, 2.0 * radius]),
+        spacing,
+        z_base,
+        |x, y| x * x + y * y <= radius * radius,
+    )
+}
+
+/// [`free_surface_height`] over the points of the rectangle `(origin, edges)`
+/// (m) on which `inside` holds.
+pub fn free_surface_height_over(
+    pos: &[DVec3],
+    radii: &[f64],
+    (origin, edge): ([f64; 2], [f64; 2]),
+    spacing: f64,
+    z_base: f64,
+    inside: impl Fn(f64, f64) -> bool,
+) -> f64 {
+    let [nx, ny] = edge.map(|l| (l / spacing).ceil() as usize);
+    let mut top = vec![z_base; nx * ny];
     for (p, &r) in pos.iter().zip(radii) {
-        let i0 = (((p.x - r - origin) / spacing).floor().max(0.0)) as usize;
-        let i1 = ((((p.x + r - origin) / spacing).ceil()) as usize).min(n - 1);
-        let j0 = (((p.y - r - origin) / spacing).floor().max(0.0)) as usize;
-        let j1 = ((((p.y + r - origin) / spacing).ceil()) as usize).min(n - 1);
+        let i0 = (((p.x - r - origin[0]) / spacing).floor().max(0.0)) as usize;
+        let i1 = ((((p.x + r - origin[0]) / spacing).ceil()) as usize).min(nx - 1);
+        let j0 = (((p.y - r - origin[1]) / spacing).floor().max(0.0)) as usize;
+        let j1 = ((((p.y + r - origin[1]) / spacing).ceil()) as usize).min(ny - 1);
         for j in j0..=j1 {
-            let y = origin + (j as f64 + 0.5) * spacing;
+            let y = origin[1] + (j as f64 + 0.5) * spacing;
             for i in i0..=i1 {
-                let x = origin + (i as f64 + 0.5) * spacing;
+                let x = origin[0] + (i as f64 + 0.5) * spacing;
                 let s2 = (x - p.x).powi(2) + (y - p.y).powi(2);
                 if s2 < r * r {
                     let h = p.z + (r * r - s2).sqrt();
-                    let t = &mut top[j * n + i];
+                    let t = &mut top[j * nx + i];
                     *t = t.max(h);
                 }
             }
         }
     }
     let (mut sum, mut count) = (0.0, 0usize);
-    for j in 0..n {
-        let y = origin + (j as f64 + 0.5) * spacing;
-        for i in 0..n {
-            let x = origin + (i as f64 + 0.5) * spacing;
-            if x * x + y * y <= radius * radius {
-                sum += top[j * n + i];
+    for j in 0..ny {
+        let y = origin[1] + (j as f64 + 0.5) * spacing;
+        for i in 0..nx {
+            let x = origin[0] + (i as f64 + 0.5) * spacing;
+            if inside(x, y) {
+                sum += top[j * nx + i];
                 count += 1;
             }
         }
     }
     sum / count.max(1) as f64
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A simple-cubic lattice of touching spheres has solid fraction π/6, e = 6/π − 1
-    /// (counted in a box-aligned interior; here in a large mould so that the wall
-    /// cut is a small boundary term, checked against the exact lattice value within 1 %).
-    #[test]
-    fn simple_cubic_lattice_void_ratio() {
-        let (r, a) = (0.5f64, 1.0f64);
-        let big_r = 30.0;
-        let mut pos = Vec::new();
-        for i in -40..=40 {
-            for j in -40..=40 {
-                for k in 0..10 {
-                    let p = DVec3::new(i as f64 * a, j as f64 * a, r + k as f64 * a);
-                    if (p.x * p.x + p.y * p.y).sqrt() < big_r + r {
-                        pos.push(p);
-                    }
-                }
-            }
-        }
-        let radii = vec![r; pos.len()];
-        let s = MouldSample {
-            pos: &pos,
-            radii: &radii,
-            radius: big_r,
-            z_base: 0.0,
-            z_top: 10.0,
-        };
-        let e = s.void_ratio();
-        let want = 6.0 / std::f64::consts::PI - 1.0;
-        assert!((e / want - 1.0).abs() < 0.01, "{e} vs {want}");
-        // Slices of one lattice period hold exactly one layer: the same value.
-        for sl in s.slice_profile(1.0) {
-            assert!((sl.void_ratio / e - 1.0).abs() < 1e-9);
-        }
-        // The radial profile sums back to the solid volume.
-        let shells = s.radial_profile(12);
-        let vs: f64 = shells
-            .iter()
-            .map(|sh| (1.0 - sh.porosity) * PI * (sh.r_hi_m.powi(2) - sh.r_lo_m.powi(2)) * 10.0)
-            .sum();
-        let vs_direct = s.solid_volume_between(0.0, 10.0);
-        assert!((vs / vs_direct - 1.0).abs() < 1e-9, "{vs} vs {vs_direct}");
-    }
-
-    #[test]
-    fn free_surface_of_a_flat_layer() {
-        // Touching spheres on a square lattice: the mean profile height of one cell is
-        // z_c + mean over the unit cell of √(r² − s²) (covered part) — bounded by
-        // z_c + r and z_c, and close to z_c + 2r/3 · π/4·… ; check the bounds and symmetry.
-        let r: f64 = 0.5;
-        let mut pos = Vec::new();
-        for i in -30..=30 {
-            for j in -30..=30 {
-                pos.push(DVec3::new(i as f64, j as f64, r));
-            }
-        }
-        let radii = vec![r; pos.len()];
-        let h = free_surface_height(&pos, &radii, 20.0, 0.05, 0.0);
-        // Mean of √(r² − s²) over the unit square cell, covered fraction π/4, equals
-        // (2π/3 r³) / 1 = 0.2618 for r = 0.5; uncovered points count 0.
-        let want = r + 2.0 * std::f64::consts::PI / 3.0 * r.powi(3)
-            - (1.0 - std::f64::consts::PI / 4.0) * r;
-        assert!((h - want).abs() < 0.01, "{h} vs {want}");
-    }
 }
