@@ -102,8 +102,9 @@ impl Suspension {
     /// ([`BoxFluid::save_state`]), the DEM time, and per sphere in id order
     /// its position, velocity, spin, last force and torque, external force
     /// and torque, mean contact force, velocity over the step and the
-    /// fluid's action (42 numbers). The DEM's contact histories are not kept:
-    /// a run continued while spheres touch restarts their tangential springs.
+    /// fluid's action (39 numbers), then the DEM's contact state
+    /// ([`World::save_contacts`]: its storage order and the tangential
+    /// springs), so that a continued run is the uninterrupted one.
     pub fn save_state(&self) -> Vec<f64> {
         let mut out = Vec::new();
         self.fluid.save_state(&mut out);
@@ -133,6 +134,7 @@ impl Suspension {
                 out.extend_from_slice(&v.to_array());
             }
         }
+        self.world.save_contacts(&mut out);
         out
     }
 
@@ -141,25 +143,31 @@ impl Suspension {
     pub fn restore_state(&mut self, values: &[f64]) -> Result<()> {
         let mut it = values.iter();
         self.fluid.restore_state(&mut it)?;
-        let rest: Vec<f64> = it.copied().collect();
         let n = self.world.particles.len();
-        if rest.len() != 1 + 39 * n {
-            return Err(crate::error::Error::Procedure(format!(
-                "the checkpoint holds {} numbers for the spheres, {} expected: it was \
-                 written for another experiment",
-                rest.len(),
-                1 + 39 * n
-            )));
+        let other = || {
+            crate::error::Error::Procedure(
+                "the checkpoint's spheres do not fit: it was written for another experiment".into(),
+            )
+        };
+        let kinematics: Vec<f64> = it.by_ref().take(1 + 39 * n).copied().collect();
+        if kinematics.len() != 1 + 39 * n {
+            return Err(other());
         }
-        self.world.time = rest[0];
-        let p = &mut self.world.particles;
+        self.world.restore_contacts(&mut it)?;
+        if it.next().is_some() {
+            return Err(other());
+        }
+        self.world.time = kinematics[0];
         let v = |i: usize, k: usize| {
             let b = 1 + 39 * i + 3 * k;
-            DVec3::new(rest[b], rest[b + 1], rest[b + 2])
+            DVec3::new(kinematics[b], kinematics[b + 1], kinematics[b + 2])
         };
-        for id in 0..n {
-            // A world just set up holds its spheres in id order.
-            let i = p.id.iter().position(|&x| x as usize == id).unwrap_or(id);
+        let p = &mut self.world.particles;
+        let mut slot = vec![0usize; n];
+        for (i, &id) in p.id.iter().enumerate() {
+            slot[id as usize] = i;
+        }
+        for (id, &i) in slot.iter().enumerate() {
             p.pos[i] = v(id, 0);
             p.vel[i] = v(id, 1);
             p.omega[i] = v(id, 2);
@@ -176,7 +184,6 @@ impl Suspension {
                 omega: v(id, 12),
             };
         }
-        self.world.invalidate_neighbors();
         Ok(())
     }
 

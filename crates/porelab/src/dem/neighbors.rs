@@ -44,7 +44,7 @@ pub struct PairList {
 
 impl PairList {
     /// Rebuilds the adjacency of `ij` for `n` spheres (counting sorts, O(N + pairs)).
-    fn index(&mut self, n: usize) {
+    pub(crate) fn index(&mut self, n: usize) {
         self.first_start.clear();
         self.first_start.resize(n + 1, 0);
         self.second_start.clear();

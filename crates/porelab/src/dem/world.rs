@@ -188,6 +188,111 @@ impl World {
         self.particles.push(pos, radius, rho, material, layer)
     }
 
+    /// Appends the contact state a continued run needs beyond the spheres'
+    /// kinematics, as numbers: the storage order (ids), each sphere's wall
+    /// springs and the neighbour list's reference position, and the pair
+    /// list with its tangential springs and rolling torques. With it,
+    /// [`Self::restore_contacts`] continues a run bit for bit.
+    pub fn save_contacts(&self, out: &mut Vec<f64>) {
+        let n = self.particles.len();
+        out.push(n as f64);
+        out.extend(self.particles.id.iter().map(|&i| i as f64));
+        let valid = self.list_valid && self.ref_pos.len() == n;
+        out.push(valid as u8 as f64);
+        for k in 0..n {
+            out.push(self.wall_touch[k] as f64);
+            for st in &self.wall_state[k] {
+                out.extend_from_slice(&st.shear.to_array());
+                out.extend_from_slice(&st.roll.to_array());
+            }
+            let r = if valid { self.ref_pos[k] } else { DVec3::ZERO };
+            out.extend_from_slice(&r.to_array());
+        }
+        let pl = &self.pairs;
+        out.push(pl.ij.len() as f64);
+        for (ij, sh) in pl.ij.iter().zip(&pl.shear) {
+            out.extend([ij[0] as f64, ij[1] as f64]);
+            out.extend_from_slice(&sh.to_array());
+        }
+        out.push(pl.roll.len() as f64);
+        for r in &pl.roll {
+            out.extend_from_slice(&r.to_array());
+        }
+    }
+
+    /// Restores what [`Self::save_contacts`] wrote, into a world set up with
+    /// the same spheres in id order (before its first step), from `values`.
+    pub fn restore_contacts<'a>(
+        &mut self,
+        values: &mut impl Iterator<Item = &'a f64>,
+    ) -> Result<()> {
+        let bad = || {
+            Error::Procedure(
+                "the checkpoint's contacts do not fit this experiment's spheres".into(),
+            )
+        };
+        let mut next = || values.next().copied().ok_or_else(bad);
+        let n = self.particles.len();
+        if next()? as usize != n {
+            return Err(bad());
+        }
+        let mut perm = Vec::with_capacity(n);
+        for _ in 0..n {
+            let id = next()?;
+            if id < 0.0 || id as usize >= n {
+                return Err(bad());
+            }
+            perm.push(id as u32);
+        }
+        // The world was set up in id order: slot k takes sphere perm[k].
+        if self
+            .particles
+            .id
+            .iter()
+            .enumerate()
+            .any(|(k, &i)| i as usize != k)
+        {
+            return Err(bad());
+        }
+        self.particles.permute(&perm);
+        let valid = next()? != 0.0;
+        let v3 = |next: &mut dyn FnMut() -> Result<f64>| -> Result<DVec3> {
+            Ok(DVec3::new(next()?, next()?, next()?))
+        };
+        self.ref_pos.clear();
+        for k in 0..n {
+            self.wall_touch[k] = next()? as u8;
+            for st in self.wall_state[k].iter_mut() {
+                st.shear = v3(&mut next)?;
+                st.roll = v3(&mut next)?;
+            }
+            self.ref_pos.push(v3(&mut next)?);
+        }
+        let m = next()? as usize;
+        let pl = &mut self.pairs;
+        pl.ij.clear();
+        pl.shear.clear();
+        for _ in 0..m {
+            let (i, j) = (next()?, next()?);
+            if i as usize >= n || j as usize >= n {
+                return Err(bad());
+            }
+            pl.ij.push([i as u32, j as u32]);
+            pl.shear.push(v3(&mut next)?);
+        }
+        let rl = next()? as usize;
+        pl.roll.clear();
+        for _ in 0..rl {
+            pl.roll.push(v3(&mut next)?);
+        }
+        pl.index(n);
+        self.list_valid = valid;
+        if !valid {
+            self.ref_pos.clear();
+        }
+        Ok(())
+    }
+
     /// Forces a rebuild of the neighbour list at the next step (after moving spheres by hand).
     pub fn invalidate_neighbors(&mut self) {
         self.list_valid = false;

@@ -1046,8 +1046,8 @@ pub fn rebound_config(viscosity_pa_s: f64) -> CoupleConfig {
 
 /// Drops sphere 0 of `cfg` onto the bottom and measures its rebound: the
 /// impact speed is the largest settling speed before it first turns upward
-/// within a cell of the bottom (the approach, before the last gap's drainage
-/// slows it), the rebound the largest upward speed (the displacement over a
+/// within a cell of the bottom faster than 0.1 % of its approach (the
+/// approach, before the last gap's drainage slows it), the rebound the largest upward speed (the displacement over a
 /// fluid step / Δt) until it comes down again; 0 when it settles without
 /// turning.
 pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
@@ -1064,7 +1064,9 @@ pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
         gap = now[0].position_m[2] - r;
         if !rebounding {
             approach = approach.max(-vz);
-            rebounding = vz > 0.0 && gap < h;
+            // An upward drift below 0.1 % of the approach is the film's
+            // settling, not a rebound.
+            rebounding = vz > 1e-3 * approach && gap < h;
         }
         if rebounding {
             if vz < 0.0 {
@@ -1101,6 +1103,55 @@ pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
 mod tests {
     use super::*;
 
+    /// A run continued from a checkpoint taken while beads touch (each other
+    /// and the walls, their tangential springs loaded) goes on exactly as
+    /// the uninterrupted run: the DEM's contact state is in the checkpoint.
+    #[test]
+    fn a_run_resumed_while_beads_touch_is_the_uninterrupted_run() {
+        let mut cfg = rebound_config(0.05);
+        cfg.domain = BoxCfg {
+            size_m: [0.0096, 0.0096, 0.008],
+            cell_size_m: 0.0004,
+        };
+        cfg.particles = ParticleCfg {
+            density_kg_m3: 2500.0,
+            youngs_modulus_pa: 1e8,
+            poisson_ratio: 0.25,
+            friction: 0.3,
+            restitution: 0.5,
+            roughness_m: None,
+        };
+        cfg.sphere.clear();
+        cfg.cloud = Some(CloudCfg {
+            count: 12,
+            diameter_m: [0.0018, 0.0022],
+            z_range_m: [0.0, 0.0056],
+            gap_m: Some(1e-5),
+            seed: 3,
+        });
+        let mut whole = CoupleRun::new(&cfg).unwrap();
+        for _ in 0..60 {
+            whole.step().unwrap();
+        }
+        let p = whole.suspension.world.particles.in_input_order();
+        let touching = (0..p.len()).any(|i| {
+            p.pos[i].z < p.radius[i]
+                || (0..i).any(|j| p.pos[i].distance(p.pos[j]) < p.radius[i] + p.radius[j])
+        });
+        assert!(touching, "no contact at the checkpoint");
+        let bytes = whole.checkpoint(serde_json::Value::Null);
+        let (mut resumed, _) = CoupleRun::resume(&cfg, &bytes, "test").unwrap();
+        for _ in 0..30 {
+            let (_, a) = whole.step().unwrap();
+            let (_, b) = resumed.step().unwrap();
+            let (a, b): (Vec<String>, Vec<String>) = (
+                a.iter().map(Record::csv).collect(),
+                b.iter().map(Record::csv).collect(),
+            );
+            assert_eq!(a, b);
+        }
+    }
+
     /// The fluid damps the rebound as the Stokes number falls (Gondret et
     /// al. 2002: no rebound below St ≈ 10, e/e_dry → 1 above St ≈ 1000;
     /// Legendre et al. 2006 fit e/e_dry = exp(−35/St)): printed for five
@@ -1121,6 +1172,14 @@ mod tests {
                 .ok()
                 .map(|s| s.parse().unwrap());
             let r = measure_rebound(&cfg).unwrap();
+            eprintln!(
+                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (exp(−35/St) = {:.3})",
+                r.impact_speed_m_s,
+                r.stokes_number,
+                r.reynolds_number,
+                r.effective_restitution / r.dry_restitution,
+                (-35.0 / r.stokes_number).exp()
+            );
             // The fluid takes energy: never above the dry restitution, none
             // left below St = 10, more left at a higher Stokes number.
             let e = r.effective_restitution;
@@ -1132,14 +1191,6 @@ mod tests {
                 assert!(e >= l.effective_restitution, "{l:?} then {r:?}");
             }
             last = Some(r);
-            eprintln!(
-                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (exp(−35/St) = {:.3})",
-                r.impact_speed_m_s,
-                r.stokes_number,
-                r.reynolds_number,
-                r.effective_restitution / r.dry_restitution,
-                (-35.0 / r.stokes_number).exp()
-            );
         }
     }
 }
