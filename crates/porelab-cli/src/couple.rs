@@ -96,7 +96,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
     if !args.quiet {
         eprintln!(
             "{} sphere(s) in a {}×{}×{} box of {} mm cells ({:.1} cells per smallest diameter), \
-             {:.2} GB; about {} steps, {}",
+             {:.2} GB; {}about {} steps, {}",
             cfg.spheres().map_err(in_file(file))?.len(),
             n[0],
             n[1],
@@ -104,6 +104,11 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             cfg.domain.cell_size_m * 1e3,
             est.cells_per_diameter,
             est.bytes / 1e9,
+            if cfg.bed.is_some() {
+                "until the bed is at rest, at most "
+            } else {
+                ""
+            },
             est.steps,
             porelab::numerics::human_time(est.seconds)
         );
@@ -200,10 +205,21 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
                 100.0 * r.relative_error,
                 r.source
             ),
-            None => format!(
+            None if sm.largest_speed_m_s.len() == 1 => format!(
                 "largest settling speed of sphere 0: {:.4} m/s",
                 sm.largest_speed_m_s[0]
             ),
+            None => {
+                let (i, v) = sm
+                    .largest_speed_m_s
+                    .iter()
+                    .enumerate()
+                    .fold((0, 0.0), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+                format!(
+                    "largest speed of any sphere: {v:.4} m/s (sphere {i}, Re {:.2})",
+                    sm.reynolds_number_of_largest_speed[i]
+                )
+            }
         };
         eprintln!("{line}");
         if let Some(b) = &sm.bed {

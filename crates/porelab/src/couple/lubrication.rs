@@ -9,7 +9,11 @@
 //! R_e = R₁R₂/(R₁ + R₂)); it vanishes at δ_c, where the grid takes over
 //! (Brändle de Motta et al. 2013 form). It acts at every DEM sub-step. The
 //! floor δ_min is the surfaces' roughness, where the asperities touch and the
-//! film stops thinning (Joseph et al. 2001); by default 10⁻² R_e.
+//! film stops thinning (Joseph et al. 2001); by default 10⁻² R_e. The force
+//! is explicit in the DEM step Δt, so δ_min is also kept above
+//! 2 · 6πμR_e² Δt/m_e (m_e the mass, or the reduced mass of a pair): the
+//! damping then takes at most half the normal velocity per sub-step, and a
+//! roughness finer than the step resolves is not a source of instability.
 //!
 //! The sphere pairs are taken from a list of the pairs whose gap is below
 //! 2h, built from a cell list when a sphere has moved h/2 since the last
@@ -68,10 +72,11 @@ impl Lubrication {
         let f = &mut self.force;
         let walls = &world.walls;
         let rough = self.roughness_m;
-        let floor = |r_e: f64| rough.unwrap_or(1e-2 * r_e);
+        let stable = 2.0 * 6.0 * PI * mu * world.dt;
+        let floor = |r_e: f64, m_e: f64| rough.unwrap_or(1e-2 * r_e).max(stable * r_e * r_e / m_e);
         for (i, fi) in f.iter_mut().enumerate() {
             let (x, r, v) = (p.pos[i], p.radius[i], p.vel[i]);
-            let lo = floor(r);
+            let lo = floor(r, p.mass[i]);
             if let Some(z0) = walls.base_z {
                 fi.z += normal_force(mu, r, x.z - r - z0, lo, h, v.z);
             }
@@ -110,7 +115,8 @@ impl Lubrication {
             let nrm = d / dist;
             let r_e = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
             let v_n = (p.vel[i] - p.vel[j]).dot(nrm);
-            let fi = normal_force(mu, r_e, gap, floor(r_e), h, v_n) * nrm;
+            let m_e = p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]);
+            let fi = normal_force(mu, r_e, gap, floor(r_e, m_e), h, v_n) * nrm;
             f[i] += fi;
             f[j] -= fi;
         }

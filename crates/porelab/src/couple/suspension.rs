@@ -314,7 +314,8 @@ mod tests {
     /// are in docs/verification.md):
     /// `CPD=6 CASE=0 cargo test --release -p porelab --lib ten_cate_cases -- --ignored --nocapture`
     /// (CASE 0–3 for E1–E4, CPD cells per diameter: 6, 7.5, 9, 12 or 15;
-    /// T_END the simulated time, 4 s; MAX_DT the longest step, 0.01 s).
+    /// T_END the simulated time, 4 s; MAX_DT the longest step, 0.01 s;
+    /// WIDTH_M the box's width, 0.1 m).
     #[test]
     #[ignore = "minutes per case; a documented command"]
     fn ten_cate_cases() {
@@ -322,7 +323,10 @@ mod tests {
         let case: usize = std::env::var("CASE").map_or(1, |s| s.parse().unwrap());
         let t_end: f64 = std::env::var("T_END").map_or(4.0, |s| s.parse().unwrap());
         let oil = ten_cate::CASES[case];
-        let mut s = ten_cate::setup(&oil, cpd, FluidParams::default()).unwrap();
+        let width: f64 =
+            std::env::var("WIDTH_M").map_or(ten_cate::BOX_M[0], |s| s.parse().unwrap());
+        let box_m = [width, width, ten_cate::BOX_M[2]];
+        let mut s = ten_cate::setup_in(&oil, cpd, FluidParams::default(), box_m).unwrap();
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
         while s.time() < t_end {

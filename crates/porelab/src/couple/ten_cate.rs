@@ -75,8 +75,20 @@ pub fn nylon() -> Solid {
 /// The experiment of `oil` at `cells_per_diameter` (the box must hold whole
 /// cells: 20 mm / h an integer, e.g. 6, 7.5, 12 or 15 cells per diameter).
 pub fn setup(oil: &Oil, cells_per_diameter: f64, params: FluidParams) -> Result<Suspension> {
+    setup_in(oil, cells_per_diameter, params, BOX_M)
+}
+
+/// [`setup`] in a box of edges `box_m` (m), the sphere released on its
+/// vertical axis at the same height: to see the walls' share of the
+/// settling speed.
+pub fn setup_in(
+    oil: &Oil,
+    cells_per_diameter: f64,
+    params: FluidParams,
+    box_m: [f64; 3],
+) -> Result<Suspension> {
     let h = DIAMETER_M / cells_per_diameter;
-    let dims = BOX_M.map(|l| (l / h).round() as usize);
+    let dims = box_m.map(|l| (l / h).round() as usize);
     let fluid = BoxFluid::new(
         dims,
         h,
@@ -86,8 +98,9 @@ pub fn setup(oil: &Oil, cells_per_diameter: f64, params: FluidParams) -> Result<
     )?;
     let mut world = World::new(WorldParams::new(nylon(), Solid::glass()))?;
     world.walls.base_z = Some(0.0);
+    world.walls.box_xy = Some([box_m[0], box_m[1]]);
     world.add_sphere(
-        DVec3::new(0.5 * BOX_M[0], 0.5 * BOX_M[1], RELEASE_HEIGHT_M),
+        DVec3::new(0.5 * box_m[0], 0.5 * box_m[1], RELEASE_HEIGHT_M),
         0.5 * DIAMETER_M,
         0,
         0,
