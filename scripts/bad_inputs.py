@@ -64,6 +64,10 @@ def main():
     files["cells.toml"] = example.replace(b"cell_size_m = 0.0025", b"cell_size_m = 0.003")
     files["outside.toml"] = example.replace(b"[0.05, 0.05, 0.1275]", b"[0.05, 0.05, 0.159]")
     files["coarse.toml"] = example.replace(b"cell_size_m = 0.0025", b"cell_size_m = 0.005")
+    sediment = open(os.path.join(os.path.dirname(__file__),
+                                 "..", "examples", "sedimentation.toml"), "rb").read()
+    files["crowded.toml"] = sediment.replace(b"count = 300", b"count = 3000")
+    files["rough.toml"] = sediment.replace(b"restitution = 0.9", b"restitution = 0.9\nroughness_m = 0.01")
     os.makedirs(os.path.join(t, "huge"))
     for name, data in files.items():
         with open(os.path.join(t, name), "wb") as f:
@@ -118,6 +122,8 @@ def main():
         ["couple", f"{t}/cells.toml", "--out", o],
         ["couple", f"{t}/outside.toml", "--out", o],
         ["couple", f"{t}/coarse.toml", "--out", o],
+        ["couple", f"{t}/crowded.toml", "--out", o],
+        ["couple", f"{t}/rough.toml", "--out", o],
         ["couple", "--out", f"{t}/none", "--resume"],
     ]
     print("# Bad and unusual inputs\n")

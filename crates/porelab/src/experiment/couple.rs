@@ -357,7 +357,13 @@ impl CoupleConfig {
         self.solid().validate("particles")?;
         require_positive("particles.density_kg_m3", p.density_kg_m3)?;
         if let Some(k) = p.roughness_m {
-            require_range("particles.roughness_m", k, f64::MIN_POSITIVE, h)?;
+            if !(k > 0.0 && k <= h) {
+                return Err(Error::invalid(
+                    "particles.roughness_m",
+                    k,
+                    &format!("must be positive and at most one cell (box.cell_size_m = {h} m)"),
+                ));
+            }
         }
         if let Some(c) = &self.cloud {
             c.validate(self)?;
