@@ -1050,35 +1050,64 @@ pub fn rebound_config(viscosity_pa_s: f64) -> CoupleConfig {
     }
 }
 
-/// Drops sphere 0 of `cfg` onto the bottom and measures its rebound: the
-/// impact speed is the largest settling speed before it first turns upward
-/// within a cell of the bottom faster than 0.1 % of its approach (the
-/// approach, before the last gap's drainage slows it), the rebound the largest upward speed (the displacement over a
-/// fluid step / Δt) until it comes down again; 0 when it settles without
-/// turning.
+/// [`rebound_config`] with a second, identical steel sphere resting on the
+/// bottom under the falling one: a sphere–sphere collision in the fluid
+/// (SIMSOLS Figs. 4–5; Yang & Hunt 2006 for the experiments).
+pub fn sphere_collision_config(viscosity_pa_s: f64) -> CoupleConfig {
+    let mut cfg = rebound_config(viscosity_pa_s);
+    cfg.sphere.push(SphereCfg {
+        position_m: [0.018, 0.018, 0.003],
+        diameter_m: 0.006,
+    });
+    cfg
+}
+
+/// Drops sphere 0 of `cfg` onto the bottom (or onto another sphere) and
+/// measures its rebound: the impact speed is the largest approach speed to
+/// the nearest surface (along the line of centres for a sphere) before it
+/// first turns away within a cell of it faster than 0.1 % of its approach
+/// (the approach, before the last gap's drainage slows it); the rebound is
+/// the largest speed away (the displacement over a fluid step / Δt) until it
+/// comes back; 0 when it settles without turning.
 pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
     let mut run = CoupleRun::new(cfg)?;
     let (r, d) = (0.5 * cfg.sphere[0].diameter_m, cfg.sphere[0].diameter_m);
     let h = cfg.domain.cell_size_m;
-    // The rebound starts when the sphere turns upward within a cell of the
-    // bottom (the contact itself lasts microseconds, inside one fluid step).
+    // The rebound starts when the sphere turns away within a cell of the
+    // surface it approaches (the contact itself lasts microseconds, inside
+    // one fluid step): the bottom, or the nearest other sphere, along the
+    // line of centres.
     let mut rebounding = false;
     let (mut approach, mut up, mut gap): (f64, f64, f64) = (0.0, 0.0, f64::INFINITY);
+    let mut on_sphere = false;
     while !run.done() {
         let (_, now) = run.step()?;
-        let vz = now[0].velocity_m_s[2];
-        gap = now[0].position_m[2] - r;
+        let x0 = DVec3::from_array(now[0].position_m);
+        let v0 = DVec3::from_array(now[0].velocity_m_s);
+        // (gap, normal speed away from the surface) to the bottom, then to
+        // each other sphere.
+        let mut near = (x0.z - r, v0.z, false);
+        for (o, sp) in now.iter().zip(run.spheres()).skip(1) {
+            let dx = x0 - DVec3::from_array(o.position_m);
+            let g = dx.length() - r - 0.5 * sp.diameter_m;
+            if g < near.0 {
+                let n = dx.normalize();
+                near = (g, (v0 - DVec3::from_array(o.velocity_m_s)).dot(n), true);
+            }
+        }
+        let v_n;
+        (gap, v_n, on_sphere) = near;
         if !rebounding {
-            approach = approach.max(-vz);
-            // An upward drift below 0.1 % of the approach is the film's
+            approach = approach.max(-v_n);
+            // A drift away below 0.1 % of the approach is the film's
             // settling, not a rebound.
-            rebounding = vz > 1e-3 * approach && gap < h;
+            rebounding = v_n > 1e-3 * approach && gap < h;
         }
         if rebounding {
-            if vz < 0.0 {
+            if v_n < 0.0 {
                 break;
             }
-            up = up.max(vz);
+            up = up.max(v_n);
         }
     }
     // A sphere that settles into the last cell without turning does not
@@ -1101,7 +1130,11 @@ pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
         stokes_number: rho_p * v * d / (9.0 * mu),
         reynolds_number: rho_f * v * d / mu,
         effective_restitution: up / v,
-        dry_restitution: Solid::glass().restitution,
+        dry_restitution: if on_sphere {
+            cfg.particles.restitution
+        } else {
+            Solid::glass().restitution
+        },
     })
 }
 
@@ -1155,6 +1188,38 @@ mod tests {
                 b.iter().map(Record::csv).collect(),
             );
             assert_eq!(a, b);
+        }
+    }
+
+    /// A steel sphere falling onto a second one resting on the bottom: the
+    /// effective restitution against the Stokes number, printed
+    /// (`cargo test --release -p porelab --lib sphere_collision -- --ignored --nocapture`;
+    /// MU, ROUGHNESS_M as below; figures in docs/findings.md). The fluid
+    /// takes energy: never above the dry restitution, none left below St 10.
+    #[test]
+    #[ignore = "minutes; a documented command"]
+    fn sphere_collision_against_the_stokes_number() {
+        let list: Vec<f64> = std::env::var("MU").map_or(vec![0.3, 0.1, 0.05, 0.03], |s| {
+            s.split(',').map(|x| x.parse().unwrap()).collect()
+        });
+        for mu in list {
+            let mut cfg = sphere_collision_config(mu);
+            cfg.particles.roughness_m = std::env::var("ROUGHNESS_M")
+                .ok()
+                .map(|s| s.parse().unwrap());
+            let r = measure_rebound(&cfg).unwrap();
+            eprintln!(
+                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (e_dry {})",
+                r.impact_speed_m_s,
+                r.stokes_number,
+                r.reynolds_number,
+                r.effective_restitution / r.dry_restitution,
+                r.dry_restitution
+            );
+            assert!(r.effective_restitution < r.dry_restitution, "{r:?}");
+            if r.stokes_number < 10.0 {
+                assert_eq!(r.effective_restitution, 0.0, "{r:?}");
+            }
         }
     }
 
