@@ -9,7 +9,10 @@
 //! R_e = R₁R₂/(R₁ + R₂)); it vanishes at δ_c, where the grid takes over
 //! (Brändle de Motta et al. 2013 form). It acts at every DEM sub-step. The
 //! floor δ_min is the surfaces' roughness, where the asperities touch and the
-//! film stops thinning (Joseph et al. 2001); by default 10⁻² R_e. The force
+//! film stops thinning (Joseph et al. 2001); by default
+//! [`DEFAULT_ROUGHNESS_M`] (1 µm, at most 10⁻² R_e), with which a steel
+//! sphere's rebound off a wall follows Gondret et al. (2002) at St 50–90 and
+//! neither a wall nor a sphere is rebounded from below St 10. The force
 //! is explicit in the DEM step Δt, so δ_min is also kept above
 //! 2 · 6πμR_e² Δt/m_e (m_e the mass, or the reduced mass of a pair): the
 //! damping then takes at most half the normal velocity per sub-step, and a
@@ -23,6 +26,9 @@ use crate::dem::World;
 use glam::DVec3;
 use std::f64::consts::PI;
 
+/// The default roughness (m), at most 10⁻² R_e.
+pub const DEFAULT_ROUGHNESS_M: f64 = 1e-6;
+
 /// The lubrication force of every sphere of a world, with its pair list.
 #[derive(Clone, Debug, Default)]
 pub struct Lubrication {
@@ -34,7 +40,8 @@ pub struct Lubrication {
     slot: Vec<u32>,
     /// Force on each sphere, in the world's storage order (N).
     pub force: Vec<DVec3>,
-    /// Roughness: the smallest gap the force sees (m); `None` for 10⁻² R_e.
+    /// Roughness: the smallest gap the force sees (m); `None` for
+    /// [`DEFAULT_ROUGHNESS_M`], at most 10⁻² R_e.
     pub roughness_m: Option<f64>,
 }
 
@@ -73,7 +80,11 @@ impl Lubrication {
         let walls = &world.walls;
         let rough = self.roughness_m;
         let stable = 2.0 * 6.0 * PI * mu * world.dt;
-        let floor = |r_e: f64, m_e: f64| rough.unwrap_or(1e-2 * r_e).max(stable * r_e * r_e / m_e);
+        let floor = |r_e: f64, m_e: f64| {
+            rough
+                .unwrap_or(DEFAULT_ROUGHNESS_M.min(1e-2 * r_e))
+                .max(stable * r_e * r_e / m_e)
+        };
         for (i, fi) in f.iter_mut().enumerate() {
             let (x, r, v) = (p.pos[i], p.radius[i], p.vel[i]);
             let lo = floor(r, p.mass[i]);
@@ -227,7 +238,8 @@ mod tests {
                 let nrm = d.normalize();
                 let r_e = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
                 let v_n = (p.vel[i] - p.vel[j]).dot(nrm);
-                let fi = normal_force(0.1, r_e, gap, 1e-2 * r_e, h, v_n) * nrm;
+                let fi =
+                    normal_force(0.1, r_e, gap, DEFAULT_ROUGHNESS_M.min(1e-2 * r_e), h, v_n) * nrm;
                 want[i] += fi;
                 want[j] -= fi;
             }

@@ -80,7 +80,7 @@ pub struct ParticleCfg {
     /// Dry coefficient of restitution.
     pub restitution: f64,
     /// Surface roughness (m): the smallest gap the lubrication force sees;
-    /// by default 1 % of the (effective) radius.
+    /// by default 1 µm (at most 1 % of the effective radius).
     #[serde(default)]
     pub roughness_m: Option<f64>,
 }
@@ -720,9 +720,17 @@ impl<'a> CoupleRun<'a> {
                 reference: None,
                 seconds_per_step: 0.0,
                 seconds_per_simulated_second: 0.0,
-                lubrication: "normal Stokes lubrication force below a gap of one cell, \
-                              at every DEM sub-step"
-                    .into(),
+                lubrication: format!(
+                    "normal Stokes lubrication force below a gap of one cell, at every DEM \
+                     sub-step; gaps floored at the roughness {}",
+                    cfg.particles.roughness_m.map_or(
+                        format!(
+                            "{} m (at most 0.01 R_e)",
+                            crate::couple::lubrication::DEFAULT_ROUGHNESS_M
+                        ),
+                        |r| format!("{r} m")
+                    )
+                ),
                 force_coupling: "hydrodynamic force and torque held over the DEM sub-steps \
                                  of each fluid step"
                     .into(),
