@@ -1166,7 +1166,8 @@ mod tests {
             poisson_ratio: 0.25,
             friction: 0.3,
             restitution: 0.5,
-            roughness_m: None,
+            // Rough enough that the films drain to contact within the run.
+            roughness_m: Some(1e-5),
         };
         cfg.sphere.clear();
         cfg.cloud = Some(CloudCfg {
