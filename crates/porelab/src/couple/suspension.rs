@@ -315,7 +315,8 @@ mod tests {
     /// `CPD=6 CASE=0 cargo test --release -p porelab --lib ten_cate_cases -- --ignored --nocapture`
     /// (CASE 0–3 for E1–E4, CPD cells per diameter: 6, 7.5, 9, 12 or 15;
     /// T_END the simulated time, 4 s; MAX_DT the longest step, 0.01 s;
-    /// WIDTH_M the box's width, 0.1 m).
+    /// WIDTH_M the box's width, 0.1 m; HEIGHT_M its height, 0.16 m, the
+    /// release height staying 0.1275 m).
     #[test]
     #[ignore = "minutes per case; a documented command"]
     fn ten_cate_cases() {
@@ -325,7 +326,9 @@ mod tests {
         let oil = ten_cate::CASES[case];
         let width: f64 =
             std::env::var("WIDTH_M").map_or(ten_cate::BOX_M[0], |s| s.parse().unwrap());
-        let box_m = [width, width, ten_cate::BOX_M[2]];
+        let height: f64 =
+            std::env::var("HEIGHT_M").map_or(ten_cate::BOX_M[2], |s| s.parse().unwrap());
+        let box_m = [width, width, height];
         let mut s = ten_cate::setup_in(&oil, cpd, FluidParams::default(), box_m).unwrap();
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
