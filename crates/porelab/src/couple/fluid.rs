@@ -374,7 +374,7 @@ impl BoxFluid {
 
     /// Advances by `dt` (s) under the uniform acceleration `accel` (m/s²)
     /// with the spheres of `immersed` moving rigidly inside the fluid: the
-    /// viscous solve is coupled with their velocities ([`Immersed::solve`]).
+    /// viscous solve is coupled with their velocities (`Immersed::solve`).
     pub fn step(&mut self, dt: f64, accel: DVec3, immersed: &mut Immersed) -> Result<StepInfo> {
         self.step_with(dt, accel, immersed, |_, _| Ok(()))
     }

@@ -6,7 +6,7 @@
 //!    external force over the step is the buoyant weight (m − ρ_f V) g plus
 //!    the mean contact force of the previous step (a predictor: a sphere
 //!    resting on the bottom is not seen to accelerate through it);
-//! 2. the fluid step with the spheres ([`Immersed::solve`]) gives the
+//! 2. the fluid step with the spheres (`Immersed::solve`) gives the
 //!    hydrodynamic force and torque F_h, T_h on each;
 //! 3. the DEM advances Δt in n sub-steps (its own stable step) with F_h − ρ_f V g
 //!    (the DEM adds m g itself) and T_h **held** over the fluid step, and the

@@ -204,8 +204,8 @@ pub struct Streamline {
     pub fate: Fate,
     /// Length of the path (m).
     pub length_m: f64,
-    /// Lengths of the projections onto the planes (axis, lateral[0]) and
-    /// (axis, lateral[1]) (m).
+    /// Lengths of the projections onto the planes (axis, `lateral[0]`) and
+    /// (axis, `lateral[1]`) (m).
     pub projected_length_m: [f64; 2],
     /// Travel time from the seed to the end (s).
     pub travel_time_s: f64,
