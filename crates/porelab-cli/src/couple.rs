@@ -6,7 +6,9 @@ use crate::plot::{self, Chart, Series, Style};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use porelab::couple::suspension::{CoupledStep, Suspension};
-use porelab::experiment::couple::{CoupleConfig, CoupleRun, Record, CSV_HEADER};
+use porelab::experiment::couple::{
+    BedMeasure, BedReport, CoupleConfig, CoupleRun, Record, CSV_HEADER,
+};
 use porelab::io::{vtk, write_atomic};
 use porelab::voxel::VoxelGrid;
 use std::fmt::Write as _;
@@ -97,7 +99,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         eprintln!(
             "{} sphere(s) in a {}×{}×{} box of {} mm cells ({:.1} cells per smallest diameter), \
              {:.2} GB; {}about {} steps, {}",
-            cfg.spheres().map_err(in_file(file))?.len(),
+            cfg.sphere_count(),
             n[0],
             n[1],
             n[2],
@@ -210,11 +212,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
                 sm.largest_speed_m_s[0]
             ),
             None => {
-                let (i, v) = sm
-                    .largest_speed_m_s
-                    .iter()
-                    .enumerate()
-                    .fold((0, 0.0), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+                let (i, v) = sm.fastest();
                 format!(
                     "largest speed of any sphere: {v:.4} m/s (sphere {i}, Re {:.2})",
                     sm.reynolds_number_of_largest_speed[i]
@@ -225,18 +223,14 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         if let Some(b) = &sm.bed {
             let dry = b.dry.as_ref().map_or(String::new(), |d| {
                 format!(
-                    "; dry: e = {:.3} ({:.3} in the core), surface at {:.2} mm; the fluid changes e by {:+.3}",
-                    d.void_ratio,
-                    d.core_void_ratio.unwrap_or(f64::NAN),
-                    d.surface_height_m * 1e3,
+                    "; dry: {}; the fluid changes e by {:+.3}",
+                    bed_line(d),
                     b.void_ratio_change.unwrap_or(f64::NAN)
                 )
             });
             eprintln!(
-                "settled bed in the fluid: e = {:.3} ({:.3} in the core), surface at {:.2} mm after {:.2} s{dry}",
-                b.wet.void_ratio,
-                b.wet.core_void_ratio.unwrap_or(f64::NAN),
-                b.wet.surface_height_m * 1e3,
+                "settled bed in the fluid: {} after {:.2} s{dry}",
+                bed_line(&b.wet),
                 b.wet.time_s
             );
         }
@@ -248,24 +242,11 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             args.out.display()
         );
     }
-    if let Some(b) = &sm.bed {
-        let moving: Vec<String> = std::iter::once(("in the fluid", &b.wet))
-            .chain(b.dry.iter().map(|d| ("dry", d)))
-            .filter(|(_, m)| !m.at_rest)
-            .map(|(what, m)| {
-                format!(
-                    "the bed {what} is not at rest after {:.2} s (RMS speed {:.2e} m/s)",
-                    m.time_s, m.rms_speed_m_s
-                )
-            })
-            .collect();
-        if !moving.is_empty() {
-            return Err(crate::NotConverged(format!(
-                "{}; the files are written (bed.*.at_rest in summary.json): raise run.duration_s",
-                moving.join("; ")
-            ))
-            .into());
-        }
+    if let Some(why) = sm.bed.as_ref().and_then(|b| b.not_at_rest()) {
+        return Err(crate::NotConverged(format!(
+            "{why}; the files are written (bed.*.at_rest in summary.json): raise run.duration_s"
+        ))
+        .into());
     }
     Ok(())
 }
@@ -296,11 +277,25 @@ fn progress_line(now: &[Record], info: &CoupledStep) -> String {
     )
 }
 
+/// A bed's void ratio, that of its core (if thick enough) and its surface.
+fn bed_line(m: &BedMeasure) -> String {
+    let core = m
+        .core_void_ratio
+        .map_or("no core: thinner than three diameters".into(), |e| {
+            format!("{e:.3} in the core")
+        });
+    format!(
+        "e = {:.3} ({core}), surface at {:.2} mm",
+        m.void_ratio,
+        m.surface_height_m * 1e3
+    )
+}
+
 /// bed_profile.csv: the void ratio per slice of the bed in the fluid and,
 /// if deposited, dry.
-fn write_bed_profile(out: &Path, bed: &porelab::experiment::couple::BedReport) -> Result<()> {
+fn write_bed_profile(out: &Path, bed: &BedReport) -> Result<()> {
     let mut text = String::from("bed,z_lo_m,z_hi_m,solid_fraction,void_ratio\n");
-    for (name, m) in std::iter::once(("wet", &bed.wet)).chain(bed.dry.iter().map(|d| ("dry", d))) {
+    for (name, m) in bed.beds() {
         for s in &m.profile {
             writeln!(
                 text,
@@ -310,10 +305,10 @@ fn write_bed_profile(out: &Path, bed: &porelab::experiment::couple::BedReport) -
         }
     }
     write_atomic(&out.join("bed_profile.csv"), text.as_bytes())?;
-    let series = std::iter::once(("in the fluid", &bed.wet))
-        .chain(bed.dry.iter().map(|d| ("dry", d)))
-        .map(|(label, m)| Series {
-            label: label.into(),
+    let series = bed
+        .beds()
+        .map(|(name, m)| Series {
+            label: if name == "wet" { "in the fluid" } else { "dry" }.into(),
             points: m
                 .profile
                 .iter()

@@ -58,11 +58,7 @@ fn couple_settles_the_ten_cate_e2_sphere() {
 #[test]
 fn couple_rejects_bad_experiments() {
     let dir = scratch("couple-bad");
-    let base = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../examples/settling_sphere.toml"),
-    )
-    .unwrap();
+    let base = example("settling_sphere.toml");
     let cases = [
         (
             "viscosity_pa_s = 0.212",
@@ -110,10 +106,7 @@ fn couple_rejects_bad_experiments() {
 /// `examples/sedimentation.toml` shrunk to 24 beads in a 9.6 × 9.6 × 20 mm
 /// box, with further replacements.
 fn small_sedimentation(more: &[(&str, &str)]) -> String {
-    let mut t = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/sedimentation.toml"),
-    )
-    .unwrap();
+    let mut t = example("sedimentation.toml");
     let shrink = [
         (
             "size_m = [0.016, 0.016, 0.044]",
@@ -306,7 +299,7 @@ fn couple_resumes_from_its_last_checkpoint() {
     let changed = dir.join("changed.toml");
     std::fs::write(
         &changed,
-        porelab_default().replace("viscosity_pa_s = 0.212", "viscosity_pa_s = 0.3"),
+        example("settling_sphere.toml").replace("viscosity_pa_s = 0.212", "viscosity_pa_s = 0.3"),
     )
     .unwrap();
     let (code, _, err) = run(&[
@@ -326,12 +319,4 @@ fn couple_resumes_from_its_last_checkpoint() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("checkpoint.bin"), "{err}");
-}
-
-fn porelab_default() -> String {
-    std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../examples/settling_sphere.toml"),
-    )
-    .unwrap()
 }

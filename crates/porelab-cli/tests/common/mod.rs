@@ -67,15 +67,20 @@ pub fn vtk_check(files: &[PathBuf]) -> Option<String> {
     Some(String::from_utf8_lossy(&out.stdout).to_string())
 }
 
-/// An example experiment of `examples/` shrunk to a tiny sample (7 mm mould,
-/// 4 mm of 0.8–1.0 mm beads, 0.1 s of vibration), with further replacements.
-pub fn tiny_experiment(example: &str, more: &[(&str, &str)]) -> String {
-    let mut t = std::fs::read_to_string(
+/// The text of `examples/<name>`.
+pub fn example(name: &str) -> String {
+    std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../examples")
-            .join(example),
+            .join(name),
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// An example experiment of `examples/` shrunk to a tiny sample (7 mm mould,
+/// 4 mm of 0.8–1.0 mm beads, 0.1 s of vibration), with further replacements.
+pub fn tiny_experiment(example_name: &str, more: &[(&str, &str)]) -> String {
+    let mut t = example(example_name);
     let shrink = [
         ("diameter_mm = 12.0", "diameter_mm = 7.0"),
         ("height_mm = 8.0", "height_mm = 4.0"),
@@ -84,7 +89,7 @@ pub fn tiny_experiment(example: &str, more: &[(&str, &str)]) -> String {
         ("duration_s = 0.5", "duration_s = 0.1"),
     ];
     for (a, b) in shrink.iter().chain(more) {
-        assert!(t.contains(a), "{example} lacks `{a}`");
+        assert!(t.contains(a), "{example_name} lacks `{a}`");
         t = t.replace(a, b);
     }
     t

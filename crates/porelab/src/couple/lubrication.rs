@@ -37,7 +37,7 @@ pub struct Lubrication {
     /// Positions at the last build, by id (m).
     built_at: Vec<DVec3>,
     /// Sphere id → storage index in the world (scratch).
-    slot: Vec<u32>,
+    slot: Vec<usize>,
     /// Force on each sphere, in the world's storage order (N).
     pub force: Vec<DVec3>,
     /// Roughness: the smallest gap the force sees (m); `None` for
@@ -99,10 +99,7 @@ impl Lubrication {
                 }
             }
         }
-        self.slot.resize(n, 0);
-        for (i, &id) in p.id.iter().enumerate() {
-            self.slot[id as usize] = i as u32;
-        }
+        p.slots_by_id(&mut self.slot);
         let moved = self.built_at.len() != n
             || p.id
                 .iter()
@@ -113,10 +110,7 @@ impl Lubrication {
         }
         let f = &mut self.force;
         for &[a, b] in &self.pairs {
-            let (i, j) = (
-                self.slot[a as usize] as usize,
-                self.slot[b as usize] as usize,
-            );
+            let (i, j) = (self.slot[a as usize], self.slot[b as usize]);
             let d = p.pos[i] - p.pos[j];
             let dist = d.length();
             let gap = dist - p.radius[i] - p.radius[j];

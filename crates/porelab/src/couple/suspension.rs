@@ -110,10 +110,8 @@ impl Suspension {
         self.fluid.save_state(&mut out);
         out.push(self.world.time);
         let p = &self.world.particles;
-        let mut slot = vec![0usize; p.len()];
-        for (i, &id) in p.id.iter().enumerate() {
-            slot[id as usize] = i;
-        }
+        let mut slot = Vec::new();
+        p.slots_by_id(&mut slot);
         for (id, &i) in slot.iter().enumerate() {
             let hy = self.hydro[id];
             for v in [
@@ -163,10 +161,8 @@ impl Suspension {
             DVec3::new(kinematics[b], kinematics[b + 1], kinematics[b + 2])
         };
         let p = &mut self.world.particles;
-        let mut slot = vec![0usize; n];
-        for (i, &id) in p.id.iter().enumerate() {
-            slot[id as usize] = i;
-        }
+        let mut slot = Vec::new();
+        p.slots_by_id(&mut slot);
         for (id, &i) in slot.iter().enumerate() {
             p.pos[i] = v(id, 0);
             p.vel[i] = v(id, 1);
@@ -276,10 +272,8 @@ impl Suspension {
                         }
                     }
                     let p = &world.particles;
-                    let mut slot = vec![0usize; p.len()];
-                    for (i, &id) in p.id.iter().enumerate() {
-                        slot[id as usize] = i;
-                    }
+                    let mut slot = Vec::new();
+                    p.slots_by_id(&mut slot);
                     let motion: Vec<(DVec3, DVec3)> = ids
                         .iter()
                         .zip(&start)
@@ -332,8 +326,8 @@ mod tests {
         let mut s = ten_cate::setup_in(&oil, cpd, FluidParams::default(), box_m).unwrap();
         let clock = std::time::Instant::now();
         let mut vmax: f64 = 0.0;
+        let max_dt: f64 = std::env::var("MAX_DT").map_or(0.01, |s| s.parse().unwrap());
         while s.time() < t_end {
-            let max_dt: f64 = std::env::var("MAX_DT").map_or(0.01, |s| s.parse().unwrap());
             let dt = s.next_dt(max_dt);
             let info = s.step(dt).unwrap();
             vmax = vmax.max(-s.velocity(0).z);

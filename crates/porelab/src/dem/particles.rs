@@ -75,6 +75,16 @@ impl Particles {
         self.len() - 1
     }
 
+    /// Fills `slot` with the storage index of each sphere by id:
+    /// `slot[id[i]] = i` (the inverse of `id`).
+    pub fn slots_by_id(&self, slot: &mut Vec<usize>) {
+        slot.clear();
+        slot.resize(self.len(), 0);
+        for (i, &id) in self.id.iter().enumerate() {
+            slot[id as usize] = i;
+        }
+    }
+
     /// Reorders every field: sphere `k` of the result is sphere `perm[k]` of `self`.
     pub fn permute(&mut self, perm: &[u32]) {
         fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {

@@ -336,6 +336,12 @@ pub struct CoupleEstimate {
 impl CoupleConfig {
     /// Checks every value; errors name the key.
     pub fn validate(&self) -> Result<()> {
+        self.validated_spheres().map(|_| ())
+    }
+
+    /// [`Self::validate`], returning every sphere ([`Self::spheres`], placed
+    /// once).
+    fn validated_spheres(&self) -> Result<Vec<SphereCfg>> {
         require_positive("fluid.density_kg_m3", self.fluid.density_kg_m3)?;
         require_positive("fluid.viscosity_pa_s", self.fluid.viscosity_pa_s)?;
         let h = self.domain.cell_size_m;
@@ -434,7 +440,7 @@ impl CoupleConfig {
         if let Some(re) = &self.reference {
             require_positive("reference.terminal_velocity_m_s", re.terminal_velocity_m_s)?;
         }
-        Ok(())
+        Ok(spheres)
     }
 
     /// Every sphere: the `[[sphere]]`s, then the `[cloud]`'s, placed from its
@@ -472,6 +478,11 @@ impl CoupleConfig {
             }));
         }
         Ok(out)
+    }
+
+    /// The number of spheres, without placing the cloud.
+    pub fn sphere_count(&self) -> usize {
+        self.sphere.len() + self.cloud.as_ref().map_or(0, |c| c.count)
     }
 
     /// The smallest diameter given (m), without placing the cloud.
@@ -513,9 +524,8 @@ impl CoupleConfig {
         let by_speed = r.duration_s * self.expected_speed_m_s() / (r.cfl * self.domain.cell_size_m);
         let steps = (r.duration_s / r.max_dt_s).max(by_speed).ceil() as usize;
         let threads = rayon::current_num_threads().min(2) as f64;
-        let spheres = self.sphere.len() + self.cloud.as_ref().map_or(0, |c| c.count);
         let per_step = cells as f64 / ASSUMED_CELL_STEPS_PER_S
-            + spheres as f64 * ASSUMED_SECONDS_PER_SPHERE_STEP;
+            + self.sphere_count() as f64 * ASSUMED_SECONDS_PER_SPHERE_STEP;
         CoupleEstimate {
             cells,
             cells_per_diameter: d_min / self.domain.cell_size_m,
@@ -559,8 +569,11 @@ impl CoupleConfig {
 
     /// The coupled fluid and spheres at release.
     pub fn setup(&self) -> Result<Suspension> {
-        self.validate()?;
-        let spheres = self.spheres()?;
+        self.setup_with(&self.validated_spheres()?)
+    }
+
+    /// [`Self::setup`] with the validated `spheres`.
+    fn setup_with(&self, spheres: &[SphereCfg]) -> Result<Suspension> {
         let params = FluidParams {
             cfl: self.run.cfl,
             max_dt_s: self.run.max_dt_s,
@@ -573,7 +586,7 @@ impl CoupleConfig {
             self.fluid.viscosity_pa_s / self.fluid.density_kg_m3,
             params,
         )?;
-        let world = self.world(&spheres)?;
+        let world = self.world(spheres)?;
         let r_min = 0.5 * self.smallest_diameter();
         let limits = world.time_step_limits(r_min, 0.5);
         let mut s = Suspension::new(fluid, world, self.fluid.density_kg_m3, limits.auto_s)?;
@@ -684,6 +697,40 @@ pub struct BedReport {
     pub void_ratio_change: Option<f64>,
 }
 
+impl BedReport {
+    /// The beds measured: `("wet", …)` and, if deposited, `("dry", …)`.
+    pub fn beds(&self) -> impl Iterator<Item = (&'static str, &BedMeasure)> {
+        std::iter::once(("wet", &self.wet)).chain(self.dry.iter().map(|d| ("dry", d)))
+    }
+
+    /// Why the report is not a settled bed's: the beds not at rest when
+    /// their deposition ended; `None` when both are.
+    pub fn not_at_rest(&self) -> Option<String> {
+        let moving: Vec<String> = self
+            .beds()
+            .filter(|(_, m)| !m.at_rest)
+            .map(|(what, m)| {
+                format!(
+                    "the {what} bed is not at rest after {:.2} s (RMS speed {:.2e} m/s)",
+                    m.time_s, m.rms_speed_m_s
+                )
+            })
+            .collect();
+        (!moving.is_empty()).then(|| moving.join("; "))
+    }
+}
+
+impl CoupleSummary {
+    /// The fastest sphere: its id and largest speed (m/s).
+    pub fn fastest(&self) -> (usize, f64) {
+        self.largest_speed_m_s
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, 0.0), |a, (i, v)| if v > a.1 { (i, v) } else { a })
+    }
+}
+
 /// A coupled run in progress: the suspension and what it did so far.
 pub struct CoupleRun<'a> {
     cfg: &'a CoupleConfig,
@@ -699,9 +746,9 @@ pub struct CoupleRun<'a> {
 impl<'a> CoupleRun<'a> {
     /// The experiment `cfg` at release.
     pub fn new(cfg: &'a CoupleConfig) -> Result<Self> {
-        let suspension = cfg.setup()?;
+        let spheres = cfg.validated_spheres()?;
+        let suspension = cfg.setup_with(&spheres)?;
         let est = cfg.estimate();
-        let spheres = cfg.spheres()?;
         let n = spheres.len();
         Ok(CoupleRun {
             cfg,
@@ -830,9 +877,10 @@ impl<'a> CoupleRun<'a> {
     fn at_rest(&self) -> (bool, f64) {
         let s = &self.suspension;
         let n = self.spheres.len();
-        let speeds: Vec<f64> = (0..n).map(|i| s.velocity(i).length()).collect();
-        let rms = (speeds.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
-        let max = speeds.iter().cloned().fold(0.0, f64::max);
+        let (sum2, max2) = (0..n)
+            .map(|i| s.velocity(i).length_squared())
+            .fold((0.0, 0.0f64), |(a, m), v2| (a + v2, m.max(v2)));
+        let (rms, max) = ((sum2 / n as f64).sqrt(), max2.sqrt());
         let tol = self.cfg.rest_speed();
         (
             self.summary.steps >= 10 && rms < tol && max < 10.0 * tol,
@@ -873,9 +921,9 @@ impl<'a> CoupleRun<'a> {
     }
 
     /// One coupled step (the advective limit, capped by `run.max_dt_s` and
-    /// the time left); returns the spheres after it. A sphere that reaches a
-    /// side wall or the lid ends the run with an error: only the bottom is a
-    /// DEM wall.
+    /// the time left); returns the spheres after it. A sphere that reaches
+    /// the lid ends the run with an error: the bottom and the sides are DEM
+    /// walls, the lid is not.
     pub fn step(&mut self) -> Result<(CoupledStep, Vec<Record>)> {
         let (cfg, s) = (self.cfg, &mut self.suspension);
         let dt = s
@@ -942,12 +990,10 @@ impl CoupleConfig {
 
     fn mean_diameter(&self) -> f64 {
         let mut sum: f64 = self.sphere.iter().map(|s| s.diameter_m).sum();
-        let mut n = self.sphere.len();
         if let Some(c) = &self.cloud {
             sum += c.count as f64 * 0.5 * (c.diameter_m[0] + c.diameter_m[1]);
-            n += c.count;
         }
-        sum / n.max(1) as f64
+        sum / self.sphere_count().max(1) as f64
     }
 
     /// The bed of `world`'s spheres after `time_s` (s) of deposition.
@@ -1003,20 +1049,21 @@ impl CoupleConfig {
     }
 }
 
-/// A sphere's approach to the bottom and its rebound.
+/// A sphere's approach to the bottom (or to another sphere) and its rebound.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Rebound {
     /// Dynamic viscosity of the fluid (Pa s).
     pub viscosity_pa_s: f64,
-    /// Largest settling speed before the first contact (m/s).
+    /// Largest approach speed before the first contact (m/s).
     pub impact_speed_m_s: f64,
     /// Stokes number of the approach, ρ_p v d/(9μ).
     pub stokes_number: f64,
     /// Reynolds number of the approach, ρ_f v d/μ.
     pub reynolds_number: f64,
-    /// Largest upward speed after the contact / the impact speed.
+    /// Largest speed away after the contact / the impact speed.
     pub effective_restitution: f64,
-    /// The dry restitution of the sphere–bottom contact.
+    /// The dry restitution of the contact: the bottom's (glass) or the
+    /// particles' for a sphere landing on another.
     pub dry_restitution: f64,
 }
 
@@ -1122,7 +1169,7 @@ pub fn measure_rebound(cfg: &CoupleConfig) -> Result<Rebound> {
     // rebound; one still farther off did not arrive.
     if !rebounding && gap > h {
         return Err(Error::Procedure(format!(
-            "the sphere did not reach the bottom in {} s (gap {gap:.2e} m)",
+            "the sphere did not reach the bottom or another sphere in {} s (gap {gap:.2e} m)",
             cfg.run.duration_s
         )));
     }
@@ -1200,36 +1247,51 @@ mod tests {
         }
     }
 
-    /// A steel sphere falling onto a second one resting on the bottom: the
-    /// effective restitution against the Stokes number, printed
-    /// (`cargo test --release -p porelab --lib sphere_collision -- --ignored --nocapture`;
-    /// MU, ROUGHNESS_M as below; figures in docs/findings.md). The fluid
-    /// takes energy: never above the dry restitution, none left below St 10.
-    #[test]
-    #[ignore = "minutes; a documented command"]
-    fn sphere_collision_against_the_stokes_number() {
-        let list: Vec<f64> = std::env::var("MU").map_or(vec![0.3, 0.1, 0.05, 0.03], |s| {
+    /// The drops of `config(μ)` for the viscosities `MU` (default `mu`),
+    /// with the roughness `ROUGHNESS_M` if set, each printed and checked as
+    /// it comes: the fluid takes energy (never above the dry restitution),
+    /// none is left below St 10, and more at a higher Stokes number.
+    fn rebounds_against_the_stokes_number(mu: &[f64], config: fn(f64) -> CoupleConfig) {
+        let list: Vec<f64> = std::env::var("MU").map_or(mu.to_vec(), |s| {
             s.split(',').map(|x| x.parse().unwrap()).collect()
         });
+        let roughness: Option<f64> = std::env::var("ROUGHNESS_M")
+            .ok()
+            .map(|s| s.parse().unwrap());
+        let mut last: Option<Rebound> = None;
         for mu in list {
-            let mut cfg = sphere_collision_config(mu);
-            cfg.particles.roughness_m = std::env::var("ROUGHNESS_M")
-                .ok()
-                .map(|s| s.parse().unwrap());
+            let mut cfg = config(mu);
+            cfg.particles.roughness_m = roughness;
             let r = measure_rebound(&cfg).unwrap();
             eprintln!(
-                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (e_dry {})",
+                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (e_dry {}; exp(−35/St) = {:.3})",
                 r.impact_speed_m_s,
                 r.stokes_number,
                 r.reynolds_number,
                 r.effective_restitution / r.dry_restitution,
-                r.dry_restitution
+                r.dry_restitution,
+                (-35.0 / r.stokes_number).exp()
             );
-            assert!(r.effective_restitution < r.dry_restitution, "{r:?}");
+            let e = r.effective_restitution;
+            assert!(e < r.dry_restitution, "{r:?}");
             if r.stokes_number < 10.0 {
-                assert_eq!(r.effective_restitution, 0.0, "{r:?}");
+                assert_eq!(e, 0.0, "{r:?}");
             }
+            if let Some(l) = last.filter(|l| l.stokes_number < r.stokes_number) {
+                assert!(e >= l.effective_restitution, "{l:?} then {r:?}");
+            }
+            last = Some(r);
         }
+    }
+
+    /// A steel sphere falling onto a second one resting on the bottom: the
+    /// effective restitution against the Stokes number, printed
+    /// (`cargo test --release -p porelab --lib sphere_collision -- --ignored --nocapture`;
+    /// MU, ROUGHNESS_M as below; figures in docs/findings.md).
+    #[test]
+    #[ignore = "minutes; a documented command"]
+    fn sphere_collision_against_the_stokes_number() {
+        rebounds_against_the_stokes_number(&[0.3, 0.1, 0.05, 0.03], sphere_collision_config);
     }
 
     /// The fluid damps the rebound as the Stokes number falls (Gondret et
@@ -1242,35 +1304,6 @@ mod tests {
     #[test]
     #[ignore = "about two minutes; a documented command"]
     fn rebound_against_the_stokes_number() {
-        let list: Vec<f64> = std::env::var("MU").map_or(vec![1.0, 0.3, 0.1, 0.05, 0.03], |s| {
-            s.split(',').map(|x| x.parse().unwrap()).collect()
-        });
-        let mut last: Option<Rebound> = None;
-        for mu in list {
-            let mut cfg = rebound_config(mu);
-            cfg.particles.roughness_m = std::env::var("ROUGHNESS_M")
-                .ok()
-                .map(|s| s.parse().unwrap());
-            let r = measure_rebound(&cfg).unwrap();
-            eprintln!(
-                "μ {mu} Pa s: impact {:.4} m/s, St {:.1}, Re {:.1}, e/e_dry {:.3} (exp(−35/St) = {:.3})",
-                r.impact_speed_m_s,
-                r.stokes_number,
-                r.reynolds_number,
-                r.effective_restitution / r.dry_restitution,
-                (-35.0 / r.stokes_number).exp()
-            );
-            // The fluid takes energy: never above the dry restitution, none
-            // left below St = 10, more left at a higher Stokes number.
-            let e = r.effective_restitution;
-            assert!(e < r.dry_restitution, "{r:?}");
-            if r.stokes_number < 10.0 {
-                assert_eq!(e, 0.0, "{r:?}");
-            }
-            if let Some(l) = last.filter(|l| l.stokes_number < r.stokes_number) {
-                assert!(e >= l.effective_restitution, "{l:?} then {r:?}");
-            }
-            last = Some(r);
-        }
+        rebounds_against_the_stokes_number(&[1.0, 0.3, 0.1, 0.05, 0.03], rebound_config);
     }
 }

@@ -5,7 +5,7 @@
 //! V_s = Σ V_sphere∩slab (exact caps, [`super::volume`]) of solid in
 //! L_x L_y (b − a) of box, and e = (V − V_s)/V_s.
 
-use super::void_ratio::{free_surface_height_over, Slice};
+use super::void_ratio::{free_surface_height_over, slice_profile_by, void_ratio_of, Slice};
 use super::volume::sphere_volume_in_slab;
 use glam::DVec3;
 
@@ -45,35 +45,17 @@ impl BoxBed<'_> {
 
     /// Void ratio between heights `a` < `b`.
     pub fn void_ratio_between(&self, a: f64, b: f64) -> f64 {
-        let total = self.size_xy[0] * self.size_xy[1] * (b - a);
-        let solid = self.solid_volume_between(a, b);
-        if solid > 0.0 {
-            (total - solid) / solid
-        } else {
-            f64::INFINITY
-        }
+        let area = self.size_xy[0] * self.size_xy[1];
+        void_ratio_of(self.solid_volume_between(a, b), area * (b - a))
     }
 
     /// Void ratio per slice of `thickness` (m) from the base to `z_top`; a
     /// remainder thinner than half a slice joins the slice below.
     pub fn slice_profile(&self, thickness: f64, z_top: f64) -> Vec<Slice> {
-        let mut out = Vec::new();
-        let mut a = 0.0;
-        while a < z_top - 1e-12 * thickness {
-            let mut b = (a + thickness).min(z_top);
-            if z_top - b < 0.5 * thickness {
-                b = z_top;
-            }
-            let e = self.void_ratio_between(a, b);
-            out.push(Slice {
-                z_lo_m: a,
-                z_hi_m: b,
-                solid_fraction: 1.0 / (1.0 + e),
-                void_ratio: e,
-            });
-            a = b;
-        }
-        out
+        let area = self.size_xy[0] * self.size_xy[1];
+        slice_profile_by(0.0, z_top, thickness, area, |a, b| {
+            self.solid_volume_between(a, b)
+        })
     }
 }
 

@@ -49,12 +49,45 @@ pub struct Shell {
     pub porosity: f64,
 }
 
-fn void_ratio_of(solid: f64, total: f64) -> f64 {
+/// e = (V − V_s)/V_s of `solid` (m³) in `total` (m³); infinite without solid.
+pub(super) fn void_ratio_of(solid: f64, total: f64) -> f64 {
     if solid > 0.0 {
         (total - solid) / solid
     } else {
         f64::INFINITY
     }
+}
+
+/// The profile of slices `thickness` (m) thick from `z_base` to `z_top`, each
+/// with its solid volume `solid(a, b)` in `area` (m²) × (b − a): the last slice
+/// ends at the top, and a remainder thinner than half a slice joins the slice
+/// below (a sliver under the top would report the top's roughness, not the
+/// sample). Heights are given above `z_base`.
+pub(super) fn slice_profile_by(
+    z_base: f64,
+    z_top: f64,
+    thickness: f64,
+    area: f64,
+    solid: impl Fn(f64, f64) -> f64,
+) -> Vec<Slice> {
+    let mut out = Vec::new();
+    let mut a = z_base;
+    while a < z_top - 1e-12 * thickness {
+        let mut b = (a + thickness).min(z_top);
+        if z_top - b < 0.5 * thickness {
+            b = z_top;
+        }
+        let vs = solid(a, b);
+        let vt = area * (b - a);
+        out.push(Slice {
+            z_lo_m: a - z_base,
+            z_hi_m: b - z_base,
+            solid_fraction: vs / vt,
+            void_ratio: void_ratio_of(vs, vt),
+        });
+        a = b;
+    }
+    out
 }
 
 impl MouldSample<'_> {
@@ -86,24 +119,9 @@ impl MouldSample<'_> {
     /// below (a sliver under the top would report the top's roughness, not the sample).
     pub fn slice_profile(&self, thickness: f64) -> Vec<Slice> {
         let area = PI * self.radius * self.radius;
-        let mut out = Vec::new();
-        let mut a = self.z_base;
-        while a < self.z_top - 1e-12 * thickness {
-            let mut b = (a + thickness).min(self.z_top);
-            if self.z_top - b < 0.5 * thickness {
-                b = self.z_top;
-            }
-            let vs = self.solid_volume_between(a, b);
-            let vt = area * (b - a);
-            out.push(Slice {
-                z_lo_m: a - self.z_base,
-                z_hi_m: b - self.z_base,
-                solid_fraction: vs / vt,
-                void_ratio: void_ratio_of(vs, vt),
-            });
-            a = b;
-        }
-        out
+        slice_profile_by(self.z_base, self.z_top, thickness, area, |a, b| {
+            self.solid_volume_between(a, b)
+        })
     }
 
     /// Porosity in `bins` annuli of equal width from the axis to the wall, over the
@@ -215,4 +233,73 @@ pub fn free_surface_height_over(
         }
     }
     sum / count.max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A simple-cubic lattice of touching spheres has solid fraction π/6, e = 6/π − 1
+    /// (counted in a box-aligned interior; here in a large mould so that the wall
+    /// cut is a small boundary term, checked against the exact lattice value within 1 %).
+    #[test]
+    fn simple_cubic_lattice_void_ratio() {
+        let (r, a) = (0.5f64, 1.0f64);
+        let big_r = 30.0;
+        let mut pos = Vec::new();
+        for i in -40..=40 {
+            for j in -40..=40 {
+                for k in 0..10 {
+                    let p = DVec3::new(i as f64 * a, j as f64 * a, r + k as f64 * a);
+                    if (p.x * p.x + p.y * p.y).sqrt() < big_r + r {
+                        pos.push(p);
+                    }
+                }
+            }
+        }
+        let radii = vec![r; pos.len()];
+        let s = MouldSample {
+            pos: &pos,
+            radii: &radii,
+            radius: big_r,
+            z_base: 0.0,
+            z_top: 10.0,
+        };
+        let e = s.void_ratio();
+        let want = 6.0 / std::f64::consts::PI - 1.0;
+        assert!((e / want - 1.0).abs() < 0.01, "{e} vs {want}");
+        // Slices of one lattice period hold exactly one layer: the same value.
+        for sl in s.slice_profile(1.0) {
+            assert!((sl.void_ratio / e - 1.0).abs() < 1e-9);
+        }
+        // The radial profile sums back to the solid volume.
+        let shells = s.radial_profile(12);
+        let vs: f64 = shells
+            .iter()
+            .map(|sh| (1.0 - sh.porosity) * PI * (sh.r_hi_m.powi(2) - sh.r_lo_m.powi(2)) * 10.0)
+            .sum();
+        let vs_direct = s.solid_volume_between(0.0, 10.0);
+        assert!((vs / vs_direct - 1.0).abs() < 1e-9, "{vs} vs {vs_direct}");
+    }
+
+    #[test]
+    fn free_surface_of_a_flat_layer() {
+        // Touching spheres on a square lattice: the mean profile height of one cell is
+        // z_c + mean over the unit cell of √(r² − s²) (covered part) — bounded by
+        // z_c + r and z_c, and close to z_c + 2r/3 · π/4·… ; check the bounds and symmetry.
+        let r: f64 = 0.5;
+        let mut pos = Vec::new();
+        for i in -30..=30 {
+            for j in -30..=30 {
+                pos.push(DVec3::new(i as f64, j as f64, r));
+            }
+        }
+        let radii = vec![r; pos.len()];
+        let h = free_surface_height(&pos, &radii, 20.0, 0.05, 0.0);
+        // Mean of √(r² − s²) over the unit square cell, covered fraction π/4, equals
+        // (2π/3 r³) / 1 = 0.2618 for r = 0.5; uncovered points count 0.
+        let want = r + 2.0 * std::f64::consts::PI / 3.0 * r.powi(3)
+            - (1.0 - std::f64::consts::PI / 4.0) * r;
+        assert!((h - want).abs() < 0.01, "{h} vs {want}");
+    }
 }
