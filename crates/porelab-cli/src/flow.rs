@@ -8,6 +8,7 @@ use porelab::experiment::{
     self,
     flow::{FlowConfig, FlowInput, FlowSummary, GridEstimate, Solver},
 };
+use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::FlowSetup;
 use porelab::flow::solution::{FlowField, HistoryRow, SolveInfo};
 use porelab::io::vtk::{image_data_cells, CellArray};
@@ -22,6 +23,15 @@ pub enum Axis {
     X,
     Y,
     Z,
+}
+
+/// Where an image's walls are placed (see `porelab::flow::geometry::ImageWalls`).
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum ImageWallsArg {
+    /// Binary image, walls on the voxel boundaries.
+    Staircase,
+    /// Grey levels are solid fractions.
+    PartialVolume,
 }
 
 /// Which equations are solved.
@@ -43,6 +53,12 @@ pub struct FlowArgs {
     /// (.tif/.tiff); 0 = pore, anything else = solid; x fastest, then y, then z.
     #[arg(long)]
     image: Option<PathBuf>,
+    /// How the image's walls are placed: `staircase`, binary with each wall on
+    /// the voxel boundary; or `partial-volume`, grey levels read as solid
+    /// fractions (v/255 for 8 bits, v/65535 for 16, floats in [0, 1]) with the
+    /// walls following them.
+    #[arg(long, value_enum, requires = "image", default_value = "staircase")]
+    image_walls: ImageWallsArg,
     /// Dimensions of a raw image: X,Y,Z voxels.
     #[arg(long, value_delimiter = ',', value_name = "X,Y,Z")]
     dims: Option<Vec<usize>>,
@@ -132,6 +148,10 @@ impl FlowArgs {
             (None, Some(p)) => FlowInput::Image {
                 path: p.clone(),
                 dims: self.dims.as_ref().map(|d| [d[0], d[1], d[2]]),
+                walls: match self.image_walls {
+                    ImageWallsArg::Staircase => ImageWalls::Staircase,
+                    ImageWallsArg::PartialVolume => ImageWalls::PartialVolume,
+                },
             },
             (None, None) => unreachable!("clap requires --packing or --image"),
         };

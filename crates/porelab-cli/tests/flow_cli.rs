@@ -266,3 +266,91 @@ fn bad_input_gets_a_clear_error() {
         );
     }
 }
+
+/// Issue #13, `--image-walls`: one period of a simple-cubic array (sphere
+/// radius 4.3 voxels, off-centre by a third of a voxel, 12 voxels per period)
+/// as a binary and as an 8-bit partial-volume image, against the same sphere
+/// from a packing (exact walls) at the same resolution: both within 8 % (the
+/// physics of the rules is checked in the library's throat study); the
+/// summary names the rule.
+#[test]
+fn image_walls_are_chosen_from_the_command_line() {
+    let dir = scratch("image-walls");
+    let (n, r, c) = (12usize, 4.3, 6.0 + 1.0 / 3.0);
+    let fraction = |i: usize, j: usize, k: usize| -> f64 {
+        let s = 8;
+        let mut inside = 0;
+        for a in 0..s {
+            for b in 0..s {
+                for d in 0..s {
+                    let p = |q: usize, t: usize| q as f64 + (t as f64 + 0.5) / s as f64 - c;
+                    let (x, y, z) = (p(i, a), p(j, b), p(k, d));
+                    inside += usize::from(x * x + y * y + z * z < r * r);
+                }
+            }
+        }
+        inside as f64 / (s * s * s) as f64
+    };
+    let mut grey = vec![0u8; n * n * n];
+    let mut binary = vec![0u8; n * n * n];
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let f = fraction(i, j, k);
+                grey[i + n * (j + n * k)] = (255.0 * f).round() as u8;
+                let p = |q: usize| q as f64 + 0.5 - c;
+                let centre_in = p(i).powi(2) + p(j).powi(2) + p(k).powi(2) < r * r;
+                binary[i + n * (j + n * k)] = if centre_in { 255 } else { 0 };
+            }
+        }
+    }
+    let h = 1e-5;
+    std::fs::write(dir.join("grey.raw"), &grey).unwrap();
+    std::fs::write(dir.join("binary.raw"), &binary).unwrap();
+    std::fs::write(
+        dir.join("sphere.csv"),
+        format!("x,y,z,radius\n{0:e},{0:e},{0:e},{1:e}\n", c * h, r * h),
+    )
+    .unwrap();
+    let period = format!("{0:e},{0:e},{0:e}", n as f64 * h);
+    let k_of = |name: &str, args: &[&str]| -> (f64, serde_json::Value) {
+        let out = dir.join(name);
+        let mut all = vec!["flow", "--periodic", "--voxel-size-m", "1e-5", "--quiet"];
+        all.extend_from_slice(args);
+        all.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        let (code, _, err) = run(&all);
+        assert_eq!(code, 0, "{name}: {err}");
+        let s = summary(&out);
+        (s["permeability_m2"].as_f64().unwrap(), s)
+    };
+    let sphere = dir.join("sphere.csv");
+    let (k_exact, _) = k_of(
+        "exact",
+        &["--packing", sphere.to_str().unwrap(), "--box-m", &period],
+    );
+    let image = |file: &str, walls: &str| {
+        let path = dir.join(file);
+        k_of(
+            walls,
+            &[
+                "--image",
+                path.to_str().unwrap(),
+                "--dims",
+                "12,12,12",
+                "--image-walls",
+                walls,
+            ],
+        )
+    };
+    let (k_pv, s) = image("grey.raw", "partial-volume");
+    let (k_st, _) = image("binary.raw", "staircase");
+    let (e_pv, e_st) = (k_pv / k_exact - 1.0, k_st / k_exact - 1.0);
+    eprintln!(
+        "against exact walls: partial volume {:+.2} %, staircase {:+.2} %",
+        100.0 * e_pv,
+        100.0 * e_st
+    );
+    assert_eq!(s["input"]["image_walls"], "partial-volume");
+    assert!(e_pv.abs() < 0.08 && e_st.abs() < 0.08, "{e_pv} {e_st}");
+    assert!(k_pv != k_st);
+}

@@ -8,11 +8,15 @@
 //! [`FlowSummary`] is the typed report (summary.json).
 
 use crate::error::{Error, Result};
+use crate::flow::geometry::ImageWalls;
 use crate::flow::navier_stokes::TransientParams;
 use crate::flow::permeameter::{self, FlowSetup, Measurement, Mode};
 use crate::flow::solution::{FlowField, HistoryRow, SolveInfo};
 use crate::flow::stokes::StokesParams;
-use crate::io::{packing::read_packing, tiff::read_tiff_stack};
+use crate::io::{
+    packing::read_packing,
+    tiff::{read_tiff_fractions, read_tiff_stack},
+};
 use crate::material::Fluid;
 use crate::voxel::VoxelGrid;
 use glam::DVec3;
@@ -46,6 +50,10 @@ pub enum FlowInput {
         path: PathBuf,
         /// Voxels along x, y, z (raw images; checked against a TIFF).
         dims: Option<[usize; 3]>,
+        /// How the walls are read from the image (default: the staircase of
+        /// a binary image).
+        #[serde(default)]
+        walls: ImageWalls,
     },
 }
 
@@ -150,6 +158,8 @@ pub struct InputInfo {
     pub mould_diameter_source: Option<String>,
     /// Resolution of a packing.
     pub cells_per_smallest_diameter: Option<f64>,
+    /// How an image's walls were placed.
+    pub image_walls: Option<ImageWalls>,
 }
 
 /// Size, memory and time of a grid, before it is built.
@@ -325,6 +335,7 @@ impl FlowConfig {
                     mould_diameter_m: None,
                     mould_diameter_source: None,
                     cells_per_smallest_diameter: Some(d_min / h),
+                    image_walls: None,
                 };
                 if self.periodic {
                     let b = self.box_m.ok_or_else(|| {
@@ -381,7 +392,7 @@ impl FlowConfig {
                     warnings,
                 })
             }
-            FlowInput::Image { path, dims } => {
+            FlowInput::Image { path, dims, walls } => {
                 let h = self.voxel_size_m.ok_or_else(|| {
                     Error::Procedure("--image needs --voxel-size-m (the voxel edge in m)".into())
                 })?;
@@ -439,11 +450,22 @@ impl FlowConfig {
                     path: name.clone(),
                     message: format!("cannot read: {e}"),
                 })?;
-                let grid = if is_tiff {
-                    let (found, vox) = read_tiff_stack(&bytes, &name)?;
-                    VoxelGrid::from_raw_u8(&vox, found, h, &name)?
-                } else {
-                    VoxelGrid::from_raw_u8(&bytes, image_dims, h, &name)?
+                let partial = *walls == ImageWalls::PartialVolume;
+                let grid = match (is_tiff, partial) {
+                    (true, false) => {
+                        let (found, vox) = read_tiff_stack(&bytes, &name)?;
+                        VoxelGrid::from_raw_u8(&vox, found, h, &name)?
+                    }
+                    (true, true) => {
+                        let (found, solid) = read_tiff_fractions(&bytes, &name)?;
+                        let mut g = VoxelGrid::new(found, h, DVec3::ZERO);
+                        g.solid = solid;
+                        g
+                    }
+                    (false, false) => VoxelGrid::from_raw_u8(&bytes, image_dims, h, &name)?,
+                    (false, true) => {
+                        VoxelGrid::from_raw_u8_fractions(&bytes, image_dims, h, &name)?
+                    }
                 };
                 let input = InputInfo {
                     kind: if is_tiff { "tiff" } else { "raw" },
@@ -454,11 +476,12 @@ impl FlowConfig {
                     mould_diameter_m: None,
                     mould_diameter_source: None,
                     cells_per_smallest_diameter: None,
+                    image_walls: Some(*walls),
                 };
                 let setup = if self.periodic {
-                    FlowSetup::periodic_image(grid, axis)?
+                    FlowSetup::periodic_image(grid, axis, *walls)?
                 } else {
-                    FlowSetup::image_permeameter(&grid, axis, reservoir, false)?
+                    FlowSetup::image_permeameter(&grid, axis, reservoir, false, *walls)?
                 };
                 Ok(Prepared {
                     setup,

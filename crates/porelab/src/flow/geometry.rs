@@ -215,6 +215,47 @@ pub fn face_distances_image(grid: &VoxelGrid) -> [Vec<f32>; 3] {
     })
 }
 
+/// Face distances of a binary image (solid where the solid fraction is at
+/// least ½) from its smooth signed distance
+/// ([`crate::voxel::distance::signed_distance`], the grid periodic): the mean
+/// of the face's two cells. Measured, it does not beat the staircase in
+/// narrow throats (docs/findings.md, the throat study), so no image rule
+/// uses it yet.
+pub fn face_distances_smooth(grid: &VoxelGrid) -> [Vec<f32>; 3] {
+    let n = grid.dims;
+    let s = crate::voxel::distance::signed_distance(grid, [true; 3]);
+    std::array::from_fn(|a| {
+        (0..grid.len())
+            .into_par_iter()
+            .map(|m| 0.5 * (s[m] + s[down(n, coords(n, m), a)]))
+            .collect()
+    })
+}
+
+/// Where an image's walls are placed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImageWalls {
+    /// The image is binary (0 pore, anything else solid) and each wall lies
+    /// on the voxel boundary: d = (½ − φ_face) h.
+    #[default]
+    Staircase,
+    /// Grey levels are solid fractions (an 8-bit value v is v/255 solid, a
+    /// 16-bit one v/65535, a float one itself: a partial-volume image) and
+    /// d = (½ − φ_face) h follows them.
+    PartialVolume,
+}
+
+impl ImageWalls {
+    /// The faces of `grid` under this rule (the grid's solid fractions as
+    /// read for the rule: 0/1 for the binary rules).
+    pub fn faces(self, grid: &VoxelGrid) -> FaceGeometry {
+        match self {
+            ImageWalls::Staircase | ImageWalls::PartialVolume => FaceGeometry::from_image(grid),
+        }
+    }
+}
+
 /// A cylindrical wall around the fluid: axis parallel to z through `centre`
 /// (x, y relative to the grid origin, m), radius `radius_m`; outside is solid.
 #[derive(Clone, Copy, Debug, PartialEq)]

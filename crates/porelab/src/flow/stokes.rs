@@ -556,3 +556,174 @@ mod determinism_tests {
         assert_eq!(a, b);
     }
 }
+
+#[cfg(test)]
+mod wall_tests {
+    use super::*;
+    use crate::flow::geometry::{coords, face_centre, ImageWalls};
+    use crate::voxel::VoxelGrid;
+    use glam::DVec3;
+
+    /// How the walls of the throat study are made.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    enum Walls {
+        /// The exact circle distances at the faces.
+        Exact,
+        /// A segmented image (solid where the cell centre is inside), or an
+        /// 8-bit partial-volume one.
+        Image(ImageWalls),
+        /// The segmented image's smooth signed distance
+        /// ([`crate::flow::geometry::face_distances_smooth`]).
+        Smooth,
+    }
+
+    /// Permeability (in units of L²) of a square array of cylinders of radius
+    /// `a` (in units of the period L) on `n` × `n` cells, the cylinders'
+    /// axes along z (a grid one cell thick), shifted by `offset` cells,
+    /// flow along x.
+    fn cylinder_array_k(n: usize, a: f64, offset: [f64; 2], walls: Walls) -> f64 {
+        let h = 1.0 / n as f64;
+        let c = DVec3::new(0.5 + offset[0] * h, 0.5 + offset[1] * h, 0.0);
+        // Distance to the nearest cylinder surface, periodic images included.
+        let dist = |x: DVec3| -> f64 {
+            let mut best = f64::INFINITY;
+            for di in [-1.0, 0.0, 1.0] {
+                for dj in [-1.0, 0.0, 1.0] {
+                    let q = DVec3::new(c.x + di, c.y + dj, 0.0);
+                    best = best.min(DVec3::new(x.x - q.x, x.y - q.y, 0.0).length() - a);
+                }
+            }
+            best
+        };
+        let dims = [n, n, 1];
+        let geo = match walls {
+            Walls::Exact => {
+                let d = std::array::from_fn(|ax| {
+                    (0..n * n)
+                        .map(|m| dist(face_centre(coords(dims, m), ax, h)) as f32)
+                        .collect()
+                });
+                FaceGeometry::from_distances(dims, h, &d)
+            }
+            Walls::Image(_) | Walls::Smooth => {
+                let rule = match walls {
+                    Walls::Image(r) => r,
+                    _ => ImageWalls::Staircase,
+                };
+                let mut g = VoxelGrid::new(dims, h, DVec3::ZERO);
+                let s = 16;
+                for m in 0..n * n {
+                    let q = coords(dims, m);
+                    g.solid[m] = if rule == ImageWalls::PartialVolume {
+                        // 8-bit partial volume from s² samples.
+                        let mut inside = 0;
+                        for u in 0..s {
+                            for v in 0..s {
+                                let x = DVec3::new(
+                                    (q[0] as f64 + (u as f64 + 0.5) / s as f64) * h,
+                                    (q[1] as f64 + (v as f64 + 0.5) / s as f64) * h,
+                                    0.0,
+                                );
+                                inside += usize::from(dist(x) < 0.0);
+                            }
+                        }
+                        ((inside as f64 / (s * s) as f64 * 255.0).round() / 255.0) as f32
+                    } else {
+                        let x = DVec3::new((q[0] as f64 + 0.5) * h, (q[1] as f64 + 0.5) * h, 0.0);
+                        f32::from(dist(x) < 0.0)
+                    };
+                }
+                if walls == Walls::Smooth {
+                    let d = crate::flow::geometry::face_distances_smooth(&g);
+                    FaceGeometry::from_distances(dims, h, &d)
+                } else {
+                    rule.faces(&g)
+                }
+            }
+        };
+        let force = vec![1.0; geo.len()];
+        let params = StokesParams {
+            tolerance: 1e-7,
+            flux_tolerance: 1e-7,
+            ..StokesParams::default()
+        };
+        let (field, info) = solve(&geo, 0, 1.0, &force, &params, &mut |_| {}).unwrap();
+        assert!(info.converged, "{info:?}");
+        field.superficial_velocity(0)
+    }
+
+    /// Sub-grid offsets of the array: the grains fall differently on the grid.
+    const OFFSETS: [[f64; 2]; 4] = [[0.0, 0.0], [0.25, 0.1], [0.5, 0.35], [0.8, 0.6]];
+
+    /// The converged permeability of the array: exact walls on 160² and 320²,
+    /// Richardson-extrapolated at second order.
+    fn reference_k(a: f64) -> f64 {
+        let k1 = cylinder_array_k(160, a, [0.0, 0.0], Walls::Exact);
+        let k2 = cylinder_array_k(320, a, [0.0, 0.0], Walls::Exact);
+        k2 + (k2 - k1) / 3.0
+    }
+
+    /// Mean and largest |error| over [`OFFSETS`] of one wall rule at `n` cells.
+    fn errors(n: usize, a: f64, walls: Walls, k_ref: f64) -> (f64, f64) {
+        let e: Vec<f64> = OFFSETS
+            .iter()
+            .map(|&o| (cylinder_array_k(n, a, o, walls) / k_ref - 1.0).abs())
+            .collect();
+        (
+            e.iter().sum::<f64>() / e.len() as f64,
+            e.iter().cloned().fold(0.0, f64::max),
+        )
+    }
+
+    /// Issue #13, sub-voxel walls: a square array of cylinders whose throats
+    /// are a tenth of the period (a = 0.45 L), 8 voxels per throat (80 cells
+    /// per period), at four sub-voxel offsets; the converged k is the
+    /// exact-wall k extrapolated from 160² and 320². An 8-bit partial-volume
+    /// image follows the exact walls (mean |error| within 0.5 percentage
+    /// points of theirs: 1.26 % against 1.10 %) while the staircase of the
+    /// binary image stays behind (2.44 %, and 3.80 % at worst against 2.20 %).
+    #[test]
+    fn partial_volume_walls_follow_the_exact_walls() {
+        let a = 0.45;
+        let k_ref = reference_k(a);
+        let n = 80;
+        let (ex_mean, _) = errors(n, a, Walls::Exact, k_ref);
+        let (st_mean, st_max) = errors(n, a, Walls::Image(ImageWalls::Staircase), k_ref);
+        let (pv_mean, pv_max) = errors(n, a, Walls::Image(ImageWalls::PartialVolume), k_ref);
+        eprintln!(
+            "8 voxels per throat: exact {:.2} %, staircase {:.2} / {:.2} %, partial volume \
+             {:.2} / {:.2} % (mean / largest |error|)",
+            100.0 * ex_mean,
+            100.0 * st_mean,
+            100.0 * st_max,
+            100.0 * pv_mean,
+            100.0 * pv_max
+        );
+        assert!((pv_mean - ex_mean).abs() < 0.005, "{pv_mean} {ex_mean}");
+        assert!(pv_mean < st_mean && pv_max < st_max, "{pv_mean} {st_mean}");
+    }
+
+    /// The table of docs/findings.md: error against voxels per throat for
+    /// every wall rule, printed.
+    /// `cargo test --release -p porelab --lib throat_study -- --ignored --nocapture`
+    #[test]
+    #[ignore = "a study: about a minute"]
+    fn throat_study() {
+        let a = 0.45;
+        let k_ref = reference_k(a);
+        eprintln!("a = 0.45 L, throat 0.1 L, k_ref = {k_ref:.6e} L²");
+        for n in [20, 30, 40, 60, 80, 120] {
+            let mut line = format!("{:>4.1} voxels per throat ({n}²):", 0.1 * n as f64);
+            for (name, w) in [
+                ("exact", Walls::Exact),
+                ("staircase", Walls::Image(ImageWalls::Staircase)),
+                ("smooth distance", Walls::Smooth),
+                ("partial volume", Walls::Image(ImageWalls::PartialVolume)),
+            ] {
+                let (mean, max) = errors(n, a, w, k_ref);
+                line += &format!("  {name} {:.2} / {:.2} %", 100.0 * mean, 100.0 * max);
+            }
+            eprintln!("{line}");
+        }
+    }
+}

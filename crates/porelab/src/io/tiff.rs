@@ -13,6 +13,66 @@ use tiff::{ColorType, TiffError};
 /// Reads a TIFF stack: returns (width, height, pages) and one byte per voxel,
 /// 0 for pore and 1 for solid, x fastest, then y, then page.
 pub fn read_tiff_stack(bytes: &[u8], name: &str) -> Result<([usize; 3], Vec<u8>)> {
+    read_pages(bytes, name, |_page, v, out: &mut Vec<u8>| {
+        let solid = |nonzero: bool| u8::from(nonzero);
+        match v {
+            DecodingResult::U8(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::U16(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::U32(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::U64(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::I8(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::I16(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::I32(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::I64(v) => out.extend(v.iter().map(|&x| solid(x != 0))),
+            DecodingResult::F32(v) => out.extend(v.iter().map(|&x| solid(x != 0.0))),
+            DecodingResult::F64(v) => out.extend(v.iter().map(|&x| solid(x != 0.0))),
+        }
+        Ok(())
+    })
+}
+
+/// Reads a partial-volume TIFF stack: the solid fraction of every voxel,
+/// an unsigned integer v of b bits as v / (2^b − 1), a float as itself
+/// (it must lie in [0, 1]); signed integers are refused.
+pub fn read_tiff_fractions(bytes: &[u8], name: &str) -> Result<([usize; 3], Vec<f32>)> {
+    read_pages(bytes, name, |page, v, out: &mut Vec<f32>| {
+        let bad = |what: String| Error::Io {
+            path: name.to_string(),
+            message: format!("page {page}: {what}; a partial-volume image holds solid fractions"),
+        };
+        match v {
+            DecodingResult::U8(v) => out.extend(v.iter().map(|&x| x as f32 / 255.0)),
+            DecodingResult::U16(v) => out.extend(v.iter().map(|&x| x as f32 / 65535.0)),
+            DecodingResult::U32(v) => {
+                out.extend(v.iter().map(|&x| (x as f64 / u32::MAX as f64) as f32))
+            }
+            DecodingResult::U64(v) => {
+                out.extend(v.iter().map(|&x| (x as f64 / u64::MAX as f64) as f32))
+            }
+            DecodingResult::F32(v) => {
+                if let Some(x) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+                    return Err(bad(format!("the value {x} is outside [0, 1]")));
+                }
+                out.extend(v.iter().copied());
+            }
+            DecodingResult::F64(v) => {
+                if let Some(x) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+                    return Err(bad(format!("the value {x} is outside [0, 1]")));
+                }
+                out.extend(v.iter().map(|&x| x as f32));
+            }
+            _ => return Err(bad("signed integer samples".into())),
+        }
+        Ok(())
+    })
+}
+
+/// Decodes every page of a TIFF stack, `convert` appending its samples.
+fn read_pages<T>(
+    bytes: &[u8],
+    name: &str,
+    mut convert: impl FnMut(usize, DecodingResult, &mut Vec<T>) -> Result<()>,
+) -> Result<([usize; 3], Vec<T>)> {
     let err = |what: String| Error::Io {
         path: name.to_string(),
         message: format!("not a readable TIFF stack: {what}"),
@@ -50,19 +110,8 @@ pub fn read_tiff_stack(bytes: &[u8], name: &str) -> Result<([usize; 3], Vec<u8>)
                 )))
             }
         }
-        let solid = |nonzero: bool| u8::from(nonzero);
-        match dec.read_image().map_err(|e| explain(pages, e))? {
-            DecodingResult::U8(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::U16(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::U32(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::U64(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::I8(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::I16(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::I32(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::I64(v) => voxels.extend(v.iter().map(|&x| solid(x != 0))),
-            DecodingResult::F32(v) => voxels.extend(v.iter().map(|&x| solid(x != 0.0))),
-            DecodingResult::F64(v) => voxels.extend(v.iter().map(|&x| solid(x != 0.0))),
-        }
+        let image = dec.read_image().map_err(|e| explain(pages, e))?;
+        convert(pages, image, &mut voxels)?;
         pages += 1;
         if !dec.more_images() {
             break;
@@ -259,6 +308,42 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("rgb.tif") && e.contains("grey"), "{e}");
+    }
+
+    /// Partial-volume stacks: 8- and 16-bit values are fractions of full
+    /// scale, floats themselves; a float outside [0, 1] is refused with the
+    /// file, the page and the value named.
+    #[test]
+    fn partial_volume_stacks_read_as_fractions() {
+        use tiff::encoder::{colortype, TiffEncoder};
+        let mut c = std::io::Cursor::new(Vec::new());
+        let mut enc = TiffEncoder::new(&mut c).unwrap();
+        enc.write_image::<colortype::Gray8>(2, 1, &[0, 255])
+            .unwrap();
+        enc.write_image::<colortype::Gray8>(2, 1, &[51, 102])
+            .unwrap();
+        let (dims, f) = read_tiff_fractions(c.get_ref(), "pv.tif").unwrap();
+        assert_eq!(dims, [2, 1, 2]);
+        assert_eq!(f, vec![0.0, 1.0, 0.2, 0.4]);
+        let mut c = std::io::Cursor::new(Vec::new());
+        let mut enc = TiffEncoder::new(&mut c).unwrap();
+        enc.write_image::<colortype::Gray16>(2, 1, &[0, 65535])
+            .unwrap();
+        let (_, f) = read_tiff_fractions(c.get_ref(), "pv16.tif").unwrap();
+        assert_eq!(f, vec![0.0, 1.0]);
+        let mut c = std::io::Cursor::new(Vec::new());
+        let mut enc = TiffEncoder::new(&mut c).unwrap();
+        enc.write_image::<colortype::Gray32Float>(2, 1, &[0.25, 0.5])
+            .unwrap();
+        enc.write_image::<colortype::Gray32Float>(2, 1, &[0.5, 1.5])
+            .unwrap();
+        let e = read_tiff_fractions(c.get_ref(), "pvf.tif")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("pvf.tif") && e.contains("page 1") && e.contains("1.5"),
+            "{e}"
+        );
     }
 
     #[test]

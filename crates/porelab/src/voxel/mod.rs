@@ -8,6 +8,8 @@
 //! order 1/s² of its volume and of random sign, so the grid porosity matches the
 //! spheres' porosity closely (0.1 % at s = 4 and 8 cells per radius, tested).
 
+pub mod distance;
+
 use crate::error::{Error, Result};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -118,6 +120,22 @@ impl VoxelGrid {
                 .map(|&b| if b == 0 { 0.0 } else { 1.0 })
                 .collect(),
         })
+    }
+
+    /// A grid from a raw 8-bit partial-volume image: a value v is the solid
+    /// fraction v/255 (x fastest, then y, then z). `name` is used in messages.
+    pub fn from_raw_u8_fractions(
+        bytes: &[u8],
+        dims: [usize; 3],
+        voxel_size: f64,
+        name: &str,
+    ) -> Result<Self> {
+        let mut g = Self::from_raw_u8(bytes, dims, voxel_size, name)?;
+        g.solid
+            .par_iter_mut()
+            .zip(bytes)
+            .for_each(|(s, &b)| *s = b as f32 / 255.0);
+        Ok(g)
     }
 
     /// Rasterises the union of spheres (centres `pos`, radii `radii`, m) into the
