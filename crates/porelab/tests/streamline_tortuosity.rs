@@ -8,7 +8,6 @@
 //!   tortuosities both above 1, side by side).
 
 use glam::DVec3;
-use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::FlowSetup;
 use porelab::flow::solution::FlowField;
 use porelab::flow::stokes::StokesParams;
@@ -158,7 +157,7 @@ fn straight_slit_has_unit_tortuosity() {
             g.solid[m + 64 * k] = 1.0;
         }
     }
-    let setup = FlowSetup::periodic_image(g, 0, ImageWalls::Staircase).unwrap();
+    let setup = FlowSetup::periodic_image(g, 0).unwrap();
     let (field, _) = solve(&setup, 100.0);
     let rep = trace_setup(&setup, &field, &params(200));
     let t = rep.tortuosity.as_ref().unwrap();
@@ -191,7 +190,7 @@ fn inclined_slit_has_the_length_of_its_axis() {
         let dz = dz.min(32.0 - dz);
         g.solid[m] = if dz * cos > 0.5 * gap { 1.0 } else { 0.0 };
     }
-    let setup = FlowSetup::periodic_image(g, 0, ImageWalls::Staircase).unwrap();
+    let setup = FlowSetup::periodic_image(g, 0).unwrap();
     let (field, tau_volume) = solve(&setup, 100.0);
     let rep = trace_setup(&setup, &field, &params(400));
     let t = rep.tortuosity.as_ref().unwrap();
@@ -246,7 +245,7 @@ fn helical_tube_has_the_length_of_its_centreline() {
         }
         g.solid[m] = 1.0 - inside as f32 / 64.0;
     }
-    let setup = FlowSetup::periodic_image(g, 2, ImageWalls::Staircase).unwrap();
+    let setup = FlowSetup::periodic_image(g, 2).unwrap();
     let (field, tau_volume) = solve(&setup, 100.0);
     let (view, passage) = trace::passage_of(&setup, &field).unwrap();
     let p = params(2000);

@@ -457,10 +457,13 @@ impl FlowConfig {
                         VoxelGrid::from_raw_u8(&vox, found, h, &name)?
                     }
                     (true, true) => {
-                        let (found, solid) = read_tiff_fractions(&bytes, &name)?;
-                        let mut g = VoxelGrid::new(found, h, DVec3::ZERO);
-                        g.solid = solid;
-                        g
+                        let (dims, solid) = read_tiff_fractions(&bytes, &name)?;
+                        VoxelGrid {
+                            dims,
+                            voxel_size: h,
+                            origin: DVec3::ZERO,
+                            solid,
+                        }
                     }
                     (false, false) => VoxelGrid::from_raw_u8(&bytes, image_dims, h, &name)?,
                     (false, true) => {
@@ -479,9 +482,9 @@ impl FlowConfig {
                     image_walls: Some(*walls),
                 };
                 let setup = if self.periodic {
-                    FlowSetup::periodic_image(grid, axis, *walls)?
+                    FlowSetup::periodic_image(grid, axis)?
                 } else {
-                    FlowSetup::image_permeameter(&grid, axis, reservoir, false, *walls)?
+                    FlowSetup::image_permeameter(&grid, axis, reservoir, false)?
                 };
                 Ok(Prepared {
                     setup,

@@ -453,7 +453,6 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
         2,
         CUBE_RESERVOIR_CELLS,
         periodic,
-        crate::flow::geometry::ImageWalls::Staircase,
     )?;
     if setup.check_connected().is_err() {
         p.permeability_m2 = Some(0.0);

@@ -232,28 +232,20 @@ pub fn face_distances_smooth(grid: &VoxelGrid) -> [Vec<f32>; 3] {
     })
 }
 
-/// Where an image's walls are placed.
+/// How an image's voxels are read, and with them where its walls lie. Both
+/// rules end in [`FaceGeometry::from_image`], d = (½ − φ_face) h; they differ
+/// in φ.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ImageWalls {
-    /// The image is binary (0 pore, anything else solid) and each wall lies
-    /// on the voxel boundary: d = (½ − φ_face) h.
+    /// The image is binary (0 pore, anything else solid, φ = 0 or 1): each
+    /// wall lies on a voxel boundary.
     #[default]
     Staircase,
     /// Grey levels are solid fractions (an 8-bit value v is v/255 solid, a
-    /// 16-bit one v/65535, a float one itself: a partial-volume image) and
-    /// d = (½ − φ_face) h follows them.
+    /// 16-bit one v/65535, a float one itself: a partial-volume image), and
+    /// the walls lie inside the voxels.
     PartialVolume,
-}
-
-impl ImageWalls {
-    /// The faces of `grid` under this rule (the grid's solid fractions as
-    /// read for the rule: 0/1 for the binary rules).
-    pub fn faces(self, grid: &VoxelGrid) -> FaceGeometry {
-        match self {
-            ImageWalls::Staircase | ImageWalls::PartialVolume => FaceGeometry::from_image(grid),
-        }
-    }
 }
 
 /// A cylindrical wall around the fluid: axis parallel to z through `centre`

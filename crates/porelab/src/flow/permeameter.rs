@@ -24,7 +24,7 @@
 //! convention K_s = ⟨v⟩ L ρ g / Δp uses the mean pore velocity ⟨v⟩ = q / n, so
 //! K_s = K / n.
 
-use super::geometry::{coords, face_distances_spheres, Cylinder, FaceGeometry, ImageWalls};
+use super::geometry::{coords, face_distances_spheres, Cylinder, FaceGeometry};
 use super::navier_stokes::{self, TransientParams};
 use super::solution::{FlowField, HistoryRow, SolveInfo};
 use super::stokes::{self, StokesParams};
@@ -229,10 +229,10 @@ impl FlowSetup {
         })
     }
 
-    /// An image as one period of a periodic medium, its walls placed by `walls`.
-    pub fn periodic_image(grid: VoxelGrid, axis: usize, walls: ImageWalls) -> Result<Self> {
+    /// An image as one period of a periodic medium.
+    pub fn periodic_image(grid: VoxelGrid, axis: usize) -> Result<Self> {
         check_axis(axis)?;
-        let geo = walls.faces(&grid);
+        let geo = FaceGeometry::from_image(&grid);
         let n = grid.dims;
         let h = grid.voxel_size;
         let area = (n[0] * n[1] * n[2] / n[axis]) as f64 * h * h;
@@ -251,14 +251,12 @@ impl FlowSetup {
 
     /// An image in a permeameter: `reservoir_cells` of fluid before and after it
     /// along `axis`; sealed sides (one solid voxel around it) or, with
-    /// `periodic_sides`, the image's lateral faces joined periodically; its
-    /// walls placed by `walls`.
+    /// `periodic_sides`, the image's lateral faces joined periodically.
     pub fn image_permeameter(
         image: &VoxelGrid,
         axis: usize,
         reservoir_cells: usize,
         periodic_sides: bool,
-        walls: ImageWalls,
     ) -> Result<Self> {
         check_axis(axis)?;
         let n = image.dims;
@@ -298,7 +296,7 @@ impl FlowSetup {
                 }
             })
             .collect();
-        let geo = walls.faces(&grid);
+        let geo = FaceGeometry::from_image(&grid);
         let area = (n[0] * n[1] * n[2] / n[axis]) as f64 * h * h;
         let porosity = image.porosity();
         Ok(FlowSetup {
@@ -660,10 +658,9 @@ mod tests {
         };
         let fluid = Fluid::water_20c();
         let p = StokesParams::default();
-        let periodic = FlowSetup::periodic_image(cell(1), 2, ImageWalls::Staircase).unwrap();
+        let periodic = FlowSetup::periodic_image(cell(1), 2).unwrap();
         let (_, _, mp) = periodic.solve_stokes(&fluid, 1e3, &p, &mut |_| {}).unwrap();
-        let column =
-            FlowSetup::image_permeameter(&cell(6), 2, 10, true, ImageWalls::Staircase).unwrap();
+        let column = FlowSetup::image_permeameter(&cell(6), 2, 10, true).unwrap();
         let (_, info, mc) = column.solve_stokes(&fluid, 40.0, &p, &mut |_| {}).unwrap();
         assert!(info.converged);
         let diff = mc.permeability_m2 / mp.permeability_m2 - 1.0;

@@ -560,7 +560,7 @@ mod determinism_tests {
 #[cfg(test)]
 mod wall_tests {
     use super::*;
-    use crate::flow::geometry::{coords, face_centre, ImageWalls};
+    use crate::flow::geometry::{coords, face_centre, face_distances_smooth};
     use crate::voxel::VoxelGrid;
     use glam::DVec3;
 
@@ -569,9 +569,11 @@ mod wall_tests {
     enum Walls {
         /// The exact circle distances at the faces.
         Exact,
-        /// A segmented image (solid where the cell centre is inside), or an
-        /// 8-bit partial-volume one.
-        Image(ImageWalls),
+        /// A segmented image (solid where the cell centre is inside), walls
+        /// on the voxel boundaries.
+        Staircase,
+        /// An 8-bit partial-volume image (from 16² samples per voxel).
+        PartialVolume,
         /// The segmented image's smooth signed distance
         /// ([`crate::flow::geometry::face_distances_smooth`]).
         Smooth,
@@ -580,7 +582,7 @@ mod wall_tests {
     /// Permeability (in units of L²) of a square array of cylinders of radius
     /// `a` (in units of the period L) on `n` × `n` cells, the cylinders'
     /// axes along z (a grid one cell thick), shifted by `offset` cells,
-    /// flow along x.
+    /// flow along x. Images go through the readers of raw files.
     fn cylinder_array_k(n: usize, a: f64, offset: [f64; 2], walls: Walls) -> f64 {
         let h = 1.0 / n as f64;
         let c = DVec3::new(0.5 + offset[0] * h, 0.5 + offset[1] * h, 0.0);
@@ -596,6 +598,24 @@ mod wall_tests {
             best
         };
         let dims = [n, n, 1];
+        // The image's byte at cell m: 255 × the solid fraction from s² samples
+        // (s = 1: the cell centre alone, a binary image).
+        let byte = |m: usize, s: usize| -> u8 {
+            let q = coords(dims, m);
+            let mut inside = 0;
+            for u in 0..s {
+                for v in 0..s {
+                    let x = DVec3::new(
+                        (q[0] as f64 + (u as f64 + 0.5) / s as f64) * h,
+                        (q[1] as f64 + (v as f64 + 0.5) / s as f64) * h,
+                        0.0,
+                    );
+                    inside += usize::from(dist(x) < 0.0);
+                }
+            }
+            (255.0 * inside as f64 / (s * s) as f64).round() as u8
+        };
+        let image = |s: usize| -> Vec<u8> { (0..n * n).map(|m| byte(m, s)).collect() };
         let geo = match walls {
             Walls::Exact => {
                 let d = std::array::from_fn(|ax| {
@@ -605,40 +625,15 @@ mod wall_tests {
                 });
                 FaceGeometry::from_distances(dims, h, &d)
             }
-            Walls::Image(_) | Walls::Smooth => {
-                let rule = match walls {
-                    Walls::Image(r) => r,
-                    _ => ImageWalls::Staircase,
-                };
-                let mut g = VoxelGrid::new(dims, h, DVec3::ZERO);
-                let s = 16;
-                for m in 0..n * n {
-                    let q = coords(dims, m);
-                    g.solid[m] = if rule == ImageWalls::PartialVolume {
-                        // 8-bit partial volume from s² samples.
-                        let mut inside = 0;
-                        for u in 0..s {
-                            for v in 0..s {
-                                let x = DVec3::new(
-                                    (q[0] as f64 + (u as f64 + 0.5) / s as f64) * h,
-                                    (q[1] as f64 + (v as f64 + 0.5) / s as f64) * h,
-                                    0.0,
-                                );
-                                inside += usize::from(dist(x) < 0.0);
-                            }
-                        }
-                        ((inside as f64 / (s * s) as f64 * 255.0).round() / 255.0) as f32
-                    } else {
-                        let x = DVec3::new((q[0] as f64 + 0.5) * h, (q[1] as f64 + 0.5) * h, 0.0);
-                        f32::from(dist(x) < 0.0)
-                    };
-                }
-                if walls == Walls::Smooth {
-                    let d = crate::flow::geometry::face_distances_smooth(&g);
-                    FaceGeometry::from_distances(dims, h, &d)
-                } else {
-                    rule.faces(&g)
-                }
+            Walls::Staircase => {
+                FaceGeometry::from_image(&VoxelGrid::from_raw_u8(&image(1), dims, h, "").unwrap())
+            }
+            Walls::PartialVolume => FaceGeometry::from_image(
+                &VoxelGrid::from_raw_u8_fractions(&image(16), dims, h, "").unwrap(),
+            ),
+            Walls::Smooth => {
+                let g = VoxelGrid::from_raw_u8(&image(1), dims, h, "").unwrap();
+                FaceGeometry::from_distances(dims, h, &face_distances_smooth(&g))
             }
         };
         let force = vec![1.0; geo.len()];
@@ -688,8 +683,8 @@ mod wall_tests {
         let k_ref = reference_k(a);
         let n = 80;
         let (ex_mean, _) = errors(n, a, Walls::Exact, k_ref);
-        let (st_mean, st_max) = errors(n, a, Walls::Image(ImageWalls::Staircase), k_ref);
-        let (pv_mean, pv_max) = errors(n, a, Walls::Image(ImageWalls::PartialVolume), k_ref);
+        let (st_mean, st_max) = errors(n, a, Walls::Staircase, k_ref);
+        let (pv_mean, pv_max) = errors(n, a, Walls::PartialVolume, k_ref);
         eprintln!(
             "8 voxels per throat: exact {:.2} %, staircase {:.2} / {:.2} %, partial volume \
              {:.2} / {:.2} % (mean / largest |error|)",
@@ -716,9 +711,9 @@ mod wall_tests {
             let mut line = format!("{:>4.1} voxels per throat ({n}²):", 0.1 * n as f64);
             for (name, w) in [
                 ("exact", Walls::Exact),
-                ("staircase", Walls::Image(ImageWalls::Staircase)),
+                ("staircase", Walls::Staircase),
                 ("smooth distance", Walls::Smooth),
-                ("partial volume", Walls::Image(ImageWalls::PartialVolume)),
+                ("partial volume", Walls::PartialVolume),
             ] {
                 let (mean, max) = errors(n, a, w, k_ref);
                 line += &format!("  {name} {:.2} / {:.2} %", 100.0 * mean, 100.0 * max);

@@ -40,27 +40,25 @@ pub fn read_tiff_fractions(bytes: &[u8], name: &str) -> Result<([usize; 3], Vec<
             path: name.to_string(),
             message: format!("page {page}: {what}; a partial-volume image holds solid fractions"),
         };
+        // Floats must already be fractions.
+        let mut unit = |x: f64| -> Result<()> {
+            if !(0.0..=1.0).contains(&x) {
+                return Err(bad(format!("the value {x} is outside [0, 1]")));
+            }
+            out.push(x as f32);
+            Ok(())
+        };
         match v {
-            DecodingResult::U8(v) => out.extend(v.iter().map(|&x| x as f32 / 255.0)),
-            DecodingResult::U16(v) => out.extend(v.iter().map(|&x| x as f32 / 65535.0)),
-            DecodingResult::U32(v) => {
-                out.extend(v.iter().map(|&x| (x as f64 / u32::MAX as f64) as f32))
-            }
-            DecodingResult::U64(v) => {
-                out.extend(v.iter().map(|&x| (x as f64 / u64::MAX as f64) as f32))
-            }
-            DecodingResult::F32(v) => {
-                if let Some(x) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
-                    return Err(bad(format!("the value {x} is outside [0, 1]")));
-                }
-                out.extend(v.iter().copied());
-            }
-            DecodingResult::F64(v) => {
-                if let Some(x) = v.iter().find(|x| !(0.0..=1.0).contains(*x)) {
-                    return Err(bad(format!("the value {x} is outside [0, 1]")));
-                }
-                out.extend(v.iter().map(|&x| x as f32));
-            }
+            DecodingResult::U8(v) => v.iter().try_for_each(|&x| unit(x as f64 / 255.0))?,
+            DecodingResult::U16(v) => v.iter().try_for_each(|&x| unit(x as f64 / 65535.0))?,
+            DecodingResult::U32(v) => v
+                .iter()
+                .try_for_each(|&x| unit(x as f64 / u32::MAX as f64))?,
+            DecodingResult::U64(v) => v
+                .iter()
+                .try_for_each(|&x| unit(x as f64 / u64::MAX as f64))?,
+            DecodingResult::F32(v) => v.iter().try_for_each(|&x| unit(x as f64))?,
+            DecodingResult::F64(v) => v.iter().try_for_each(|&x| unit(x))?,
             _ => return Err(bad("signed integer samples".into())),
         }
         Ok(())

@@ -119,7 +119,6 @@ fn transform_axis(dims: [usize; 3], d: &mut [f64], axis: usize, periodic: bool) 
         1 => dims[0],
         _ => dims[0] * dims[1],
     };
-    let lines = d.len() / n;
     // The first cell of line l: lines run over the other two axes.
     let start = |l: usize| -> usize {
         match axis {
@@ -128,24 +127,21 @@ fn transform_axis(dims: [usize; 3], d: &mut [f64], axis: usize, periodic: bool) 
             _ => l,
         }
     };
-    let results: Vec<Vec<f64>> = (0..lines)
-        .into_par_iter()
-        .map_init(
-            || (Vec::new(), Vec::new(), Vec::new(), vec![0.0; n]),
-            |(v, z, g, f), l| {
-                let s = start(l);
-                for (i, x) in f.iter_mut().enumerate() {
-                    *x = d[s + i * stride];
-                }
-                let mut out = vec![0.0; n];
-                edt_line(f, &mut out, periodic, v, z, g);
-                out
-            },
-        )
-        .collect();
-    for (l, out) in results.iter().enumerate() {
+    // The lines one after another, transformed in parallel, then put back.
+    let mut by_line = vec![0.0; d.len()];
+    by_line.par_chunks_mut(n).enumerate().for_each_init(
+        || (Vec::new(), Vec::new(), Vec::new(), vec![0.0; n]),
+        |(v, z, g, f), (l, out)| {
+            let s = start(l);
+            for (i, x) in f.iter_mut().enumerate() {
+                *x = d[s + i * stride];
+            }
+            edt_line(f, out, periodic, v, z, g);
+        },
+    );
+    for (l, line) in by_line.chunks(n).enumerate() {
         let s = start(l);
-        for (i, &x) in out.iter().enumerate() {
+        for (i, &x) in line.iter().enumerate() {
             d[s + i * stride] = x;
         }
     }

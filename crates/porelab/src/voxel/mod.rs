@@ -89,6 +89,28 @@ impl VoxelGrid {
         voxel_size: f64,
         name: &str,
     ) -> Result<Self> {
+        Self::from_raw_u8_by(bytes, dims, voxel_size, name, |b| f32::from(b != 0))
+    }
+
+    /// A grid from a raw 8-bit partial-volume image: a value v is the solid
+    /// fraction v/255 (x fastest, then y, then z). `name` is used in messages.
+    pub fn from_raw_u8_fractions(
+        bytes: &[u8],
+        dims: [usize; 3],
+        voxel_size: f64,
+        name: &str,
+    ) -> Result<Self> {
+        Self::from_raw_u8_by(bytes, dims, voxel_size, name, |b| b as f32 / 255.0)
+    }
+
+    /// A raw 8-bit image whose voxel value b has the solid fraction `solid(b)`.
+    fn from_raw_u8_by(
+        bytes: &[u8],
+        dims: [usize; 3],
+        voxel_size: f64,
+        name: &str,
+        solid: impl Fn(u8) -> f32 + Sync,
+    ) -> Result<Self> {
         let want = dims
             .iter()
             .try_fold(1usize, |a, &d| a.checked_mul(d))
@@ -115,27 +137,8 @@ impl VoxelGrid {
             dims,
             voxel_size,
             origin: DVec3::ZERO,
-            solid: bytes
-                .iter()
-                .map(|&b| if b == 0 { 0.0 } else { 1.0 })
-                .collect(),
+            solid: bytes.par_iter().map(|&b| solid(b)).collect(),
         })
-    }
-
-    /// A grid from a raw 8-bit partial-volume image: a value v is the solid
-    /// fraction v/255 (x fastest, then y, then z). `name` is used in messages.
-    pub fn from_raw_u8_fractions(
-        bytes: &[u8],
-        dims: [usize; 3],
-        voxel_size: f64,
-        name: &str,
-    ) -> Result<Self> {
-        let mut g = Self::from_raw_u8(bytes, dims, voxel_size, name)?;
-        g.solid
-            .par_iter_mut()
-            .zip(bytes)
-            .for_each(|(s, &b)| *s = b as f32 / 255.0);
-        Ok(g)
     }
 
     /// Rasterises the union of spheres (centres `pos`, radii `radii`, m) into the
