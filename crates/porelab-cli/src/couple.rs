@@ -201,7 +201,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
     if !args.quiet {
         let line = match &sm.reference {
             Some(r) => format!(
-                "largest settling speed {:.4} m/s against {:.4} m/s measured ({:+.1} %, {})",
+                "largest settling speed {:.4} m/s against {:.4} m/s ({:+.1} %, {})",
                 r.simulated_m_s,
                 r.terminal_velocity_m_s,
                 100.0 * r.relative_error,
@@ -462,7 +462,7 @@ fn plots(out: &Path, cfg: &CoupleConfig, spheres: usize, rows: &[Record]) -> Res
     if let Some(re) = &cfg.reference {
         let t_end = rows.last().map_or(1.0, |r| r.time_s);
         v.push(Series {
-            label: format!("measured terminal velocity ({})", re.source),
+            label: format!("reference terminal velocity ({})", re.source),
             points: vec![
                 (0.0, -re.terminal_velocity_m_s),
                 (t_end, -re.terminal_velocity_m_s),

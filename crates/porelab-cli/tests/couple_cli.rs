@@ -5,8 +5,8 @@ mod common;
 use common::*;
 
 /// Issue #12: ten Cate et al. (2002) E2 at 6 cells per diameter, the coarse
-/// case of CI. The largest settling speed is within 5 % of the measured
-/// 0.060 m/s (−2.6 % on this grid), the sphere stops on the bottom (its
+/// case of CI. The largest settling speed is within 5 % of ten Cate's
+/// Table 1 value, 0.060 m/s (−2.4 % on this grid), the sphere stops on the bottom (its
 /// centre within 2 % of a radius of z = R, at rest) and every output is
 /// whole: a row per step, frames every 0.1 s that VTK reads, the plots.
 #[test]

@@ -19,7 +19,10 @@ pub struct Oil {
     pub density_kg_m3: f64,
     /// Dynamic viscosity (Pa s).
     pub viscosity_pa_s: f64,
-    /// Measured terminal velocity (m/s).
+    /// Terminal velocity of Table 1 (m/s), u_∞: within 0.8 % of Abraham's
+    /// (1970) correlation for the sphere in unbounded oil, not a speed
+    /// measured in the box (docs/findings.md; for E1 the measured trajectory
+    /// gives 0.03496 m/s).
     pub terminal_velocity_m_s: f64,
 }
 

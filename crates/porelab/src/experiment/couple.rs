@@ -40,7 +40,8 @@ pub struct CoupleConfig {
     /// Duration, step and output.
     #[serde(default)]
     pub run: RunCfg,
-    /// A measured terminal velocity to compare with.
+    /// A reference terminal velocity to compare with (a measurement or a
+    /// correlation: `source` says which).
     #[serde(default)]
     pub reference: Option<ReferenceCfg>,
 }
@@ -613,16 +614,16 @@ impl CoupleConfig {
     }
 }
 
-/// The measured terminal velocity beside the simulated one.
+/// The reference terminal velocity beside the simulated one.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ReferenceComparison {
-    /// Where the measurement comes from.
+    /// Where the reference comes from.
     pub source: String,
-    /// Measured (m/s).
+    /// The reference (m/s).
     pub terminal_velocity_m_s: f64,
     /// The largest settling speed of sphere 0 (m/s).
     pub simulated_m_s: f64,
-    /// simulated / measured − 1.
+    /// simulated / reference − 1.
     pub relative_error: f64,
 }
 
