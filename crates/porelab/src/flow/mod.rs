@@ -7,6 +7,7 @@ pub mod mac;
 pub mod multigrid;
 pub mod navier_stokes;
 pub mod permeameter;
+pub mod pore_multigrid;
 pub mod solution;
 pub mod stencil;
 pub mod stokes;

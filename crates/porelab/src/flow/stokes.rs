@@ -16,16 +16,39 @@
 //! 1975) with the block-diagonal preconditioner diag(μ A, S/μ)⁻¹ (Elman,
 //! Silvester & Wathen 2014, ch. 4): one symmetric multigrid V-cycle per velocity
 //! component for A (−∇² + σ with σ from the wall terms; solid faces penalised
-//! by σ = 10³/h² on the coarse levels) and the identity for the pressure Schur
-//! complement, which is spectrally equivalent to it. MINRES minimises the
-//! preconditioned residual, which falls monotonically.
+//! by σ = 10³/h² on the coarse levels) and, for the pressure Schur complement
+//! S = Gᵀ(μA)⁻¹G, the Darcy approximation
+//!
+//! ```text
+//! S⁻¹ ≈ μ I + μ L_ω⁻¹,   L_ω = Gᵀ diag(ω) G,   ω_a = A_a⁻¹ 1  (m²)
+//! ```
+//!
+//! ω is the velocity per unit force and viscosity with the walls but without
+//! the pressure: the local conductance of the pores, small in throats and next
+//! to grains, large in open pores and reservoirs. For a pressure that varies
+//! slowly over a pore, A⁻¹G p = diag(ω) G p exactly where ∇p is uniform, so L_ω
+//! carries S's low wavenumbers — the Darcy resistance of the pore network that
+//! the identity misses and that made the iterations grow with the number of
+//! grains across a sample — while μI carries the grid-scale modes where
+//! S ≈ I/μ. It is the additive form of Cahouet & Chabard (1988, νM⁻¹ + L⁻¹/Δt
+//! for unsteady Stokes) with the pore network's Darcy operator in place of
+//! the Laplacian. ω comes from a few conjugate-gradient iterations with the
+//! velocity V-cycle; L_ω⁻¹ is one V-cycle of
+//! [`PoreMultigrid`](super::pore_multigrid) (aggregation, f32). On the quick
+//! example's dense mould pack this cuts MINRES from 330–350 iterations to
+//! 51–67, on the periodic benchmark packs from 106–113 to 57–59
+//! ([`SchurApproximation::Identity`] keeps the old preconditioner). MINRES
+//! minimises the preconditioned residual, which falls monotonically.
 //!
 //! **Steady criterion**: the relative preconditioned residual is below
-//! `tolerance` and the superficial velocity changed by less than
-//! `flux_tolerance` (relative) over the last `window` iterations.
+//! `tolerance` and the superficial velocity is steady to `flux_tolerance`
+//! (relative): it stayed that close to its current value over the last
+//! `window` iterations, and the change still to come, extrapolated from the
+//! last two windows, is as small.
 
 use super::geometry::FaceGeometry;
 use super::multigrid::{Boundary, Multigrid};
+use super::pore_multigrid::PoreMultigrid;
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use super::stencil::Stencil;
 use crate::error::{Error, Result};
@@ -42,6 +65,22 @@ pub struct StokesParams {
     pub window: usize,
     /// Most iterations.
     pub max_iterations: usize,
+    /// The approximation of the pressure Schur complement in the preconditioner.
+    pub schur: SchurApproximation,
+}
+
+/// How the preconditioner approximates the inverse of the pressure Schur
+/// complement S = Gᵀ (μA)⁻¹ G.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchurApproximation {
+    /// S⁻¹ ≈ μ I: right for pressure modes of the grid scale, blind to the
+    /// Darcy resistance of the pore network at large scales (iterations grow
+    /// with the number of grains across the sample).
+    Identity,
+    /// S⁻¹ ≈ μ I + μ L_ω⁻¹ with the pore-network Laplacian L_ω = Gᵀ diag(ω) G
+    /// and ω_a = A_a⁻¹ 1 (see the module documentation).
+    Darcy,
 }
 
 impl Default for StokesParams {
@@ -53,12 +92,18 @@ impl Default for StokesParams {
             flux_tolerance: 1e-5,
             window: 10,
             max_iterations: 20_000,
+            schur: SchurApproximation::Darcy,
         }
     }
 }
 
 /// Penalty of solid faces in the preconditioner's coarse levels (× 1/h²).
 const SOLID_PENALTY: f64 = 1e3;
+
+/// Conjugate-gradient iterations for ω = A⁻¹ 1. The preconditioner only needs
+/// ω to a few per cent; 3, 5 and 20 iterations give the same MINRES count on
+/// the quick dense mould pack.
+const UNIT_FORCE_ITERATIONS: usize = 5;
 
 /// The operator and preconditioner of one problem.
 struct System<'a> {
@@ -71,6 +116,8 @@ struct System<'a> {
     mg: [Option<Multigrid>; 3],
     stencil: Stencil,
     n: usize,
+    /// The Darcy part of the Schur-complement preconditioner; none: identity only.
+    darcy: Option<PoreMultigrid>,
 }
 
 /// Dot product in a fixed order for any thread count.
@@ -84,7 +131,7 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 }
 
 impl<'a> System<'a> {
-    fn new(geo: &'a FaceGeometry, mu: f64, axis: usize) -> Self {
+    fn new(geo: &'a FaceGeometry, mu: f64, axis: usize, schur: SchurApproximation) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
         let diag = geo.viscous_diagonal();
@@ -111,14 +158,83 @@ impl<'a> System<'a> {
                 sigma,
             ))
         });
-        System {
+        let mut sys = System {
             geo,
             mu,
             diag,
             mg,
             stencil: Stencil::periodic(dims),
             n: geo.len(),
+            darcy: None,
+        };
+        if schur == SchurApproximation::Darcy {
+            let h2 = geo.h * geo.h;
+            let cond: [Vec<f32>; 3] = std::array::from_fn(|a| {
+                if sys.mg[a].is_none() {
+                    return vec![0.0f32; sys.n];
+                }
+                let omega = sys.unit_force_response(a, UNIT_FORCE_ITERATIONS);
+                omega.iter().map(|&w| (w / h2) as f32).collect()
+            });
+            sys.darcy = Some(PoreMultigrid::new(dims, cond));
         }
+        sys
+    }
+
+    /// y = A_a x / μ (1/m²) for velocity component a: the viscous stencil with
+    /// its wall terms on fluid faces, 0 on solid ones.
+    fn apply_viscous(&self, a: usize, x: &[f64], y: &mut [f64]) {
+        let (dims, h2) = (self.geo.dims, self.geo.h * self.geo.h);
+        let plane = dims[0] * dims[1];
+        let (diag, solid, st) = (&self.diag[a], &self.geo.solid[a], &self.stencil);
+        y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
+            for j in 0..dims[1] {
+                st.row(j, k, 0, 1, |i, m, nb| {
+                    out[i + dims[0] * j] = if solid[m] {
+                        0.0
+                    } else {
+                        let s: f64 = nb.iter().map(|&q| x[q]).sum();
+                        (diag[m] as f64 * x[m] - s) / h2
+                    };
+                });
+            }
+        });
+    }
+
+    /// ω_a = A_a⁻¹ 1 (m²), the velocity under a unit force per viscosity with
+    /// the walls but without the pressure: the local conductance of the pores
+    /// (`iterations` of conjugate gradients preconditioned by the V-cycle).
+    fn unit_force_response(&mut self, a: usize, iterations: usize) -> Vec<f64> {
+        let n = self.n;
+        let solid = &self.geo.solid[a];
+        let mut x = vec![0.0; n];
+        let mut r: Vec<f64> = solid.iter().map(|&s| if s { 0.0 } else { 1.0 }).collect();
+        let (mut z, mut d, mut ad) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut rz_old = 0.0;
+        for it in 0..iterations {
+            let mg = self.mg[a].as_mut().expect("a solved component");
+            mg.precondition(&r, &mut z);
+            z.par_iter_mut().zip(solid).for_each(|(z, &s)| {
+                if s {
+                    *z = 0.0
+                }
+            });
+            let rz = dot(&r, &z);
+            if it == 0 {
+                d.copy_from_slice(&z);
+            } else {
+                let beta = rz / rz_old;
+                d.par_iter_mut()
+                    .zip(&z)
+                    .for_each(|(d, z)| *d = z + beta * *d);
+            }
+            rz_old = rz;
+            self.apply_viscous(a, &d, &mut ad);
+            let alpha = rz / dot(&d, &ad);
+            axpy(alpha, &d, &mut x);
+            axpy(-alpha, &ad, &mut r);
+        }
+        x
     }
 
     /// y = K x with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one after another.
@@ -179,9 +295,20 @@ impl<'a> System<'a> {
                 *z = if s { 0.0 } else { *z * inv_mu };
             });
         }
-        zp.par_iter_mut()
-            .zip(&r[3 * n..])
-            .for_each(|(z, r)| *z = self.mu * r);
+        let rp = &r[3 * n..];
+        match &mut self.darcy {
+            None => zp
+                .par_iter_mut()
+                .zip(rp)
+                .for_each(|(z, r)| *z = self.mu * r),
+            Some(pm) => {
+                pm.precondition(rp, zp);
+                let mu = self.mu;
+                zp.par_iter_mut()
+                    .zip(rp)
+                    .for_each(|(z, r)| *z = mu * (r + *z));
+            }
+        }
     }
 }
 
@@ -212,10 +339,11 @@ pub fn solve(
             &format!("one value per face: {n}"),
         ));
     }
-    let mut sys = System::new(geo, mu, axis);
+    let mut sys = System::new(geo, mu, axis, params.schur);
     let len = 4 * n;
-    let mut b = vec![0.0; len];
-    b[axis * n..(axis + 1) * n]
+    // r₁ starts as the right-hand side b.
+    let mut r1 = vec![0.0; len];
+    r1[axis * n..(axis + 1) * n]
         .par_iter_mut()
         .enumerate()
         .for_each(|(m, x)| {
@@ -224,7 +352,6 @@ pub fn solve(
             }
         });
     let mut x = vec![0.0; len];
-    let mut r1 = b.clone();
     let mut y = vec![0.0; len];
     sys.precondition(&r1, &mut y);
     let beta1 = dot(&r1, &y).sqrt();
@@ -241,12 +368,8 @@ pub fn solve(
         return Ok((unpack(geo, x), info));
     }
     let mut r2 = r1.clone();
-    let (mut v, mut w, mut w1, mut w2) = (
-        vec![0.0; len],
-        vec![0.0; len],
-        vec![0.0; len],
-        vec![0.0; len],
-    );
+    // Seven vectors of 4n: x, the Lanczos r₁, r₂, v, y = M⁻¹r₂, the directions w, w₂.
+    let (mut v, mut w, mut w2) = (vec![0.0; len], vec![0.0; len], vec![0.0; len]);
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
     let flux = |x: &[f64]| {
@@ -279,13 +402,13 @@ pub fn solve(
         let phi = cs * phibar;
         phibar *= sn;
         let denom = 1.0 / gamma;
-        // w ← (v − ε w₁ − δ w₂)/γ with w₁ ← w₂, w₂ ← w.
-        w1.par_iter_mut()
+        // w ← (v − ε w₂ − δ w)/γ, written over the older direction w₂, which
+        // then becomes the previous one.
+        w2.par_iter_mut()
             .zip(&v)
-            .zip(w2.par_iter().zip(&w))
-            .for_each(|((o, v), (w2, w))| *o = (v - oldeps * w2 - delta * w) * denom);
-        std::mem::swap(&mut w1, &mut w2); // w1 = old w2, w2 = new w
-        std::mem::swap(&mut w2, &mut w); // w = new w, w2 = old w
+            .zip(&w)
+            .for_each(|((w2, v), w)| *w2 = (v - oldeps * *w2 - delta * w) * denom);
+        std::mem::swap(&mut w, &mut w2);
         axpy(phi, &w, &mut x);
         let row = HistoryRow {
             iteration: info.iterations,
@@ -311,11 +434,7 @@ pub fn solve(
         on_iteration(&row);
         info.history.push(row);
         info.residual = row.residual;
-        let h = &info.history;
-        if h.len() > params.window {
-            let old = h[h.len() - 1 - params.window].flux_m_s;
-            info.flux_change = ((row.flux_m_s - old) / row.flux_m_s).abs();
-        }
+        info.flux_change = flux_change(&info.history, params.window);
         if info.residual < params.tolerance && info.flux_change < params.flux_tolerance {
             info.converged = true;
             break;
@@ -326,7 +445,35 @@ pub fn solve(
             break;
         }
     }
+    // The work vectors and the preconditioner go before the field is built, so
+    // that they and the field never coexist.
+    drop((sys, r1, r2, y, v, w, w2));
     Ok((unpack(geo, x), info))
+}
+
+/// The flux's distance from convergence, relative to the current flux: the
+/// largest deviation over the last `window` iterations (δ₁; MINRES's flux is not
+/// monotone, and two ends of a window can agree while the flux is still
+/// moving), and where the deviation over the window before (δ₂) shows a
+/// geometric approach, the Aitken estimate of the change still to come,
+/// δ₁²/(δ₂ − δ₁) — which matters when each window takes off little but many
+/// windows are left (slits near closing). Infinite until two windows exist.
+fn flux_change(history: &[HistoryRow], window: usize) -> f64 {
+    let len = history.len();
+    if len <= 2 * window {
+        return f64::INFINITY;
+    }
+    let now = history[len - 1].flux_m_s;
+    let deviation = |rows: &[HistoryRow], at: f64| {
+        rows.iter()
+            .map(|r| (r.flux_m_s - at).abs())
+            .fold(0.0, f64::max)
+    };
+    let d1 = deviation(&history[len - 1 - window..], now);
+    let mid = history[len - 1 - window].flux_m_s;
+    let d2 = deviation(&history[len - 1 - 2 * window..len - window], mid);
+    let ahead = if d2 > d1 { d1 * d1 / (d2 - d1) } else { 0.0 };
+    d1.max(ahead) / now.abs()
 }
 
 fn unpack(geo: &FaceGeometry, x: Vec<f64>) -> FlowField {

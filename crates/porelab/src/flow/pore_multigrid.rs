@@ -1,0 +1,567 @@
+//! Multigrid for the Laplacian of a pore network: cells joined by faces of
+//! given conductance, the operator of the Darcy part of the Stokes solver's
+//! Schur-complement preconditioner.
+//!
+//! (L x)_m = Σ_faces c_f (x_m − x_nb), with c_f ≥ 0 (m⁻² · m² … any unit; zero
+//! on a face that carries no flow, so the pore space is whatever the
+//! conductances connect). The grid is periodic on every axis; face a of cell m
+//! joins m to its lower neighbour along a, as on the MAC grid.
+//!
+//! **Coarsening by aggregation**: 2 × 2 × 2 cells become one (an odd axis
+//! leaves a last aggregate one cell thick; an axis of one cell stays flat).
+//! Interpolation is piecewise constant (P), restriction its transpose (Pᵀ,
+//! the sum over the aggregate), and the coarse conductance of a coarse face is
+//! half the sum of the fine conductances that cross it: the Galerkin operator
+//! PᵀLP halved, which equals rediscretisation on the coarse grid when c is
+//! constant (the classical remedy for the too-stiff piecewise-constant coarse
+//! operator). A coarse face conducts only through the fine faces under it, so
+//! a solid wall that spans a coarse face stays closed on the coarse level,
+//! and a throat stays as narrow as it is on the fine grid.
+//!
+//! **W-cycle**: each coarse level below the second is visited twice (the
+//! second visit solves for the residual the first left); with aggregation the
+//! V-cycle's factor degrades with every level (0.64 at 32³, 0.83 at 64³ on the
+//! uniform Poisson problem), the W-cycle's does not, and in 3D it costs 4/3 of
+//! the finest level's work against the V-cycle's 8/7.
+//!
+//! **Smoothing**: damped Jacobi (ω = ⅔; the eigenvalues of D⁻¹L lie in [0, 2]),
+//! the same sweeps before and after the coarse correction, so that the cycle
+//! is a symmetric positive semi-definite operator, independent of the thread
+//! count (each sweep reads only the previous iterate). The coarsest level
+//! (≤ 512 cells) is solved by conjugate gradients with a regularisation of 10⁻⁴
+//! of its mean diagonal, which keeps the cycle finite on the constants of each
+//! connected pore cluster (the null space of L).
+//!
+//! Storage is f32: the cycle is a preconditioner, its accuracy is a few
+//! digits per cycle, and halving its bytes halves its time.
+
+use super::stencil::Stencil;
+use rayon::prelude::*;
+
+/// Damping of the Jacobi smoother.
+const JACOBI_WEIGHT: f32 = 2.0 / 3.0;
+/// Coarsening stops at this many cells or fewer.
+const COARSEST_CELLS: usize = 512;
+
+#[derive(Clone, Debug)]
+struct Level {
+    n: [usize; 3],
+    /// Conductance of face a of cell m (between m and its lower neighbour).
+    cond: [Vec<f32>; 3],
+    /// 1 / Σ of the six conductances of a cell; 0 for a cell no face joins.
+    inv_diag: Vec<f32>,
+    x: Vec<f32>,
+    f: Vec<f32>,
+    r: Vec<f32>,
+    /// The first visit's result while the W-cycle visits a second time (empty
+    /// on the finest and the coarsest level).
+    first: Vec<f32>,
+    stencil: Stencil,
+}
+
+impl Level {
+    fn new(n: [usize; 3], mut cond: [Vec<f32>; 3]) -> Self {
+        // A face of a one-cell-thick periodic axis joins a cell to itself: it
+        // carries nothing.
+        for a in 0..3 {
+            if n[a] == 1 {
+                cond[a].fill(0.0);
+            }
+        }
+        let stencil = Stencil::periodic(n);
+        let len = n[0] * n[1] * n[2];
+        let mut inv_diag = vec![0.0f32; len];
+        let plane = n[0] * n[1];
+        inv_diag
+            .par_chunks_mut(plane)
+            .enumerate()
+            .for_each(|(k, out)| {
+                for j in 0..n[1] {
+                    stencil.row(j, k, 0, 1, |i, m, nb| {
+                        let d = cond[0][m]
+                            + cond[0][nb[1]]
+                            + cond[1][m]
+                            + cond[1][nb[3]]
+                            + cond[2][m]
+                            + cond[2][nb[5]];
+                        out[i + n[0] * j] = if d > 0.0 { 1.0 / d } else { 0.0 };
+                    });
+                }
+            });
+        Level {
+            n,
+            cond,
+            inv_diag,
+            x: vec![0.0; len],
+            f: vec![0.0; len],
+            r: vec![0.0; len],
+            first: Vec::new(),
+            stencil,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// (L x)_m at cell m with neighbours nb.
+    #[inline(always)]
+    fn apply_at(&self, x: &[f32], m: usize, nb: &[usize; 6]) -> f32 {
+        let c = &self.cond;
+        let xm = x[m];
+        c[0][m] * (xm - x[nb[0]])
+            + c[0][nb[1]] * (xm - x[nb[1]])
+            + c[1][m] * (xm - x[nb[2]])
+            + c[1][nb[3]] * (xm - x[nb[3]])
+            + c[2][m] * (xm - x[nb[4]])
+            + c[2][nb[5]] * (xm - x[nb[5]])
+    }
+
+    /// One damped Jacobi sweep, x ← x + ω D⁻¹ (f − L x) (through `r`).
+    fn jacobi(&mut self) {
+        let n = self.n;
+        let plane = n[0] * n[1];
+        let mut out = std::mem::take(&mut self.r);
+        let this = &*self;
+        out.par_chunks_mut(plane)
+            .with_min_len(planes_per_task(plane))
+            .enumerate()
+            .for_each(|(k, o)| {
+                for j in 0..n[1] {
+                    this.stencil.row(j, k, 0, 1, |i, m, nb| {
+                        let res = this.f[m] - this.apply_at(&this.x, m, &nb);
+                        o[i + n[0] * j] = this.x[m] + JACOBI_WEIGHT * this.inv_diag[m] * res;
+                    });
+                }
+            });
+        self.r = std::mem::replace(&mut self.x, out);
+    }
+
+    /// r = f − L x.
+    fn residual(&mut self) {
+        let n = self.n;
+        let plane = n[0] * n[1];
+        let mut out = std::mem::take(&mut self.r);
+        let this = &*self;
+        out.par_chunks_mut(plane)
+            .with_min_len(planes_per_task(plane))
+            .enumerate()
+            .for_each(|(k, o)| {
+                for j in 0..n[1] {
+                    this.stencil.row(j, k, 0, 1, |i, m, nb| {
+                        o[i + n[0] * j] = this.f[m] - this.apply_at(&this.x, m, &nb);
+                    });
+                }
+            });
+        self.r = out;
+    }
+}
+
+/// z-planes per parallel task: the coarse levels are too small to share out
+/// plane by plane (the split does not change what each plane computes).
+fn planes_per_task(plane: usize) -> usize {
+    (16_384 / plane.max(1)).max(1)
+}
+
+/// Aggregate (coarse cell) of fine coordinate `i` along an axis of `nf` cells.
+#[inline]
+fn aggregate(i: usize, nf: usize) -> usize {
+    if nf == 1 {
+        0
+    } else {
+        i / 2
+    }
+}
+
+fn coarse_dims(n: [usize; 3]) -> [usize; 3] {
+    n.map(|m| m.div_ceil(2))
+}
+
+/// The coarse conductances: half the sum of the fine faces between different
+/// aggregates.
+fn coarsen(fine: &Level) -> [Vec<f32>; 3] {
+    let (nf, nc) = (fine.n, coarse_dims(fine.n));
+    let len = nc[0] * nc[1] * nc[2];
+    std::array::from_fn(|a| {
+        let mut c = vec![0.0f32; len];
+        for k in 0..nf[2] {
+            for j in 0..nf[1] {
+                for i in 0..nf[0] {
+                    let f = [i, j, k];
+                    let m = f[0] + nf[0] * (f[1] + nf[1] * f[2]);
+                    let v = fine.cond[a][m];
+                    if v == 0.0 {
+                        continue;
+                    }
+                    let mut lower = f;
+                    lower[a] = (f[a] + nf[a] - 1) % nf[a];
+                    let agg = |g: [usize; 3]| {
+                        [
+                            aggregate(g[0], nf[0]),
+                            aggregate(g[1], nf[1]),
+                            aggregate(g[2], nf[2]),
+                        ]
+                    };
+                    let (cm, cn) = (agg(f), agg(lower));
+                    if cm == cn {
+                        continue;
+                    }
+                    c[cm[0] + nc[0] * (cm[1] + nc[1] * cm[2])] += 0.5 * v;
+                }
+            }
+        }
+        c
+    })
+}
+
+/// A multigrid hierarchy over one set of face conductances.
+#[derive(Clone, Debug)]
+pub struct PoreMultigrid {
+    levels: Vec<Level>,
+    sweeps: usize,
+}
+
+impl PoreMultigrid {
+    /// Builds the hierarchy for an `n` periodic grid with conductance
+    /// `cond[a][m]` on face a of cell m.
+    pub fn new(n: [usize; 3], cond: [Vec<f32>; 3]) -> Self {
+        let mut levels = vec![Level::new(n, cond)];
+        loop {
+            let top = levels.last().expect("one level");
+            let nc = coarse_dims(top.n);
+            if top.len() <= COARSEST_CELLS || nc == top.n {
+                break;
+            }
+            let cond = coarsen(top);
+            levels.push(Level::new(nc, cond));
+        }
+        let depth = levels.len();
+        for l in levels.iter_mut().take(depth.saturating_sub(1)).skip(1) {
+            l.first = vec![0.0; l.len()];
+        }
+        PoreMultigrid { levels, sweeps: 2 }
+    }
+
+    /// Number of levels.
+    pub fn depth(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Cells of the finest level.
+    pub fn len(&self) -> usize {
+        self.levels[0].len()
+    }
+
+    /// Whether the grid has no cells.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether cell m is joined to any neighbour.
+    pub fn connected(&self, m: usize) -> bool {
+        self.levels[0].inv_diag[m] > 0.0
+    }
+
+    /// One V-cycle from a zero guess: z ≈ L⁺ r, symmetric positive semi-definite;
+    /// zero on cells no face joins.
+    pub fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+        let top = &mut self.levels[0];
+        top.f
+            .par_iter_mut()
+            .zip(r)
+            .for_each(|(f, &r)| *f = r as f32);
+        top.x.fill(0.0);
+        self.cycle(0);
+        let top = &self.levels[0];
+        z.par_iter_mut()
+            .zip(&top.x)
+            .zip(&top.inv_diag)
+            .for_each(|((z, &x), &d)| *z = if d > 0.0 { x as f64 } else { 0.0 });
+    }
+
+    fn cycle(&mut self, l: usize) {
+        if l + 1 == self.levels.len() {
+            coarse_solve(&mut self.levels[l]);
+            return;
+        }
+        for _ in 0..self.sweeps {
+            self.levels[l].jacobi();
+        }
+        self.levels[l].residual();
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        let (fine, coarse) = (&fine[l], &mut coarse[0]);
+        restrict_sum(fine, coarse);
+        coarse.x.fill(0.0);
+        self.cycle(l + 1);
+        if l + 2 < self.levels.len() {
+            // The W-cycle's second visit: the coarse problem again from the first
+            // visit's result.
+            let coarse = &mut self.levels[l + 1];
+            coarse.residual();
+            std::mem::swap(&mut coarse.f, &mut coarse.r);
+            std::mem::swap(&mut coarse.x, &mut coarse.first);
+            coarse.x.fill(0.0);
+            self.cycle(l + 1);
+            let coarse = &mut self.levels[l + 1];
+            let first = &coarse.first;
+            coarse
+                .x
+                .par_iter_mut()
+                .zip(first)
+                .for_each(|(x, k)| *x += k);
+            std::mem::swap(&mut coarse.f, &mut coarse.r);
+        }
+        let (fine, coarse) = self.levels.split_at_mut(l + 1);
+        prolong_add(&coarse[0], &mut fine[l]);
+        for _ in 0..self.sweeps {
+            self.levels[l].jacobi();
+        }
+    }
+}
+
+/// Coarse f = Pᵀ r: the sum of the fine residuals of each aggregate.
+fn restrict_sum(fine: &Level, coarse: &mut Level) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let plane = nc[0] * nc[1];
+    coarse
+        .f
+        .par_chunks_mut(plane)
+        .with_min_len(planes_per_task(plane))
+        .enumerate()
+        .for_each(|(kc, f)| {
+            f.fill(0.0);
+            let ks = children(kc, nf[2]);
+            for k in ks {
+                for j in 0..nf[1] {
+                    let jc = aggregate(j, nf[1]);
+                    let row = nf[0] * (j + nf[1] * k);
+                    for i in 0..nf[0] {
+                        f[aggregate(i, nf[0]) + nc[0] * jc] += fine.r[row + i];
+                    }
+                }
+            }
+        });
+}
+
+/// Fine cells along an axis of `nf` cells that aggregate into coarse cell `c`.
+fn children(c: usize, nf: usize) -> std::ops::Range<usize> {
+    if nf == 1 {
+        0..1
+    } else {
+        2 * c..(2 * c + 2).min(nf)
+    }
+}
+
+/// Fine x += P x_coarse (the coarse value on every cell of its aggregate).
+fn prolong_add(coarse: &Level, fine: &mut Level) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let plane = nf[0] * nf[1];
+    fine.x
+        .par_chunks_mut(plane)
+        .with_min_len(planes_per_task(plane))
+        .enumerate()
+        .for_each(|(k, x)| {
+            let kc = aggregate(k, nf[2]);
+            for j in 0..nf[1] {
+                let row = nc[0] * (aggregate(j, nf[1]) + nc[1] * kc);
+                for i in 0..nf[0] {
+                    x[i + nf[0] * j] += coarse.x[row + aggregate(i, nf[0])];
+                }
+            }
+        });
+}
+
+/// Conjugate gradients (in f64) on the coarsest level for (L + εD̄) x = f, with
+/// ε D̄ = 10⁻⁴ of the mean diagonal.
+fn coarse_solve(l: &mut Level) {
+    let len = l.len();
+    let n = l.n;
+    let diag_sum: f64 = l
+        .inv_diag
+        .iter()
+        .map(|&d| if d > 0.0 { 1.0 / d as f64 } else { 0.0 })
+        .sum();
+    let eps = 1e-4 * diag_sum / len as f64;
+    if eps == 0.0 {
+        l.x.fill(0.0);
+        return;
+    }
+    let apply = |x: &[f64], out: &mut [f64]| {
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                l.stencil.row(j, k, 0, 1, |_, m, nb| {
+                    let c = &l.cond;
+                    let xm = x[m];
+                    out[m] = c[0][m] as f64 * (xm - x[nb[0]])
+                        + c[0][nb[1]] as f64 * (xm - x[nb[1]])
+                        + c[1][m] as f64 * (xm - x[nb[2]])
+                        + c[1][nb[3]] as f64 * (xm - x[nb[3]])
+                        + c[2][m] as f64 * (xm - x[nb[4]])
+                        + c[2][nb[5]] as f64 * (xm - x[nb[5]])
+                        + eps * xm;
+                });
+            }
+        }
+    };
+    let b: Vec<f64> = l.f.iter().map(|&v| v as f64).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (mut x, mut r) = (vec![0.0; len], b.clone());
+    let (mut d, mut ad) = (r.clone(), vec![0.0; len]);
+    let mut rr = dot(&r, &r);
+    let stop = 1e-20 * rr;
+    for _ in 0..10 * len {
+        if rr <= stop || rr == 0.0 {
+            break;
+        }
+        apply(&d, &mut ad);
+        let alpha = rr / dot(&d, &ad);
+        for m in 0..len {
+            x[m] += alpha * d[m];
+            r[m] -= alpha * ad[m];
+        }
+        let rr_new = dot(&r, &r);
+        let beta = rr_new / rr;
+        rr = rr_new;
+        for m in 0..len {
+            d[m] = r[m] + beta * d[m];
+        }
+    }
+    for (o, v) in l.x.iter_mut().zip(&x) {
+        *o = *v as f32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    /// L x in f64 on the finest level.
+    fn apply(mg: &PoreMultigrid, x: &[f64]) -> Vec<f64> {
+        let l = &mg.levels[0];
+        let xs: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let mut out = vec![0.0; x.len()];
+        for k in 0..l.n[2] {
+            for j in 0..l.n[1] {
+                l.stencil.row(j, k, 0, 1, |_, m, nb| {
+                    out[m] = l.apply_at(&xs, m, &nb) as f64
+                });
+            }
+        }
+        out
+    }
+
+    /// Random conductances on an odd, uneven grid with a fifth of the faces closed.
+    fn random_network(n: [usize; 3], seed: u64) -> PoreMultigrid {
+        let mut rng = Rng::new(seed, 0);
+        let len = n[0] * n[1] * n[2];
+        let cond = std::array::from_fn(|_| {
+            (0..len)
+                .map(|_| {
+                    if rng.uniform() < 0.2 {
+                        0.0
+                    } else {
+                        rng.range(0.01, 100.0) as f32
+                    }
+                })
+                .collect()
+        });
+        PoreMultigrid::new(n, cond)
+    }
+
+    /// The cycle is the preconditioner of a symmetric Krylov method: it must be
+    /// symmetric, ⟨V a, b⟩ = ⟨a, V b⟩ (to f32 rounding, 1e-5 relative), and
+    /// positive semi-definite, on conductances spanning four decades and an
+    /// odd grid whose last aggregates are one cell thick.
+    #[test]
+    fn cycle_is_symmetric_and_positive() {
+        let n = [13, 10, 9];
+        let mut mg = random_network(n, 3);
+        assert!(mg.depth() >= 2);
+        let len = mg.len();
+        let mut rng = Rng::new(5, 0);
+        let a: Vec<f64> = (0..len).map(|_| rng.uniform() - 0.5).collect();
+        let b: Vec<f64> = (0..len).map(|_| rng.uniform() - 0.5).collect();
+        let (mut va, mut vb) = (vec![0.0; len], vec![0.0; len]);
+        mg.precondition(&a, &mut va);
+        mg.precondition(&b, &mut vb);
+        let (ab, ba) = (dot(&va, &b), dot(&a, &vb));
+        let scale = dot(&va, &va).sqrt() * dot(&b, &b).sqrt();
+        assert!((ab - ba).abs() < 1e-5 * scale, "⟨Va,b⟩ {ab} ⟨a,Vb⟩ {ba}");
+        assert!(dot(&va, &a) > 0.0 && dot(&vb, &b) > 0.0);
+    }
+
+    /// As a solver (x ← x + W(f − L x)) on the uniform periodic Poisson problem the
+    /// cycle must reduce the residual of a zero-mean right-hand side by a factor
+    /// below 0.45 per cycle (measured 0.39–0.41), at 32³ and 64³ alike, within
+    /// 0.05 (one level more at 64³; a factor that grew with the levels, as the
+    /// aggregation V-cycle's does, 0.64 → 0.83, would make the Stokes
+    /// iterations grow with the grid).
+    #[test]
+    fn cycle_contracts_at_a_rate_independent_of_the_grid() {
+        let mut factors = Vec::new();
+        for n in [32usize, 64] {
+            let len = n * n * n;
+            let mut mg = PoreMultigrid::new([n; 3], std::array::from_fn(|_| vec![1.0; len]));
+            let mut rng = Rng::new(9, 0);
+            let mut f: Vec<f64> = (0..len).map(|_| rng.uniform() - 0.5).collect();
+            let mean = f.iter().sum::<f64>() / len as f64;
+            f.iter_mut().for_each(|x| *x -= mean);
+            let mut x = vec![0.0; len];
+            let mut z = vec![0.0; len];
+            let norm = |v: &[f64]| dot(v, v).sqrt();
+            let mut r = f.clone();
+            let mut last = norm(&r);
+            let mut factor = 0.0f64;
+            for cycle in 0..8 {
+                mg.precondition(&r, &mut z);
+                x.iter_mut().zip(&z).for_each(|(x, z)| *x += z);
+                let lx = apply(&mg, &x);
+                r = f.iter().zip(&lx).map(|(f, l)| f - l).collect();
+                let now = norm(&r);
+                if cycle >= 3 {
+                    factor = factor.max(now / last);
+                }
+                last = now;
+            }
+            eprintln!(
+                "pore multigrid {n}³: {} levels, factor {factor:.3}",
+                mg.depth()
+            );
+            factors.push(factor);
+        }
+        assert!(factors.iter().all(|&q| q < 0.45), "{factors:?}");
+        assert!(factors[1] < factors[0] + 0.05, "{factors:?}");
+    }
+
+    /// A wall that spans whole coarse faces stays closed on every level: a
+    /// right-hand side in one of two slabs cut apart by two solid planes
+    /// leaves the other slab exactly at zero.
+    #[test]
+    fn coarse_levels_keep_a_wall_closed() {
+        let n = [16, 16, 32];
+        let len = n[0] * n[1] * n[2];
+        let mut cond: [Vec<f32>; 3] = std::array::from_fn(|_| vec![1.0; len]);
+        for (m, c) in cond[2].iter_mut().enumerate() {
+            let k = m / (n[0] * n[1]);
+            if k == 0 || k == 16 {
+                *c = 0.0;
+            }
+        }
+        let mut mg = PoreMultigrid::new(n, cond);
+        assert!(mg.depth() >= 3);
+        let mut r = vec![0.0; len];
+        r[3 + n[0] * (4 + n[1] * 5)] = 1.0;
+        r[9 + n[0] * (12 + n[1] * 11)] = -1.0;
+        let mut z = vec![0.0; len];
+        mg.precondition(&r, &mut z);
+        let lower_slab = (0..len).filter(|&m| m / (n[0] * n[1]) < 16);
+        let upper_slab = (0..len).filter(|&m| m / (n[0] * n[1]) >= 16);
+        assert!(lower_slab.map(|m| z[m].abs()).fold(0.0, f64::max) > 0.0);
+        assert_eq!(upper_slab.map(|m| z[m].abs()).fold(0.0, f64::max), 0.0);
+    }
+}
