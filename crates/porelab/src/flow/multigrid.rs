@@ -75,21 +75,30 @@ struct Level {
     p: Vec<f64>,
     f: Vec<f64>,
     r: Vec<f64>,
-    /// σ per cell (1/m²); empty for the Poisson equation.
-    sigma: Vec<f64>,
-    /// 1 / (6 + h² σ) per cell (empty without σ): the periodic smoother multiplies.
-    inv_diag: Vec<f64>,
     stencil: Stencil,
 }
 
-impl Level {
-    #[inline(always)]
-    fn sigma(&self, m: usize) -> f64 {
-        if self.sigma.is_empty() {
-            0.0
-        } else {
-            self.sigma[m]
-        }
+/// The σ of one equation on one level, stored as 1 / (6 + h² σ) per cell in f32
+/// (the periodic smoother multiplies by it); empty for the Poisson equation.
+type Coefficients = Vec<f32>;
+
+/// 6 + h²σ of cell m (the diagonal times h² with six neighbours).
+#[inline(always)]
+fn diagonal(coef: &[f32], m: usize) -> f64 {
+    if coef.is_empty() {
+        6.0
+    } else {
+        1.0 / coef[m] as f64
+    }
+}
+
+/// 1 / (6 + h²σ) of cell m.
+#[inline(always)]
+fn inverse_diagonal(coef: &[f32], m: usize) -> f64 {
+    if coef.is_empty() {
+        1.0 / 6.0
+    } else {
+        coef[m] as f64
     }
 }
 
@@ -102,7 +111,10 @@ fn real_neighbours(m: usize, nb: &[usize; 6]) -> f64 {
 /// A multigrid hierarchy for one grid shape (scratch memory; reusable across solves).
 #[derive(Clone, Debug)]
 pub struct Multigrid {
+    /// Scratch memory per level, shared by all the equations of the hierarchy.
     levels: Vec<Level>,
+    /// Per equation, its coefficients per level (one empty set: Poisson).
+    coefficients: Vec<Vec<Coefficients>>,
     bc: [Boundary; 3],
     /// Full-weighting restriction (symmetric cycle) instead of averaging.
     symmetric: bool,
@@ -130,15 +142,24 @@ fn step(i: usize, n: usize, up: bool, bc: Boundary) -> Option<usize> {
 impl Multigrid {
     /// Builds the hierarchy for an `n` grid of spacing `h` (m) with the given boundaries.
     pub fn new(n: [usize; 3], h: f64, bc: [Boundary; 3]) -> Self {
-        let mut mg = Self::with_sigma(n, h, bc, Vec::new());
+        let mut mg = Self::with_sigmas(n, h, bc, vec![Vec::new()]);
         mg.symmetric = false;
         mg
     }
 
     /// A hierarchy for −∇²p + σ p = f with σ ≥ 0 per cell (1/m²; empty: none).
     pub fn with_sigma(n: [usize; 3], h: f64, bc: [Boundary; 3], sigma: Vec<f64>) -> Self {
+        Self::with_sigmas(n, h, bc, vec![sigma])
+    }
+
+    /// One hierarchy for several equations −∇²p + σ_k p = f on the same grid
+    /// (the velocity components of the Stokes preconditioner): they share the
+    /// scratch memory, each keeps its σ_k in f32 on every level.
+    /// [`Self::precondition_with`] picks the equation.
+    pub fn with_sigmas(n: [usize; 3], h: f64, bc: [Boundary; 3], sigmas: Vec<Vec<f64>>) -> Self {
         let mut levels = Vec::new();
-        let (mut n, mut h, mut sigma) = (n, h, sigma);
+        let mut coefficients = vec![Vec::new(); sigmas.len()];
+        let (mut n, mut h, mut sigmas) = (n, h, sigmas);
         loop {
             let len = n[0] * n[1] * n[2];
             // An axis of one cell (a 2D problem as a one-cell-thick grid) stays
@@ -147,43 +168,59 @@ impl Multigrid {
                 && n.iter().all(|&m| m == 1 || (m.is_multiple_of(2) && m >= 8));
             let ratio = n.map(|m| if m == 1 { 1 } else { 2 });
             let nc = [n[0] / ratio[0], n[1] / ratio[1], n[2] / ratio[2]];
-            let coarse_sigma = if coarsen && !sigma.is_empty() {
-                let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
-                let children = children(ratio);
-                for (m, x) in c.iter_mut().enumerate() {
-                    let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
-                    *x = children
+            let coarse_sigmas: Vec<Vec<f64>> = sigmas
+                .iter()
+                .map(|sigma| {
+                    if !coarsen || sigma.is_empty() {
+                        return Vec::new();
+                    }
+                    let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
+                    let children = children(ratio);
+                    for (m, x) in c.iter_mut().enumerate() {
+                        let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
+                        *x = children
+                            .iter()
+                            .map(|&(di, dj, dk)| {
+                                sigma[idx(
+                                    n,
+                                    ratio[0] * i + di,
+                                    ratio[1] * j + dj,
+                                    ratio[2] * k + dk,
+                                )]
+                            })
+                            .sum::<f64>()
+                            / children.len() as f64;
+                    }
+                    c
+                })
+                .collect();
+            for (coef, sigma) in coefficients.iter_mut().zip(&sigmas) {
+                coef.push(
+                    sigma
                         .iter()
-                        .map(|&(di, dj, dk)| {
-                            sigma[idx(n, ratio[0] * i + di, ratio[1] * j + dj, ratio[2] * k + dk)]
-                        })
-                        .sum::<f64>()
-                        / children.len() as f64;
-                }
-                c
-            } else {
-                Vec::new()
-            };
+                        .map(|s| (1.0 / (6.0 + h * h * s)) as f32)
+                        .collect(),
+                );
+            }
             levels.push(Level {
                 n,
                 h2: h * h,
                 p: vec![0.0; len],
                 f: vec![0.0; len],
                 r: vec![0.0; len],
-                inv_diag: sigma.iter().map(|s| 1.0 / (6.0 + h * h * s)).collect(),
-                sigma,
                 stencil: Stencil::new(n, bc),
             });
             if coarsen {
                 n = nc;
                 h *= 2.0;
-                sigma = coarse_sigma;
+                sigmas = coarse_sigmas;
             } else {
                 break;
             }
         }
         Multigrid {
             levels,
+            coefficients,
             bc,
             symmetric: true,
             sweeps: 2,
@@ -193,10 +230,15 @@ impl Multigrid {
     /// One V-cycle from a zero guess: z ≈ A⁻¹ r, a symmetric positive-definite
     /// approximation of the inverse (the preconditioner of the Stokes solver).
     pub fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+        self.precondition_with(0, r, z);
+    }
+
+    /// [`Self::precondition`] for equation `k` of [`Self::with_sigmas`].
+    pub fn precondition_with(&mut self, k: usize, r: &[f64], z: &mut [f64]) {
         let top = &mut self.levels[0];
         top.f.copy_from_slice(r);
         top.p.iter_mut().for_each(|x| *x = 0.0);
-        self.v_cycle(0);
+        self.v_cycle(k, 0);
         z.copy_from_slice(&self.levels[0].p);
     }
 
@@ -209,8 +251,8 @@ impl Multigrid {
     pub fn solve(&mut self, f: &[f64], p: &mut [f64], params: &MgParams) -> MgInfo {
         // Periodic and closed boundaries only: the constant is free, so f must have
         // zero mean (its mean is the part no p can produce).
+        let singular = self.coefficients[0][0].is_empty();
         let top = &mut self.levels[0];
-        let singular = top.sigma.is_empty();
         top.f.copy_from_slice(f);
         if singular {
             let mean = top.f.iter().sum::<f64>() / top.f.len() as f64;
@@ -230,15 +272,15 @@ impl Multigrid {
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual(&mut self.levels[0]) / norm_f;
+        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0]) / norm_f;
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
         }
         while !info.converged && info.cycles < params.max_cycles {
-            self.v_cycle(0);
+            self.v_cycle(0, 0);
             info.cycles += 1;
-            let r = residual(&mut self.levels[0]) / norm_f;
+            let r = residual(&mut self.levels[0], &self.coefficients[0][0]) / norm_f;
             info.last_factor = r / prev;
             info.rel_residual = r;
             prev = r;
@@ -256,16 +298,18 @@ impl Multigrid {
         info
     }
 
-    fn v_cycle(&mut self, l: usize) {
+    /// A V-cycle of equation `k` from level `l` down.
+    fn v_cycle(&mut self, k: usize, l: usize) {
         let bc = self.bc;
+        let coef = &self.coefficients[k][l];
         if l + 1 == self.levels.len() {
-            coarse_solve(&mut self.levels[l]);
+            coarse_solve(&mut self.levels[l], coef);
             return;
         }
         for _ in 0..self.sweeps {
-            smooth(&mut self.levels[l], [0, 1]);
+            smooth(&mut self.levels[l], coef, [0, 1]);
         }
-        residual(&mut self.levels[l]);
+        residual(&mut self.levels[l], coef);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
@@ -274,14 +318,15 @@ impl Multigrid {
             restrict_average(fine, coarse);
         }
         coarse.p.iter_mut().for_each(|x| *x = 0.0);
-        self.v_cycle(l + 1);
+        self.v_cycle(k, l + 1);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         prolong_add(&coarse[0], &mut fine[l], bc);
         // The symmetric cycle sweeps the colours in reverse order after the
         // coarse correction (the adjoint of the pre-smoother).
         let post = if self.symmetric { [1, 0] } else { [0, 1] };
+        let coef = &self.coefficients[k][l];
         for _ in 0..self.sweeps {
-            smooth(&mut self.levels[l], post);
+            smooth(&mut self.levels[l], coef, post);
         }
     }
 }
@@ -289,7 +334,7 @@ impl Multigrid {
 /// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
 /// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
 /// in the range of A).
-fn coarse_solve(l: &mut Level) {
+fn coarse_solve(l: &mut Level, coef: &[f32]) {
     let n = l.n;
     let len = l.p.len();
     let apply = |x: &[f64], out: &mut [f64]| {
@@ -297,12 +342,12 @@ fn coarse_solve(l: &mut Level) {
             for j in 0..n[1] {
                 l.stencil.row(j, k, 0, 1, |_, m, nb| {
                     let s: f64 = nb.iter().map(|&q| x[q]).sum();
-                    out[m] = (6.0 * x[m] - s) / l.h2 + l.sigma(m) * x[m];
+                    out[m] = (diagonal(coef, m) * x[m] - s) / l.h2;
                 });
             }
         }
     };
-    let mean = if l.sigma.is_empty() {
+    let mean = if coef.is_empty() {
         l.f.iter().sum::<f64>() / len as f64
     } else {
         0.0
@@ -336,21 +381,13 @@ fn coarse_solve(l: &mut Level) {
 }
 
 /// One red–black Gauss–Seidel sweep, colours in the given order.
-fn smooth(l: &mut Level, order: [usize; 2]) {
+fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
     let n = l.n;
     for colour in order {
         // Cells of one colour depend only on the other colour, which nobody writes
         // during this colour's sweep.
         let p_ptr = SharedMut(l.p.as_mut_ptr());
-        let (f, stencil, sigma, inv_diag) = (&l.f, &l.stencil, &l.sigma, &l.inv_diag);
-        let sig = |m: usize| if sigma.is_empty() { 0.0 } else { sigma[m] };
-        let inv = |m: usize| {
-            if inv_diag.is_empty() {
-                1.0 / 6.0
-            } else {
-                inv_diag[m]
-            }
-        };
+        let (f, stencil) = (&l.f, &l.stencil);
         let h2 = l.h2;
         (0..n[2]).into_par_iter().for_each(|k| {
             let p_ptr = &p_ptr;
@@ -369,7 +406,7 @@ fn smooth(l: &mut Level, order: [usize; 2]) {
                             + read(nb[3])
                             + read(nb[4])
                             + read(nb[5]);
-                        let v = (s + h2 * f[m]) * inv(m);
+                        let v = (s + h2 * f[m]) * inverse_diagonal(coef, m);
                         unsafe { *p_ptr.0.add(m) = v };
                     });
                 } else {
@@ -377,7 +414,8 @@ fn smooth(l: &mut Level, order: [usize; 2]) {
                         // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
                         let s: f64 = nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
                         let c = real_neighbours(m, &nb);
-                        let v = (s + h2 * f[m]) / (c + h2 * sig(m));
+                        // c real neighbours + h²σ = c − 6 + (6 + h²σ).
+                        let v = (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m));
                         unsafe { *p_ptr.0.add(m) = v };
                     });
                 }
@@ -391,12 +429,11 @@ unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
 /// r = f + ∇²p − σ p; returns ‖r‖₂.
-fn residual(l: &mut Level) -> f64 {
+fn residual(l: &mut Level, coef: &[f32]) -> f64 {
     let n = l.n;
     let plane = n[0] * n[1];
     let (p, f, h2) = (&l.p, &l.f, l.h2);
-    let (stencil, sigma) = (&l.stencil, &l.sigma);
-    let sig = |m: usize| if sigma.is_empty() { 0.0 } else { sigma[m] };
+    let stencil = &l.stencil;
     let sums: Vec<f64> =
         l.r.par_chunks_mut(plane)
             .enumerate()
@@ -405,7 +442,7 @@ fn residual(l: &mut Level) -> f64 {
                 for j in 0..n[1] {
                     stencil.row(j, k, 0, 1, |i, m, nb| {
                         let s: f64 = nb.iter().map(|&q| p[q]).sum();
-                        let v = f[m] + (s - 6.0 * p[m]) / h2 - sig(m) * p[m];
+                        let v = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
                         r[i + n[0] * j] = v;
                         s2 += v * v;
                     });

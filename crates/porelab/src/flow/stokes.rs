@@ -112,8 +112,12 @@ struct System<'a> {
     /// Diagonal of the viscous stencil in units of 1/h²: fluid neighbours + wall
     /// term; 0 on solid faces.
     diag: [Vec<f32>; 3],
-    /// Per velocity component; none for a component that cannot move.
-    mg: [Option<Multigrid>; 3],
+    /// The velocity components' V-cycles: one hierarchy, one σ per solved
+    /// component.
+    mg: Multigrid,
+    /// Equation of `mg` per velocity component; none for a component that
+    /// cannot move.
+    equation: [Option<usize>; 3],
     stencil: Stencil,
     n: usize,
     /// The Darcy part of the Schur-complement preconditioner; none: identity only.
@@ -138,31 +142,32 @@ impl<'a> System<'a> {
         // On a periodic axis one cell thick the velocity along it has no
         // gradient to feel and no divergence to make (its faces are each
         // other's neighbours): it stays zero unless driven, and is not solved.
-        let mg = std::array::from_fn(|a| {
+        let mut equation = [None; 3];
+        let mut sigmas = Vec::new();
+        for a in 0..3 {
             if dims[a] == 1 && a != axis {
-                return None;
+                continue;
             }
-            let sigma = (0..geo.len())
-                .map(|m| {
-                    if geo.solid[a][m] {
-                        SOLID_PENALTY / h2
-                    } else {
-                        (diag[a][m] as f64 - 6.0) / h2
-                    }
-                })
-                .collect();
-            Some(Multigrid::with_sigma(
-                dims,
-                geo.h,
-                [Boundary::Periodic; 3],
-                sigma,
-            ))
-        });
+            equation[a] = Some(sigmas.len());
+            sigmas.push(
+                (0..geo.len())
+                    .map(|m| {
+                        if geo.solid[a][m] {
+                            SOLID_PENALTY / h2
+                        } else {
+                            (diag[a][m] as f64 - 6.0) / h2
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        let mg = Multigrid::with_sigmas(dims, geo.h, [Boundary::Periodic; 3], sigmas);
         let mut sys = System {
             geo,
             mu,
             diag,
             mg,
+            equation,
             stencil: Stencil::periodic(dims),
             n: geo.len(),
             darcy: None,
@@ -170,7 +175,7 @@ impl<'a> System<'a> {
         if schur == SchurApproximation::Darcy {
             let h2 = geo.h * geo.h;
             let cond: [Vec<f32>; 3] = std::array::from_fn(|a| {
-                if sys.mg[a].is_none() {
+                if sys.equation[a].is_none() {
                     return vec![0.0f32; sys.n];
                 }
                 let omega = sys.unit_force_response(a, UNIT_FORCE_ITERATIONS);
@@ -212,8 +217,8 @@ impl<'a> System<'a> {
         let (mut z, mut d, mut ad) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut rz_old = 0.0;
         for it in 0..iterations {
-            let mg = self.mg[a].as_mut().expect("a solved component");
-            mg.precondition(&r, &mut z);
+            let k = self.equation[a].expect("a solved component");
+            self.mg.precondition_with(k, &r, &mut z);
             z.par_iter_mut().zip(solid).for_each(|(z, &s)| {
                 if s {
                     *z = 0.0
@@ -246,7 +251,7 @@ impl<'a> System<'a> {
         let (yu, yp) = y.split_at_mut(3 * n);
         let scale = self.mu / (h * h);
         for (a, ya) in yu.chunks_mut(n).enumerate() {
-            if self.mg[a].is_none() {
+            if self.equation[a].is_none() {
                 ya.fill(0.0);
                 continue;
             }
@@ -279,16 +284,17 @@ impl<'a> System<'a> {
         });
     }
 
-    /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ), μ r for the pressure.
+    /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
+    /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation.
     fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
-            let Some(mg) = &mut self.mg[a] else {
+            let Some(k) = self.equation[a] else {
                 za.fill(0.0);
                 continue;
             };
-            mg.precondition(&r[a * n..(a + 1) * n], za);
+            self.mg.precondition_with(k, &r[a * n..(a + 1) * n], za);
             let solid = &self.geo.solid[a];
             let inv_mu = 1.0 / self.mu;
             za.par_iter_mut().zip(solid).for_each(|(z, &s)| {
