@@ -88,6 +88,19 @@ pub struct FlowArgs {
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Schur-complement preconditioner: darcy (the solver's) or identity (the
+    /// one before it, for before/after figures).
+    #[arg(long, value_enum, default_value_t = Schur::Darcy)]
+    schur: Schur,
+}
+
+/// The Schur-complement approximations of the Stokes preconditioner.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum Schur {
+    /// μ I + μ L_ω⁻¹ (pore-network Darcy operator).
+    Darcy,
+    /// μ I.
+    Identity,
 }
 
 #[derive(clap::Args)]
@@ -271,7 +284,7 @@ fn trace(a: TraceArgs) -> Result<()> {
 
 fn flow(a: FlowArgs) -> Result<()> {
     use porelab::flow::multigrid::{Boundary, MgParams, Multigrid};
-    use porelab::flow::stokes::StokesParams;
+    use porelab::flow::stokes::{SchurApproximation, StokesParams};
     let pool = crate::thread_pool(a.threads)?;
     pool.install(|| -> Result<()> {
         let h = 1e-5;
@@ -289,7 +302,14 @@ fn flow(a: FlowArgs) -> Result<()> {
             rayon::current_num_threads()
         );
         let t = Instant::now();
-        let (_, info, m) = setup.solve_stokes(&fluid, 1.0, &StokesParams::default(), &mut |_| {})?;
+        let params = StokesParams {
+            schur: match a.schur {
+                Schur::Darcy => SchurApproximation::Darcy,
+                Schur::Identity => SchurApproximation::Identity,
+            },
+            ..StokesParams::default()
+        };
+        let (_, info, m) = setup.solve_stokes(&fluid, 1.0, &params, &mut |_| {})?;
         let secs = t.elapsed().as_secs_f64();
         let last = info.history.last().map_or(0.0, |r| r.flux_m_s);
         // First iteration from which the flux stays within 1e-4 of its final value.

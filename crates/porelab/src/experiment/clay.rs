@@ -422,16 +422,16 @@ pub fn prepare(cfg: &ClayConfig) -> Result<Prepared> {
     })
 }
 
-/// Platelet-steps per second of the relaxation on the reference machine at
-/// 80 platelets (the default example: 23 600 steps in 22 s, 2 threads); the
-/// rate falls as 80/N beyond, where the all-pairs rebuild dominates.
-const PLATELET_STEPS_PER_S: f64 = 8.6e4;
+/// Platelet-steps per second of the relaxation on the reference machine, 2
+/// threads (`bench clay`: 1.45e5 at 80 platelets, 1.23e5 at 320).
+const PLATELET_STEPS_PER_S: f64 = 1.2e5;
 
 /// Seconds per cell and MINRES iteration of the clay flow solves (default
-/// example: 1.4–1.8e-7) and the iterations per solve seen there (380–3100,
-/// growing as the sample closes).
-const FLOW_SECONDS_PER_CELL_ITERATION: f64 = 1.6e-7;
-const FLOW_ITERATIONS: [f64; 2] = [300.0, 3000.0];
+/// example, 320 platelets: 2.8–3.1e-7) and the iterations per solve, on the
+/// largest grid (the default: 157–904 on grids that shrink as the sample
+/// closes; 100 × the largest grid matches its total).
+const FLOW_SECONDS_PER_CELL_ITERATION: f64 = 3.0e-7;
+const FLOW_ITERATIONS: [f64; 2] = [100.0, 1000.0];
 
 /// Memory and wall time of a consolidation, before it runs.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -453,8 +453,7 @@ impl Prepared {
         let loads = self.schedule.len() as f64;
         let n = a.len() as f64;
         let speed = (rayon::current_num_threads().min(2) as f64) / 2.0;
-        let relax = loads * self.params.max_steps as f64 * n
-            / (PLATELET_STEPS_PER_S * (80.0 / n).min(1.0) * speed);
+        let relax = loads * self.params.max_steps as f64 * n / (PLATELET_STEPS_PER_S * speed);
         let (cells, bytes) = match &self.params.flow {
             None => (0.0, 0.0),
             Some(f) => {

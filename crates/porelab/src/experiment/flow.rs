@@ -182,10 +182,11 @@ pub struct GridEstimate {
 }
 
 /// Seconds per cell and iteration of the Stokes solver on the reference
-/// machine (bench flow, 128³, 2 threads: 1.4e-7) and the range of iterations
-/// seen (open periodic packings ~110, dense packings in a mould 350–650).
-const SECONDS_PER_CELL_ITERATION: f64 = 1.4e-7;
-const ITERATIONS: [f64; 2] = [110.0, 650.0];
+/// machine (bench flow, 128³, 2 threads: 1.46e-7) and the range of iterations
+/// seen (periodic packings 35–59, dense packings in a mould 51–65; 100 for
+/// what has not been seen).
+const SECONDS_PER_CELL_ITERATION: f64 = 1.5e-7;
+const ITERATIONS: [f64; 2] = [35.0, 100.0];
 
 /// The estimate for a grid; refuses one that would not fit in memory.
 pub fn estimate(dims: [usize; 3], h: f64) -> Result<GridEstimate> {

@@ -540,10 +540,10 @@ impl FlowSetup {
     }
 }
 
-/// Bytes per cell of a steady Stokes solve (MINRES vectors, three preconditioner
-/// hierarchies, geometry, output field; measured peak RSS / cells on the
-/// benchmark: 462–474).
-pub const STOKES_BYTES_PER_CELL: f64 = 480.0;
+/// Bytes per cell of a steady Stokes solve (seven MINRES vectors, the shared
+/// velocity hierarchy, the pore-network hierarchy, geometry; measured peak RSS
+/// / cells on `bench flow`: 350 at 128³, 363 at 64³).
+pub const STOKES_BYTES_PER_CELL: f64 = 370.0;
 
 /// Grid of a mould permeameter: dims (each a multiple of 8, for multigrid),
 /// sample cells along z and reservoir cells below it.

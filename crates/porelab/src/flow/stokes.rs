@@ -538,6 +538,61 @@ mod tests {
         assert!((tau - 1.0).abs() < 1e-9, "tortuosity {tau}");
     }
 
+    /// Issue #13, the Darcy approximation of the Schur complement: on a dense
+    /// random packing (periodic RSA, solid fraction 0.33, four diameters
+    /// across) at 6 and 12 cells per diameter, MINRES with μI + μL_ω⁻¹ needs at
+    /// most half the iterations of the identity (measured 39 against 86, 50
+    /// against 100), adds no growth with the grid of its own: its count grows
+    /// by no more iterations than the identity's when the cells are halved
+    /// (+11 against +14; at 24 cells per diameter 63 against 118, +13 against
+    /// +18 — what grows is the resolution of the near-contacts, for both), and
+    /// both give the same k to 2e-4 (the criterion's 1e-5 plus the stopping
+    /// point).
+    #[test]
+    fn darcy_schur_complement_cuts_iterations_independently_of_the_grid() {
+        use crate::flow::permeameter::FlowSetup;
+        use crate::material::Fluid;
+        let d: f64 = 1e-4;
+        let edge: f64 = 4.0 * d;
+        let count = (0.33 * edge.powi(3) / (std::f64::consts::PI / 6.0 * d.powi(3))).round();
+        let mut rng = crate::rng::Rng::new(3, 0);
+        let pos =
+            crate::lab::placement::place_periodic_cube(count as usize, 0.5 * d, edge, &mut rng)
+                .unwrap();
+        let radii = vec![0.5 * d; pos.len()];
+        let fluid = Fluid::water_20c();
+        let mut counts = Vec::new();
+        for cells_per_d in [6.0, 12.0] {
+            let setup =
+                FlowSetup::periodic_spheres(&pos, &radii, [edge; 3], d / cells_per_d, 2).unwrap();
+            let mut row = Vec::new();
+            for schur in [SchurApproximation::Identity, SchurApproximation::Darcy] {
+                let params = StokesParams {
+                    schur,
+                    ..StokesParams::default()
+                };
+                let (_, info, m) = setup
+                    .solve_stokes(&fluid, 1.0, &params, &mut |_| {})
+                    .unwrap();
+                assert!(info.converged, "{info:?}");
+                eprintln!(
+                    "{cells_per_d} cells/d, {schur:?}: {} iterations, k {:.6e}",
+                    info.iterations, m.permeability_m2
+                );
+                row.push((info.iterations, m.permeability_m2));
+            }
+            let (identity, darcy) = (row[0], row[1]);
+            assert!(2 * darcy.0 <= identity.0, "{row:?}");
+            assert!((darcy.1 / identity.1 - 1.0).abs() < 2e-4, "{row:?}");
+            counts.push((identity.0, darcy.0));
+        }
+        let grow = |a: usize, b: usize| b as i64 - a as i64;
+        assert!(
+            grow(counts[0].1, counts[1].1) <= grow(counts[0].0, counts[1].0),
+            "(identity, darcy): {counts:?}"
+        );
+    }
+
     /// Issue #11: a periodic grid without solid is singular (a uniform force has
     /// no steady Stokes solution). MINRES used to report it converged with a
     /// NaN residual; now the non-finite quantity is an error naming the solver,
