@@ -217,9 +217,29 @@ pub fn execute(
             dense.world.particles.len(),
             t_start.elapsed().as_secs_f64()
         );
+        if let Some(d) = d {
+            let o = d.overlaps_dense;
+            eprintln!(
+                "  overlaps in the dense state: spheres ≤ {:.2} % of the radius (mean {:.2} %), walls ≤ {:.2} %",
+                100.0 * o.sphere_max,
+                100.0 * o.sphere_mean,
+                100.0 * o.wall_max
+            );
+            if o.sphere_max.max(o.wall_max) > OVERLAP_WARNING {
+                eprintln!(
+                    "  warning: overlaps above {:.0} % of the radius: softened beads pack denser than \
+                     real ones; raise [particles] and [wall] youngs_modulus_pa",
+                    100.0 * OVERLAP_WARNING
+                );
+            }
+        }
     }
     at_rest(summary)
 }
+
+/// Overlap (fraction of the radius) above which `pack` warns that the beads are
+/// too soft for the packing to be trusted (issue #13: ≤ 1 % in every example).
+const OVERLAP_WARNING: f64 = 0.01;
 
 /// The summary, or — when a deposited layer or the final settling reached its
 /// time limit before the sample came to rest — the out-of-equilibrium exit

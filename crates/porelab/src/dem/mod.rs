@@ -12,4 +12,4 @@ pub mod world;
 pub use contact::ContactModel;
 pub use particles::Particles;
 pub use walls::{MouldMotion, Plate, Walls};
-pub use world::{StepTimings, Stepper, TimeStepLimits, World, WorldParams};
+pub use world::{Overlaps, StepTimings, Stepper, TimeStepLimits, World, WorldParams};

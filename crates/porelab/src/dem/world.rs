@@ -384,10 +384,55 @@ impl World {
             .count()
     }
 
+    /// The overlaps of the current state as fractions of the radius: sphere
+    /// pairs (δ / the smaller radius) and sphere–wall contacts (δ / r). A
+    /// softened modulus shows here first: Hertz overlaps scale as E^(−2/3).
+    pub fn overlaps(&self) -> Overlaps {
+        let p = &self.particles;
+        let mut o = Overlaps::default();
+        let mut contacts = 0usize;
+        for &[i, j] in &self.pairs.ij {
+            let (i, j) = (i as usize, j as usize);
+            let (ri, rj) = (p.radius[i], p.radius[j]);
+            let delta = ri + rj - p.pos[i].distance(p.pos[j]);
+            if delta > 0.0 {
+                let f = delta / ri.min(rj);
+                o.sphere_max = o.sphere_max.max(f);
+                o.sphere_mean += f;
+                contacts += 1;
+            }
+        }
+        if contacts > 0 {
+            o.sphere_mean /= contacts as f64;
+        }
+        let walls = WallsNow::of(self);
+        for k in 0..p.len() {
+            for (c, _) in walls
+                .contacts(p.pos[k], p.radius[k], p.mass[k])
+                .iter()
+                .flatten()
+            {
+                o.wall_max = o.wall_max.max(c.delta / p.radius[k]);
+            }
+        }
+        o
+    }
+
     /// Number of pairs in the Verlet list.
     pub fn pair_count(&self) -> usize {
         self.pairs.ij.len()
     }
+}
+
+/// Overlaps of a state, as fractions of the sphere radius.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Overlaps {
+    /// Largest sphere–sphere overlap / the smaller radius of the pair.
+    pub sphere_max: f64,
+    /// Mean over the sphere–sphere contacts.
+    pub sphere_mean: f64,
+    /// Largest sphere–wall overlap (base, mould, plate, sides) / radius.
+    pub wall_max: f64,
 }
 
 /// Advances a [`World`]; holds only scratch memory and can be recreated at any time.
@@ -664,11 +709,7 @@ impl Stepper {
         let n = w.particles.len();
         self.plate_fz.clear();
         self.plate_fz.resize(n, 0.0);
-        let (u, u_dot) = w.walls.motion.at(w.time);
-        let base = w.walls.base_z.map(|z| z + u);
-        let cyl = w.walls.cylinder_radius;
-        let sides = w.walls.box_xy;
-        let plate = w.walls.plate;
+        let walls_now = WallsNow::of(w);
         let dt = w.dt;
         let h = 0.5 * dt;
         let g = w.gravity;
@@ -725,22 +766,7 @@ impl Stepper {
                                 t -= roll_out[q as usize];
                             }
                         }
-                        let walls: [Option<(WallContact, f64)>; WALL_SLOTS] = [
-                            base.and_then(|z| contact_sphere_floor(x, r, z, u_dot))
-                                .map(|c| (c, m)),
-                            cyl.and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot))
-                                .map(|c| (c, m)),
-                            plate.and_then(|pl| {
-                                contact_sphere_ceiling(x, r, pl.z, pl.vz)
-                                    .map(|c| (c, m * pl.mass / (m + pl.mass)))
-                            }),
-                            sides
-                                .and_then(|l| contact_sphere_sides(x, r, 0, l[0], u_dot))
-                                .map(|c| (c, m)),
-                            sides
-                                .and_then(|l| contact_sphere_sides(x, r, 1, l[1], u_dot))
-                                .map(|c| (c, m)),
-                        ];
+                        let walls = walls_now.contacts(x, r, m);
                         let pc = &table[material[i] as usize];
                         for (slot, contact) in walls.iter().enumerate() {
                             let bit = 1u8 << slot;
@@ -801,8 +827,85 @@ impl Stepper {
     }
 }
 
+/// The walls at one instant: where each is and how fast the moving ones go.
+#[derive(Clone, Copy, Debug)]
+struct WallsNow {
+    base: Option<f64>,
+    cylinder: Option<f64>,
+    plate: Option<super::walls::Plate>,
+    sides: Option<[f64; 2]>,
+    /// Velocity of the shaken walls (m/s).
+    u_dot: f64,
+}
+
+impl WallsNow {
+    fn of(w: &World) -> Self {
+        let (u, u_dot) = w.walls.motion.at(w.time);
+        WallsNow {
+            base: w.walls.base_z.map(|z| z + u),
+            cylinder: w.walls.cylinder_radius,
+            plate: w.walls.plate,
+            sides: w.walls.box_xy,
+            u_dot,
+        }
+    }
+
+    /// The contact of a sphere at `x` of radius `r` and mass `m` with each wall
+    /// slot, with the effective mass of the pair.
+    #[inline(always)]
+    fn contacts(&self, x: DVec3, r: f64, m: f64) -> [Option<(WallContact, f64)>; WALL_SLOTS] {
+        let u_dot = self.u_dot;
+        [
+            self.base
+                .and_then(|z| contact_sphere_floor(x, r, z, u_dot))
+                .map(|c| (c, m)),
+            self.cylinder
+                .and_then(|rc| contact_sphere_cylinder(x, r, rc, u_dot))
+                .map(|c| (c, m)),
+            self.plate.and_then(|pl| {
+                contact_sphere_ceiling(x, r, pl.z, pl.vz).map(|c| (c, m * pl.mass / (m + pl.mass)))
+            }),
+            self.sides
+                .and_then(|l| contact_sphere_sides(x, r, 0, l[0], u_dot))
+                .map(|c| (c, m)),
+            self.sides
+                .and_then(|l| contact_sphere_sides(x, r, 1, l[1], u_dot))
+                .map(|c| (c, m)),
+        ]
+    }
+}
+
 /// Vertical acceleration of the plate (m/s²) under its weight, the applied load and
 /// the spheres' force.
 fn plate_acceleration(pl: &super::walls::Plate, gz: f64) -> f64 {
     (pl.contact_force_n - pl.applied_force_n) / pl.mass + gz
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::Solid;
+
+    /// The overlaps are read off the geometry: two spheres of 1 and 0.5 mm
+    /// whose centres are 1.49 mm apart overlap by 0.01 mm, 2 % of the smaller
+    /// radius; the small one 0.4995 mm above the base overlaps it by 0.1 % of
+    /// its radius, the large one reaches 0.003 mm into the mould of radius 5 mm
+    /// (0.3 %).
+    #[test]
+    fn overlaps_are_fractions_of_the_radius() {
+        let mut w = World::new(WorldParams::new(Solid::glass(), Solid::glass())).unwrap();
+        crate::lab::install_mould(&mut w, 0.01);
+        w.add_sphere(DVec3::new(-4.003e-3, 0.0, 2e-3), 1e-3, 0, 0);
+        w.add_sphere(DVec3::new(-4.003e-3 + 1.49e-3, 0.0, 2e-3), 0.5e-3, 0, 0);
+        w.add_sphere(DVec3::new(0.0, 0.0, 0.4995e-3), 0.5e-3, 0, 0);
+        let lim = w.time_step_limits(0.5e-3, 0.5);
+        w.set_time_step(None, &lim).unwrap();
+        Stepper::new().step(&mut w);
+        // The first step drifts under gravity alone (no force yet): nothing
+        // moves measurably, and the list is built.
+        let o = w.overlaps();
+        assert!((o.sphere_max - 0.02).abs() < 1e-6, "{o:?}");
+        assert!((o.sphere_mean - 0.02).abs() < 1e-6, "{o:?}");
+        assert!((o.wall_max - 0.003).abs() < 1e-6, "{o:?}");
+    }
 }

@@ -743,6 +743,7 @@ impl Packing {
                 porosity_dense: e / (1.0 + e),
                 height_dense_m: v.dense.z_top,
                 coordination_number_dense: v.dense.coordination_number(),
+                overlaps_dense: v.dense.world.overlaps(),
                 relative_density_change: (e_loose - e) / e_loose,
                 void_ratio_under_surcharge_before_vibration: before.void_ratio(),
                 deposition_simulated_time_s: loose.world.time,
@@ -764,6 +765,7 @@ impl Packing {
             porosity_loose: e_loose / (1.0 + e_loose),
             height_loose_m: loose.z_top,
             coordination_number_loose: loose.coordination_number(),
+            overlaps_loose: loose.world.overlaps(),
             container_diameter_m: plan.deposition.mould_diameter_m,
             d10_m: sampled.d10_m,
             d50_m: sampled.d50_m,
@@ -871,6 +873,8 @@ pub struct DenseSummary {
     pub height_dense_m: f64,
     /// Contacts per sphere, dense.
     pub coordination_number_dense: f64,
+    /// Overlaps of the dense state (fractions of the radius).
+    pub overlaps_dense: crate::dem::Overlaps,
     /// (e_loose − e_dense) / e_loose.
     pub relative_density_change: f64,
     /// The loose sample below the settled plate, before vibration.
@@ -896,6 +900,8 @@ pub struct PackSummary {
     pub height_loose_m: f64,
     /// Contacts per sphere, loose.
     pub coordination_number_loose: f64,
+    /// Overlaps of the loose state (fractions of the radius).
+    pub overlaps_loose: crate::dem::Overlaps,
     /// Inner mould diameter (m).
     pub container_diameter_m: f64,
     /// Sampled d10 by mass (m).
