@@ -439,10 +439,8 @@ pub struct Overlaps {
 #[derive(Debug, Default)]
 pub struct Stepper {
     grid: CellGrid,
-    /// What the contact test reads of each sphere, packed: centre and radius.
-    reach: Vec<Reach>,
-    /// What a contact reads of each sphere, packed in two cache lines.
-    motion: Vec<Motion>,
+    vel_end: Vec<DVec3>,
+    omega_end: Vec<DVec3>,
     /// Per pair: force on the first sphere and n × F_t (the torques are r_i and r_j
     /// times it).
     pair_out: Vec<[DVec3; 2]>,
@@ -453,33 +451,6 @@ pub struct Stepper {
     pub rebuilds: u64,
     /// Wall-clock time spent in each stage of the step.
     pub timings: StepTimings,
-}
-
-/// Centre and radius of a sphere, side by side: the contact test of a pair
-/// reads one 32-byte record per sphere instead of two arrays.
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(32))]
-struct Reach {
-    pos: DVec3,
-    radius: f64,
-}
-
-/// The motion of a sphere as the contact law reads it — mid-step and
-/// predicted end-of-step velocities, mass and material — in one 128-byte
-/// record (two cache lines) instead of eight arrays.
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(64))]
-struct Motion {
-    /// Velocity at t + Δt/2 (m/s).
-    vel: DVec3,
-    /// Angular velocity at t + Δt/2 (rad/s).
-    omega: DVec3,
-    /// Velocity predicted at t + Δt (m/s).
-    vel_end: DVec3,
-    /// Angular velocity predicted at t + Δt (rad/s).
-    omega_end: DVec3,
-    mass: f64,
-    material: u16,
 }
 
 /// Wall-clock seconds spent per stage of [`Stepper::step`].
@@ -526,10 +497,6 @@ impl Stepper {
                     .grid
                     .cell_order(&w.particles.pos, &w.particles.radius, w.skin);
                 w.particles.permute(&perm);
-                let old = std::mem::take(&mut self.reach);
-                self.reach.extend(perm.iter().map(|&k| old[k as usize]));
-                let old = std::mem::take(&mut self.motion);
-                self.motion.extend(perm.iter().map(|&k| old[k as usize]));
                 let old = std::mem::take(&mut w.wall_state);
                 w.wall_state.extend(perm.iter().map(|&k| old[k as usize]));
                 let old = std::mem::take(&mut w.wall_touch);
@@ -579,20 +546,19 @@ impl Stepper {
         let p = &mut w.particles;
         let (force, torque, inv_mass, inv_inertia) =
             (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
-        let (radius, mass, material) = (&p.radius, &p.mass, &p.material);
         let ref_pos = &w.ref_pos;
         let valid = w.list_valid && ref_pos.len() == p.pos.len();
-        self.reach.resize(p.len(), Reach::default());
-        self.motion.resize(p.len(), Motion::default());
+        self.vel_end.resize(p.len(), DVec3::ZERO);
+        self.omega_end.resize(p.len(), DVec3::ZERO);
         let max_disp2 = p
             .pos
             .par_chunks_mut(CHUNK)
             .zip(p.vel.par_chunks_mut(CHUNK))
             .zip(p.omega.par_chunks_mut(CHUNK))
-            .zip(self.reach.par_chunks_mut(CHUNK))
-            .zip(self.motion.par_chunks_mut(CHUNK))
+            .zip(self.vel_end.par_chunks_mut(CHUNK))
+            .zip(self.omega_end.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((((pos, vel), omega), reach), motion))| {
+            .map(|(c, ((((pos, vel), omega), vel_end), omega_end))| {
                 let mut m = 0.0f64;
                 for k in 0..pos.len() {
                     let i = c * CHUNK + k;
@@ -600,19 +566,9 @@ impl Stepper {
                     let dw = h * inv_inertia[i] * torque[i];
                     vel[k] += dv;
                     omega[k] += dw;
+                    vel_end[k] = vel[k] + dv;
+                    omega_end[k] = omega[k] + dw;
                     pos[k] += dt * vel[k];
-                    reach[k] = Reach {
-                        pos: pos[k],
-                        radius: radius[i],
-                    };
-                    motion[k] = Motion {
-                        vel: vel[k],
-                        omega: omega[k],
-                        vel_end: vel[k] + dv,
-                        omega_end: omega[k] + dw,
-                        mass: mass[i],
-                        material: material[i],
-                    };
                     if valid {
                         m = m.max(pos[k].distance_squared(ref_pos[i]));
                     }
@@ -630,7 +586,8 @@ impl Stepper {
     fn pair_forces<L: Law>(&mut self, w: &mut World, law: L) {
         let n_pairs = w.pairs.ij.len();
         self.pair_out.resize(n_pairs, [DVec3::ZERO; 2]);
-        let (reach, motion) = (&self.reach, &self.motion);
+        let p = &w.particles;
+        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
         let table = &w.pair_table;
         let n_mat = w.params.solids.len();
         let dt = w.dt;
@@ -639,9 +596,8 @@ impl Stepper {
                     roll: &mut DVec3|
          -> Option<([DVec3; 2], DVec3)> {
             let (i, j) = (i as usize, j as usize);
-            let (a, b) = (&reach[i], &reach[j]);
-            let d = b.pos - a.pos;
-            let (ri, rj) = (a.radius, b.radius);
+            let d = p.pos[j] - p.pos[i];
+            let (ri, rj) = (p.radius[i], p.radius[j]);
             let rsum = ri + rj;
             let dist2 = d.length_squared();
             if dist2 >= rsum * rsum {
@@ -649,17 +605,18 @@ impl Stepper {
             }
             let dist = dist2.sqrt();
             let n = d / dist;
-            let (a, b) = (&motion[i], &motion[j]);
+            let (mi, mj) = (p.mass[i], p.mass[j]);
             let k = ContactKinematics {
                 n,
                 delta: rsum - dist,
                 r_eff: ri * rj / rsum,
-                m_eff: a.mass * b.mass / (a.mass + b.mass),
-                v_rel: a.vel - b.vel + (ri * a.omega + rj * b.omega).cross(n),
-                v_rel_end: a.vel_end - b.vel_end + (ri * a.omega_end + rj * b.omega_end).cross(n),
-                w_rel: a.omega - b.omega,
+                m_eff: mi * mj / (mi + mj),
+                v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
+                v_rel_end: vel_end[i] - vel_end[j]
+                    + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
+                w_rel: p.omega[i] - p.omega[j],
             };
-            let pc = &table[a.material as usize * n_mat + b.material as usize];
+            let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
             let cf = contact_force(law, pc, &k, dt, shear, roll);
             Some(([cf.force, n.cross(cf.tangential)], cf.rolling_torque))
         };
@@ -714,7 +671,7 @@ impl Stepper {
         let h = 0.5 * dt;
         let g = w.gravity;
         let table = &w.wall_table;
-        let motion = &self.motion;
+        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
         let (pair_out, roll_out) = (&self.pair_out, &self.roll_out);
         let rolling = w.rolling;
         let pairs = &w.pairs;
@@ -787,8 +744,7 @@ impl Stepper {
                                         m_eff: *m_eff,
                                         v_rel: vel[k] + (r * omega[k]).cross(wc.n)
                                             - wc.wall_velocity,
-                                        v_rel_end: motion[i].vel_end
-                                            + (r * motion[i].omega_end).cross(wc.n)
+                                        v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n)
                                             - wc.wall_velocity,
                                         w_rel: omega[k],
                                     };
