@@ -104,10 +104,11 @@ pub struct Material {
     pub restitution: f64,
 }
 
-/// Glass beads with a softened modulus (see the README on stiffness scaling).
+/// Glass beads with a softened modulus, 63× (docs/physics.md: overlaps ≤ 1 % of
+/// the radius under the ASTM surcharge).
 fn glass_beads() -> Material {
     Material {
-        youngs_modulus_pa: 5e7,
+        youngs_modulus_pa: 1e9,
         poisson_ratio: 0.22,
         density_kg_m3: 2500.0,
         friction: 0.3,
@@ -119,7 +120,7 @@ fn glass_beads() -> Material {
 /// A steel mould against glass beads, softened like the beads.
 fn steel_wall() -> Material {
     Material {
-        youngs_modulus_pa: 5e7,
+        youngs_modulus_pa: 1e9,
         poisson_ratio: 0.3,
         density_kg_m3: 7800.0,
         friction: 0.2,
