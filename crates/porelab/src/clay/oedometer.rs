@@ -452,7 +452,7 @@ mod tests {
         assert_eq!(s.platelets, again.platelets);
     }
 
-    /// Issue #4 trends of the full assembly: the default example's sample, 80
+    /// Issue #4 trends of the full assembly: the former default example's sample, 80
     /// platelets (60–100 nm, t = 1 nm, μ = 0.1, the residual friction of
     /// smectites) in a 360 nm cell from a dispersed start (e₀ = 25, seed 1) in
     /// 1e-3 mol/L NaCl, loaded 10 → 100 →

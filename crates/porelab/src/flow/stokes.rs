@@ -538,18 +538,10 @@ mod tests {
         assert!((tau - 1.0).abs() < 1e-9, "tortuosity {tau}");
     }
 
-    /// Issue #13, the Darcy approximation of the Schur complement: on a dense
-    /// random packing (periodic RSA, solid fraction 0.33, four diameters
-    /// across) at 6 and 12 cells per diameter, MINRES with μI + μL_ω⁻¹ needs at
-    /// most half the iterations of the identity (measured 39 against 86, 50
-    /// against 100), adds no growth with the grid of its own: its count grows
-    /// by no more iterations than the identity's when the cells are halved
-    /// (+11 against +14; at 24 cells per diameter 63 against 118, +13 against
-    /// +18 — what grows is the resolution of the near-contacts, for both), and
-    /// both give the same k to 2e-4 (the criterion's 1e-5 plus the stopping
-    /// point).
-    #[test]
-    fn darcy_schur_complement_cuts_iterations_independently_of_the_grid() {
+    /// (identity, Darcy) iterations of the dense random packing of the tests
+    /// below at each resolution, checking that both give the same k (2e-4:
+    /// the criterion's 1e-5 plus the stopping point).
+    fn schur_iterations(cells_per_diameter: &[f64]) -> Vec<(usize, usize)> {
         use crate::flow::permeameter::FlowSetup;
         use crate::material::Fluid;
         let d: f64 = 1e-4;
@@ -561,36 +553,67 @@ mod tests {
                 .unwrap();
         let radii = vec![0.5 * d; pos.len()];
         let fluid = Fluid::water_20c();
-        let mut counts = Vec::new();
-        for cells_per_d in [6.0, 12.0] {
-            let setup =
-                FlowSetup::periodic_spheres(&pos, &radii, [edge; 3], d / cells_per_d, 2).unwrap();
-            let mut row = Vec::new();
-            for schur in [SchurApproximation::Identity, SchurApproximation::Darcy] {
-                let params = StokesParams {
-                    schur,
-                    ..StokesParams::default()
-                };
-                let (_, info, m) = setup
-                    .solve_stokes(&fluid, 1.0, &params, &mut |_| {})
-                    .unwrap();
-                assert!(info.converged, "{info:?}");
-                eprintln!(
-                    "{cells_per_d} cells/d, {schur:?}: {} iterations, k {:.6e}",
-                    info.iterations, m.permeability_m2
-                );
-                row.push((info.iterations, m.permeability_m2));
-            }
-            let (identity, darcy) = (row[0], row[1]);
-            assert!(2 * darcy.0 <= identity.0, "{row:?}");
-            assert!((darcy.1 / identity.1 - 1.0).abs() < 2e-4, "{row:?}");
-            counts.push((identity.0, darcy.0));
+        cells_per_diameter
+            .iter()
+            .map(|&cells_per_d| {
+                let setup =
+                    FlowSetup::periodic_spheres(&pos, &radii, [edge; 3], d / cells_per_d, 2)
+                        .unwrap();
+                let row: Vec<(usize, f64)> =
+                    [SchurApproximation::Identity, SchurApproximation::Darcy]
+                        .iter()
+                        .map(|&schur| {
+                            let params = StokesParams {
+                                schur,
+                                ..StokesParams::default()
+                            };
+                            let (_, info, m) = setup
+                                .solve_stokes(&fluid, 1.0, &params, &mut |_| {})
+                                .unwrap();
+                            assert!(info.converged, "{info:?}");
+                            eprintln!(
+                                "{cells_per_d} cells/d, {schur:?}: {} iterations, k {:.6e}",
+                                info.iterations, m.permeability_m2
+                            );
+                            (info.iterations, m.permeability_m2)
+                        })
+                        .collect();
+                assert!((row[1].1 / row[0].1 - 1.0).abs() < 2e-4, "{row:?}");
+                (row[0].0, row[1].0)
+            })
+            .collect()
+    }
+
+    /// Issue #13, the Darcy approximation of the Schur complement: on a dense
+    /// random packing (periodic RSA, solid fraction 0.33, four diameters
+    /// across) at 6 and 12 cells per diameter, MINRES with μI + μL_ω⁻¹ needs at
+    /// most half the iterations of the identity (measured 39 against 86, 50
+    /// against 100), adds no growth with the grid of its own: its count grows
+    /// by no more iterations than the identity's when the cells are halved
+    /// (+11 against +14; `darcy_schur_at_three_grids` adds 24 cells per
+    /// diameter: 63 against 118, +13 against +18 — what grows is the
+    /// resolution of the near-contacts, for both), and both give the same k.
+    #[test]
+    fn darcy_schur_complement_cuts_iterations_independently_of_the_grid() {
+        let counts = schur_iterations(&[6.0, 12.0]);
+        for &(identity, darcy) in &counts {
+            assert!(2 * darcy <= identity, "(identity, darcy): {counts:?}");
         }
         let grow = |a: usize, b: usize| b as i64 - a as i64;
         assert!(
             grow(counts[0].1, counts[1].1) <= grow(counts[0].0, counts[1].0),
             "(identity, darcy): {counts:?}"
         );
+    }
+
+    /// The same at 6, 12 and 24 cells per diameter (a minute):
+    /// `cargo test --release -p porelab --lib darcy_schur_at_three_grids -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn darcy_schur_at_three_grids() {
+        let counts = schur_iterations(&[6.0, 12.0, 24.0]);
+        eprintln!("(identity, darcy): {counts:?}");
+        assert!(counts.iter().all(|&(i, d)| 2 * d <= i), "{counts:?}");
     }
 
     /// Issue #11: a periodic grid without solid is singular (a uniform force has
