@@ -173,7 +173,6 @@ impl<'a> System<'a> {
             darcy: None,
         };
         if schur == SchurApproximation::Darcy {
-            let h2 = geo.h * geo.h;
             let cond: [Vec<f32>; 3] = std::array::from_fn(|a| {
                 if sys.equation[a].is_none() {
                     return vec![0.0f32; sys.n];
@@ -186,10 +185,11 @@ impl<'a> System<'a> {
         sys
     }
 
-    /// y = A_a x / μ (1/m²) for velocity component a: the viscous stencil with
-    /// its wall terms on fluid faces, 0 on solid ones.
-    fn apply_viscous(&self, a: usize, x: &[f64], y: &mut [f64]) {
-        let (dims, h2) = (self.geo.dims, self.geo.h * self.geo.h);
+    /// y = scale · A_a x + G_a p for velocity component a on the fluid faces,
+    /// 0 on the solid ones: A_a the viscous stencil with its wall terms (in
+    /// units of 1/h²), G_a the pressure gradient when `p` is given.
+    fn momentum_rows(&self, a: usize, scale: f64, x: &[f64], p: Option<&[f64]>, y: &mut [f64]) {
+        let (dims, h) = (self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let (diag, solid, st) = (&self.diag[a], &self.geo.solid[a], &self.stencil);
         y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
@@ -199,7 +199,8 @@ impl<'a> System<'a> {
                         0.0
                     } else {
                         let s: f64 = nb.iter().map(|&q| x[q]).sum();
-                        (diag[m] as f64 * x[m] - s) / h2
+                        let grad = p.map_or(0.0, |p| (p[m] - p[nb[2 * a]]) / h);
+                        scale * (diag[m] as f64 * x[m] - s) + grad
                     };
                 });
             }
@@ -234,7 +235,8 @@ impl<'a> System<'a> {
                     .for_each(|(d, z)| *d = z + beta * *d);
             }
             rz_old = rz;
-            self.apply_viscous(a, &d, &mut ad);
+            let h2 = self.geo.h * self.geo.h;
+            self.momentum_rows(a, 1.0 / h2, &d, None, &mut ad);
             let alpha = rz / dot(&d, &ad);
             axpy(alpha, &d, &mut x);
             axpy(-alpha, &ad, &mut r);
@@ -255,22 +257,7 @@ impl<'a> System<'a> {
                 ya.fill(0.0);
                 continue;
             }
-            let xa = &x[a * n..(a + 1) * n];
-            let (diag, solid) = (&self.diag[a], &self.geo.solid[a]);
-            ya.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
-                for j in 0..dims[1] {
-                    st.row(j, k, 0, 1, |i, m, nb| {
-                        let o = &mut out[i + dims[0] * j];
-                        if solid[m] {
-                            *o = 0.0;
-                            return;
-                        }
-                        let s: f64 = nb.iter().map(|&q| xa[q]).sum();
-                        let grad = (p[m] - p[nb[2 * a]]) / h;
-                        *o = scale * (diag[m] as f64 * xa[m] - s) + grad;
-                    });
-                }
-            });
+            self.momentum_rows(a, scale, &x[a * n..(a + 1) * n], Some(p), ya);
         }
         // Gᵀ u = −D u; solid faces hold zero.
         let (xu, xv, xw) = (&x[..n], &x[n..2 * n], &x[2 * n..3 * n]);
