@@ -56,6 +56,9 @@ struct Level {
     /// The first visit's result while the W-cycle visits a second time (empty
     /// on the finest and the coarsest level).
     first: Vec<f32>,
+    /// Conjugate-gradient scratch of the coarsest level (x, r, d, A d), empty
+    /// on the others.
+    cg: Vec<f64>,
     stencil: Stencil,
 }
 
@@ -96,6 +99,7 @@ impl Level {
             f: vec![0.0; len],
             r: vec![0.0; len],
             first: Vec::new(),
+            cg: Vec::new(),
             stencil,
         }
     }
@@ -239,6 +243,8 @@ impl PoreMultigrid {
         for l in levels.iter_mut().take(depth.saturating_sub(1)).skip(1) {
             l.first = vec![0.0; l.len()];
         }
+        let coarsest = levels.last_mut().expect("one level");
+        coarsest.cg = vec![0.0; 4 * coarsest.len()];
         PoreMultigrid { levels, sweeps: 2 }
     }
 
@@ -403,32 +409,38 @@ fn coarse_solve(l: &mut Level) {
             }
         }
     };
-    let b: Vec<f64> = l.f.iter().map(|&v| v as f64).collect();
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let (mut x, mut r) = (vec![0.0; len], b.clone());
-    let (mut d, mut ad) = (r.clone(), vec![0.0; len]);
-    let mut rr = dot(&r, &r);
+    let mut cg = std::mem::take(&mut l.cg);
+    let (x, rest) = cg.split_at_mut(len);
+    let (r, rest) = rest.split_at_mut(len);
+    let (d, ad) = rest.split_at_mut(len);
+    x.fill(0.0);
+    for ((r, d), &f) in r.iter_mut().zip(d.iter_mut()).zip(&l.f) {
+        (*r, *d) = (f as f64, f as f64);
+    }
+    let mut rr = dot(r, r);
     let stop = 1e-20 * rr;
     for _ in 0..10 * len {
         if rr <= stop || rr == 0.0 {
             break;
         }
-        apply(&d, &mut ad);
-        let alpha = rr / dot(&d, &ad);
+        apply(d, ad);
+        let alpha = rr / dot(d, ad);
         for m in 0..len {
             x[m] += alpha * d[m];
             r[m] -= alpha * ad[m];
         }
-        let rr_new = dot(&r, &r);
+        let rr_new = dot(r, r);
         let beta = rr_new / rr;
         rr = rr_new;
         for m in 0..len {
             d[m] = r[m] + beta * d[m];
         }
     }
-    for (o, v) in l.x.iter_mut().zip(&x) {
+    for (o, v) in l.x.iter_mut().zip(x.iter()) {
         *o = *v as f32;
     }
+    l.cg = cg;
 }
 
 #[cfg(test)]
