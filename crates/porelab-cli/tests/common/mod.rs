@@ -87,6 +87,9 @@ pub fn tiny_experiment(example_name: &str, more: &[(&str, &str)]) -> String {
         ("[0.8, 1.0, 1.25, 1.6]", "[0.8, 0.9, 1.0]"),
         ("[0.0, 30.0, 70.0, 100.0]", "[0.0, 50.0, 100.0]"),
         ("duration_s = 0.5", "duration_s = 0.1"),
+        // The plumbing tests keep the softer beads of before issue #13: 4.5×
+        // fewer steps; the examples' E = 1e9 is for the physics.
+        ("youngs_modulus_pa = 1e9", "youngs_modulus_pa = 5e7"),
     ];
     for (a, b) in shrink.iter().chain(more) {
         assert!(t.contains(a), "{example_name} lacks `{a}`");
