@@ -225,21 +225,13 @@ pub fn execute(
                 100.0 * o.sphere_mean,
                 100.0 * o.wall_max
             );
-            if o.sphere_max.max(o.wall_max) > OVERLAP_WARNING {
-                eprintln!(
-                    "  warning: overlaps above {:.0} % of the radius: softened beads pack denser than \
-                     real ones; raise [particles] and [wall] youngs_modulus_pa",
-                    100.0 * OVERLAP_WARNING
-                );
-            }
+        }
+        if let Some(w) = summary.too_soft() {
+            eprintln!("  warning: {w}");
         }
     }
     at_rest(summary)
 }
-
-/// Overlap (fraction of the radius) above which `pack` warns that the beads are
-/// too soft for the packing to be trusted (issue #13: ≤ 1 % in every example).
-const OVERLAP_WARNING: f64 = 0.01;
 
 /// The summary, or — when a deposited layer or the final settling reached its
 /// time limit before the sample came to rest — the out-of-equilibrium exit

@@ -820,6 +820,26 @@ impl PackSummary {
             )
         })
     }
+
+    /// A warning when the beads overlap by more than [`OVERLAP_WARNING`] of
+    /// the radius in the loose or dense state: softened beads then pack denser
+    /// than real ones (issue #13: ≤ 1 % in every example).
+    pub fn too_soft(&self) -> Option<String> {
+        let worst = |o: &crate::dem::Overlaps| o.sphere_max.max(o.wall_max);
+        let largest = self
+            .dense
+            .as_ref()
+            .map_or(0.0, |d| worst(&d.overlaps_dense))
+            .max(worst(&self.overlaps_loose));
+        (largest > OVERLAP_WARNING).then(|| {
+            format!(
+                "overlaps reach {:.2} % of the radius (above {:.0} %): softened beads pack denser \
+                 than real ones; raise [particles] and [wall] youngs_modulus_pa",
+                100.0 * largest,
+                100.0 * OVERLAP_WARNING
+            )
+        })
+    }
 }
 
 /// What each reported quantity means.
@@ -885,6 +905,9 @@ pub struct DenseSummary {
     /// The vibration stage.
     pub vibration: VibrationSummary,
 }
+
+/// Overlap (fraction of the radius) above which [`PackSummary::too_soft`] warns.
+pub const OVERLAP_WARNING: f64 = 0.01;
 
 /// What `pack` measured (summary.json).
 #[derive(Clone, Debug, Serialize)]

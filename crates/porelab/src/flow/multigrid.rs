@@ -12,7 +12,7 @@
 //! while every dimension stays even and ≥ 8 (an axis of one cell stays flat: a
 //! 2D problem on a one-cell-thick grid coarsens in its plane). Restriction averages the 8 children
 //! for [`Multigrid::solve`] (factor ≈ 0.11 per cycle); the preconditioner
-//! hierarchy ([`Multigrid::with_sigma`]) uses full weighting instead, the
+//! hierarchy ([`Multigrid::with_sigmas`]) uses full weighting instead, the
 //! transpose of the prolongation over 8, and post-sweeps in the reverse colour
 //! order, which makes the cycle a symmetric
 //! positive-definite operator (factor ≈ 0.25 on the Poisson problem). The
@@ -147,12 +147,8 @@ impl Multigrid {
         mg
     }
 
-    /// A hierarchy for −∇²p + σ p = f with σ ≥ 0 per cell (1/m²; empty: none).
-    pub fn with_sigma(n: [usize; 3], h: f64, bc: [Boundary; 3], sigma: Vec<f64>) -> Self {
-        Self::with_sigmas(n, h, bc, vec![sigma])
-    }
-
-    /// One hierarchy for several equations −∇²p + σ_k p = f on the same grid
+    /// One hierarchy for several equations −∇²p + σ_k p = f on the same grid,
+    /// σ_k ≥ 0 per cell (1/m²; an empty σ_k: none)
     /// (the velocity components of the Stokes preconditioner): they share the
     /// scratch memory, each keeps its σ_k in f32 on every level.
     /// [`Self::precondition_with`] picks the equation.

@@ -37,6 +37,7 @@
 
 use super::stencil::Stencil;
 use rayon::prelude::*;
+use std::ops::{Add, Mul, Sub};
 
 /// Damping of the Jacobi smoother.
 const JACOBI_WEIGHT: f32 = 2.0 / 3.0;
@@ -59,6 +60,8 @@ struct Level {
     /// Conjugate-gradient scratch of the coarsest level (x, r, d, A d), empty
     /// on the others.
     cg: Vec<f64>,
+    /// The coarsest level's regularisation, 10⁻⁴ of its mean diagonal.
+    eps: f64,
     stencil: Stencil,
 }
 
@@ -100,6 +103,7 @@ impl Level {
             r: vec![0.0; len],
             first: Vec::new(),
             cg: Vec::new(),
+            eps: 0.0,
             stencil,
         }
     }
@@ -108,55 +112,54 @@ impl Level {
         self.x.len()
     }
 
-    /// (L x)_m at cell m with neighbours nb.
+    /// (L x)_m at cell m with neighbours nb, in the precision of x (f32 in the
+    /// cycle, f64 in the coarsest solve).
     #[inline(always)]
-    fn apply_at(&self, x: &[f32], m: usize, nb: &[usize; 6]) -> f32 {
-        let c = &self.cond;
+    fn apply_at<T>(&self, x: &[T], m: usize, nb: &[usize; 6]) -> T
+    where
+        T: Copy + From<f32> + Add<Output = T> + Sub<Output = T> + Mul<Output = T>,
+    {
+        let c = |a: usize, q: usize| T::from(self.cond[a][q]);
         let xm = x[m];
-        c[0][m] * (xm - x[nb[0]])
-            + c[0][nb[1]] * (xm - x[nb[1]])
-            + c[1][m] * (xm - x[nb[2]])
-            + c[1][nb[3]] * (xm - x[nb[3]])
-            + c[2][m] * (xm - x[nb[4]])
-            + c[2][nb[5]] * (xm - x[nb[5]])
+        c(0, m) * (xm - x[nb[0]])
+            + c(0, nb[1]) * (xm - x[nb[1]])
+            + c(1, m) * (xm - x[nb[2]])
+            + c(1, nb[3]) * (xm - x[nb[3]])
+            + c(2, m) * (xm - x[nb[4]])
+            + c(2, nb[5]) * (xm - x[nb[5]])
     }
 
-    /// One damped Jacobi sweep, x ← x + ω D⁻¹ (f − L x) (through `r`).
-    fn jacobi(&mut self) {
+    /// out_m = update(m, f_m − (L x)_m) over every cell (reads x only, so the
+    /// sweep is independent of the thread count).
+    fn residual_map(&self, out: &mut [f32], update: impl Fn(usize, f32) -> f32 + Sync) {
         let n = self.n;
         let plane = n[0] * n[1];
-        let mut out = std::mem::take(&mut self.r);
-        let this = &*self;
         out.par_chunks_mut(plane)
             .with_min_len(planes_per_task(plane))
             .enumerate()
             .for_each(|(k, o)| {
                 for j in 0..n[1] {
-                    this.stencil.row(j, k, 0, 1, |i, m, nb| {
-                        let res = this.f[m] - this.apply_at(&this.x, m, &nb);
-                        o[i + n[0] * j] = this.x[m] + JACOBI_WEIGHT * this.inv_diag[m] * res;
+                    self.stencil.row(j, k, 0, 1, |i, m, nb| {
+                        o[i + n[0] * j] = update(m, self.f[m] - self.apply_at(&self.x, m, &nb));
                     });
                 }
             });
+    }
+
+    /// One damped Jacobi sweep, x ← x + ω D⁻¹ (f − L x), written through `r`'s
+    /// storage.
+    fn jacobi(&mut self) {
+        let mut out = std::mem::take(&mut self.r);
+        self.residual_map(&mut out, |m, res| {
+            self.x[m] + JACOBI_WEIGHT * self.inv_diag[m] * res
+        });
         self.r = std::mem::replace(&mut self.x, out);
     }
 
     /// r = f − L x.
     fn residual(&mut self) {
-        let n = self.n;
-        let plane = n[0] * n[1];
         let mut out = std::mem::take(&mut self.r);
-        let this = &*self;
-        out.par_chunks_mut(plane)
-            .with_min_len(planes_per_task(plane))
-            .enumerate()
-            .for_each(|(k, o)| {
-                for j in 0..n[1] {
-                    this.stencil.row(j, k, 0, 1, |i, m, nb| {
-                        o[i + n[0] * j] = this.f[m] - this.apply_at(&this.x, m, &nb);
-                    });
-                }
-            });
+        self.residual_map(&mut out, |_, res| res);
         self.r = out;
     }
 }
@@ -245,6 +248,12 @@ impl PoreMultigrid {
         }
         let coarsest = levels.last_mut().expect("one level");
         coarsest.cg = vec![0.0; 4 * coarsest.len()];
+        let diag_sum: f64 = coarsest
+            .inv_diag
+            .iter()
+            .map(|&d| if d > 0.0 { 1.0 / d as f64 } else { 0.0 })
+            .sum();
+        coarsest.eps = 1e-4 * diag_sum / coarsest.len() as f64;
         PoreMultigrid { levels, sweeps: 2 }
     }
 
@@ -382,35 +391,22 @@ fn prolong_add(coarse: &Level, fine: &mut Level) {
 fn coarse_solve(l: &mut Level) {
     let len = l.len();
     let n = l.n;
-    let diag_sum: f64 = l
-        .inv_diag
-        .iter()
-        .map(|&d| if d > 0.0 { 1.0 / d as f64 } else { 0.0 })
-        .sum();
-    let eps = 1e-4 * diag_sum / len as f64;
+    let eps = l.eps;
     if eps == 0.0 {
         l.x.fill(0.0);
         return;
     }
+    let mut cg = std::mem::take(&mut l.cg);
     let apply = |x: &[f64], out: &mut [f64]| {
         for k in 0..n[2] {
             for j in 0..n[1] {
                 l.stencil.row(j, k, 0, 1, |_, m, nb| {
-                    let c = &l.cond;
-                    let xm = x[m];
-                    out[m] = c[0][m] as f64 * (xm - x[nb[0]])
-                        + c[0][nb[1]] as f64 * (xm - x[nb[1]])
-                        + c[1][m] as f64 * (xm - x[nb[2]])
-                        + c[1][nb[3]] as f64 * (xm - x[nb[3]])
-                        + c[2][m] as f64 * (xm - x[nb[4]])
-                        + c[2][nb[5]] as f64 * (xm - x[nb[5]])
-                        + eps * xm;
+                    out[m] = l.apply_at(x, m, &nb) + eps * x[m];
                 });
             }
         }
     };
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let mut cg = std::mem::take(&mut l.cg);
     let (x, rest) = cg.split_at_mut(len);
     let (r, rest) = rest.split_at_mut(len);
     let (d, ad) = rest.split_at_mut(len);

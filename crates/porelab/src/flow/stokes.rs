@@ -217,8 +217,9 @@ impl<'a> System<'a> {
         let mut r: Vec<f64> = solid.iter().map(|&s| if s { 0.0 } else { 1.0 }).collect();
         let (mut z, mut d, mut ad) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut rz_old = 0.0;
+        let inv_h2 = 1.0 / (self.geo.h * self.geo.h);
+        let k = self.equation[a].expect("a solved component");
         for it in 0..iterations {
-            let k = self.equation[a].expect("a solved component");
             self.mg.precondition_with(k, &r, &mut z);
             z.par_iter_mut().zip(solid).for_each(|(z, &s)| {
                 if s {
@@ -226,6 +227,11 @@ impl<'a> System<'a> {
                 }
             });
             let rz = dot(&r, &z);
+            if rz.is_nan() || rz <= 0.0 {
+                // Converged exactly, or a component with no fluid face: ω = 0
+                // there (0/0 would poison the preconditioner with NaN).
+                break;
+            }
             if it == 0 {
                 d.copy_from_slice(&z);
             } else {
@@ -235,8 +241,7 @@ impl<'a> System<'a> {
                     .for_each(|(d, z)| *d = z + beta * *d);
             }
             rz_old = rz;
-            let h2 = self.geo.h * self.geo.h;
-            self.momentum_rows(a, 1.0 / h2, &d, None, &mut ad);
+            self.momentum_rows(a, inv_h2, &d, None, &mut ad);
             let alpha = rz / dot(&d, &ad);
             axpy(alpha, &d, &mut x);
             axpy(-alpha, &ad, &mut r);
@@ -601,6 +606,46 @@ mod tests {
         let counts = schur_iterations(&[6.0, 12.0, 24.0]);
         eprintln!("(identity, darcy): {counts:?}");
         assert!(counts.iter().all(|&(i, d)| 2 * d <= i), "{counts:?}");
+    }
+
+    /// A channel one cell wide along z: the x and y velocities have no fluid
+    /// face, so their unit-force response ω must be zero, not 0/0 — a NaN
+    /// conductance drops the channel from L_ω (the Darcy part silently
+    /// vanishes; this test failed so before the guard). The Darcy
+    /// preconditioner must then give the identity's k (1e-6), finite and
+    /// positive.
+    #[test]
+    fn a_component_without_fluid_faces_keeps_the_darcy_preconditioner_finite() {
+        let mut g = VoxelGrid::new([4, 4, 8], 1e-5, DVec3::ZERO);
+        for (m, s) in g.solid.iter_mut().enumerate() {
+            if m % 16 != 5 {
+                *s = 1.0;
+            }
+        }
+        let geo = FaceGeometry::from_image(&g);
+        // Every channel cell stays joined in L_ω (a NaN conductance would
+        // drop it from the Darcy part without a trace).
+        let sys = System::new(&geo, 1e-3, 2, SchurApproximation::Darcy);
+        let pm = sys.darcy.as_ref().expect("the Darcy hierarchy");
+        assert!((0..geo.len())
+            .filter(|m| m % 16 == 5)
+            .all(|m| pm.connected(m)));
+        let force = vec![1.0; geo.len()];
+        let k = |schur| {
+            let params = StokesParams {
+                schur,
+                ..StokesParams::default()
+            };
+            let (field, info) = solve(&geo, 2, 1e-3, &force, &params, &mut |_| {}).unwrap();
+            assert!(info.converged, "{schur:?}: {info:?}");
+            field.superficial_velocity(2)
+        };
+        let (identity, darcy) = (
+            k(SchurApproximation::Identity),
+            k(SchurApproximation::Darcy),
+        );
+        assert!(darcy.is_finite() && darcy > 0.0, "{darcy}");
+        assert!((darcy / identity - 1.0).abs() < 1e-6, "{identity} {darcy}");
     }
 
     /// Issue #11: a periodic grid without solid is singular (a uniform force has
