@@ -385,12 +385,14 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
         let p_ptr = SharedMut(l.p.as_mut_ptr());
         let (f, stencil) = (&l.f, &l.stencil);
         let h2 = l.h2;
-        (0..n[2]).into_par_iter().for_each(|k| {
+        let update = |k: usize| {
             let p_ptr = &p_ptr;
             // SAFETY: element-wise raw access only (no shared slice over memory that
             // other threads write): within one colour every write touches a distinct
             // cell of that colour, and every read a cell of the other colour, which no
-            // thread writes during this sweep. All indices are < plane · n[2].
+            // thread writes during this sweep (an odd periodic z-axis, whose end
+            // planes are same-colour neighbours, is swept by one thread in
+            // order). All indices are < plane · n[2].
             let read = |m: usize| unsafe { *p_ptr.0.add(m) };
             for j in 0..n[1] {
                 let i0 = (j + k + colour) % 2;
@@ -416,7 +418,15 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
                     });
                 }
             }
-        });
+        };
+        // An odd periodic z-axis is not two-coloured: its first and last
+        // planes are neighbours of the same colour, and they must be updated
+        // in a fixed order (a race between threads otherwise).
+        if stencil.wraps_z() && n[2] % 2 == 1 {
+            (0..n[2]).for_each(update);
+        } else {
+            (0..n[2]).into_par_iter().for_each(update);
+        }
     }
 }
 

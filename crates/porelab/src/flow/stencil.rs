@@ -42,6 +42,11 @@ impl Stencil {
         }
     }
 
+    /// Whether the z-axis is periodic (its first plane's lower neighbour is the last).
+    pub fn wraps_z(&self) -> bool {
+        self.n[2] > 1 && self.lo[2][0] == self.n[2] - 1
+    }
+
     /// A periodic grid.
     pub fn periodic(n: [usize; 3]) -> Self {
         Self::new(n, [Boundary::Periodic; 3])
