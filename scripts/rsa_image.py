@@ -8,6 +8,12 @@ in docs/performance.md:
 
     python3 scripts/rsa_image.py --cells 128 --diameter 16 --solid-fraction 0.35 --out rsa128.raw
     porelab flow --image rsa128.raw --dims 128,128,128 --voxel-size-m 1e-5 --periodic --out out
+
+The sphere centres are drawn as multiples of the cube edge and the test is
+scale-free, so the same seed gives the same spheres at every --cells (with
+--diameter in proportion). With --supersample s > 1 the image holds grey
+levels, round(255 × the solid fraction of s³ sub-samples), for
+`--image-walls partial-volume`.
 """
 import argparse
 
@@ -18,6 +24,7 @@ p.add_argument("--cells", type=int, default=128)
 p.add_argument("--diameter", type=float, default=16.0, help="sphere diameter (voxels)")
 p.add_argument("--solid-fraction", type=float, default=0.35)
 p.add_argument("--seed", type=int, default=11)
+p.add_argument("--supersample", type=int, default=1, help="s: grey levels from s³ samples per voxel (1: binary, voxel centres)")
 p.add_argument("--out", required=True)
 a = p.parse_args()
 
@@ -35,12 +42,30 @@ while len(centres) < target and misses < 200_000:
             misses += 1
             continue
     centres = np.vstack([centres, c])
-x = np.arange(n) + 0.5
-solid = np.zeros((n, n, n), dtype=bool)  # [z, y, x]
+s = a.supersample
+# Solid sub-samples per voxel: s³ points at the centres of a regular
+# sub-grid (s = 1: the voxel centre, a binary image); each sphere only visits
+# the voxels of its bounding box, wrapped periodically.
+count = np.zeros((n, n, n), dtype=np.uint16)  # [z, y, x]
+sub = (np.arange(s) + 0.5) / s
 for c in centres:
-    dz = np.minimum(np.abs(x - c[2]), n - np.abs(x - c[2]))[:, None, None]
-    dy = np.minimum(np.abs(x - c[1]), n - np.abs(x - c[1]))[None, :, None]
-    dx = np.minimum(np.abs(x - c[0]), n - np.abs(x - c[0]))[None, None, :]
-    solid |= dx * dx + dy * dy + dz * dz < r * r
-solid.astype(np.uint8).tofile(a.out)
-print(f"{len(centres)} spheres of {a.diameter} voxels in {n}³, solid fraction {solid.mean():.4f} → {a.out}")
+    lo = np.floor(c - r).astype(int)
+    span = int(np.ceil(2 * r)) + 2
+    idx = [np.arange(lo[a_], lo[a_] + span) for a_ in range(3)]
+    # sub-sample coordinates relative to the centre, per axis: (voxel, sub)
+    rel = [(i[:, None] + sub[None, :]) - c[a_] for a_, i in enumerate(idx)]
+    inside = (
+        rel[2][:, None, None, :, None, None] ** 2
+        + rel[1][None, :, None, None, :, None] ** 2
+        + rel[0][None, None, :, None, None, :] ** 2
+        < r * r
+    ).sum(axis=(3, 4, 5), dtype=np.uint16)
+    count[np.ix_(idx[2] % n, idx[1] % n, idx[0] % n)] += inside
+frac = count / s**3
+if s == 1:
+    out = (count > 0).astype(np.uint8)
+else:
+    out = np.round(255 * frac).astype(np.uint8)
+out.tofile(a.out)
+kind = "binary" if s == 1 else f"8-bit partial volume ({s}³ samples per voxel)"
+print(f"{len(centres)} spheres of {a.diameter} voxels in {n}³, {kind}, solid fraction {frac.mean():.4f} → {a.out}")
