@@ -408,12 +408,28 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
                         unsafe { *p_ptr.0.add(m) = v };
                     });
                 } else {
-                    stencil.row(j, k, i0, 2, |_, m, nb| {
-                        // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
-                        let s: f64 = nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
-                        let c = real_neighbours(m, &nb);
-                        // c real neighbours + h²σ = c − 6 + (6 + h²σ).
-                        let v = (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m));
+                    // Away from the closed walls all six neighbours are real:
+                    // the same sum and quotient as below with c = 6, without
+                    // looking for ghosts (bit for bit: 0 + x = x).
+                    let inner = stencil.row_inside(j, k);
+                    let last = n[0] - 1;
+                    stencil.row(j, k, i0, 2, |i, m, nb| {
+                        let v = if inner && i > 0 && i < last {
+                            let s = read(nb[0])
+                                + read(nb[1])
+                                + read(nb[2])
+                                + read(nb[3])
+                                + read(nb[4])
+                                + read(nb[5]);
+                            (s + h2 * f[m]) / diagonal(coef, m)
+                        } else {
+                            // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
+                            let s: f64 =
+                                nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
+                            let c = real_neighbours(m, &nb);
+                            // c real neighbours + h²σ = c − 6 + (6 + h²σ).
+                            (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m))
+                        };
                         unsafe { *p_ptr.0.add(m) = v };
                     });
                 }

@@ -42,6 +42,12 @@ impl Stencil {
         }
     }
 
+    /// Whether row `j` of z-plane `k` has real neighbours in y and z (no
+    /// closed wall next to it; along x only its two end cells can have one).
+    pub fn row_inside(&self, j: usize, k: usize) -> bool {
+        self.lo[1][j] != j && self.hi[1][j] != j && self.lo[2][k] != k && self.hi[2][k] != k
+    }
+
     /// Whether the z-axis is periodic (its first plane's lower neighbour is the last).
     pub fn wraps_z(&self) -> bool {
         self.n[2] > 1 && self.lo[2][0] == self.n[2] - 1
