@@ -271,3 +271,8 @@ print(f"OpenFOAM simpleFoam, {a.procs} processes: {keep.size} fluid cells, poros
 print(f"iterations={int(hist[-1, 0])} converged={converged} wall_s={wall:.1f} (the solver's clock {hist[-1, 1]:.0f} s)")
 print(f"dp_sample_pa={dp:.6e} k_m2={k_final:.6e}")
 print(f"within_1e-3_after_s={t3:.1f} (iteration {i3}) within_1e-4_after_s={t4:.1f} (iteration {i4})")
+if not converged:
+    sys.exit(
+        f"simpleFoam stopped at --max-iterations {a.max_iterations} before its residuals reached "
+        f"{a.residual}: k and the settling times above are not converged values"
+    )

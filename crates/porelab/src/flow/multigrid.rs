@@ -394,16 +394,15 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
             // planes are same-colour neighbours, is swept by one thread in
             // order). All indices are < plane · n[2].
             let read = |m: usize| unsafe { *p_ptr.0.add(m) };
+            // The six neighbours summed in stencil order, ghosts included.
+            let all_six = |nb: &[usize; 6]| {
+                read(nb[0]) + read(nb[1]) + read(nb[2]) + read(nb[3]) + read(nb[4]) + read(nb[5])
+            };
             for j in 0..n[1] {
                 let i0 = (j + k + colour) % 2;
                 if stencil.periodic {
                     stencil.row(j, k, i0, 2, |_, m, nb| {
-                        let s = read(nb[0])
-                            + read(nb[1])
-                            + read(nb[2])
-                            + read(nb[3])
-                            + read(nb[4])
-                            + read(nb[5]);
+                        let s = all_six(&nb);
                         let v = (s + h2 * f[m]) * inverse_diagonal(coef, m);
                         unsafe { *p_ptr.0.add(m) = v };
                     });
@@ -415,12 +414,7 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
                     let last = n[0] - 1;
                     stencil.row(j, k, i0, 2, |i, m, nb| {
                         let v = if inner && i > 0 && i < last {
-                            let s = read(nb[0])
-                                + read(nb[1])
-                                + read(nb[2])
-                                + read(nb[3])
-                                + read(nb[4])
-                                + read(nb[5]);
+                            let s = all_six(&nb);
                             (s + h2 * f[m]) / diagonal(coef, m)
                         } else {
                             // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
