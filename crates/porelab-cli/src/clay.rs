@@ -38,7 +38,8 @@ pub enum ClayCommand {
 }
 
 /// Which surface condition holds while the platelets approach.
-#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Boundary {
     /// Constant surface charge.
     Charge,
@@ -46,14 +47,14 @@ pub enum Boundary {
     Potential,
 }
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct DdlArgs {
     /// Salt concentration of the pore fluid (mol/L).
     #[arg(long)]
-    salt_molar: f64,
+    pub salt_molar: f64,
     /// Cation valence of the symmetric salt (1: NaCl, 2: CaSO₄-like z:z).
     #[arg(long, default_value_t = 1)]
-    valence: u32,
+    pub valence: u32,
     /// Surface charge density (C/m²); montmorillonite about 0.11–0.12.
     #[arg(
         long = "surface-charge-c-m2",
@@ -61,39 +62,39 @@ pub struct DdlArgs {
         conflicts_with = "surface_potential_mv",
         required_unless_present = "surface_potential_mv"
     )]
-    surface_charge: Option<f64>,
+    pub surface_charge: Option<f64>,
     /// Surface potential (mV, magnitude) of an isolated platelet.
     #[arg(long)]
-    surface_potential_mv: Option<f64>,
+    pub surface_potential_mv: Option<f64>,
     /// Surface condition during the approach.
     #[arg(long, value_enum, default_value = "charge")]
-    boundary: Boundary,
+    pub boundary: Boundary,
     /// Specific surface (m²/g); montmorillonite about 800.
     #[arg(
         long = "specific-surface-m2-g",
         alias = "specific-surface",
         default_value_t = montmorillonite::SPECIFIC_SURFACE_M2_G
     )]
-    specific_surface: f64,
+    pub specific_surface: f64,
     /// Pressures (kPa), comma separated.
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "10,20,50,100,200,500,1000,2000"
     )]
-    pressures_kpa: Vec<f64>,
+    pub pressures_kpa: Vec<f64>,
     /// Temperature (K).
     #[arg(long, default_value_t = montmorillonite::TEMPERATURE_K)]
-    temperature_k: f64,
+    pub temperature_k: f64,
     /// Relative permittivity of the pore fluid.
     #[arg(long, default_value_t = montmorillonite::WATER_DIELECTRIC)]
-    dielectric: f64,
+    pub dielectric: f64,
     /// Specific gravity of the solid.
     #[arg(long, default_value_t = montmorillonite::SPECIFIC_GRAVITY)]
-    specific_gravity: f64,
+    pub specific_gravity: f64,
     /// Write the result as JSON here.
     #[arg(long)]
-    json: Option<PathBuf>,
+    pub json: Option<PathBuf>,
 }
 
 /// Largest surface potential `clay ddl` accepts (mV): beyond it the
@@ -109,7 +110,9 @@ pub fn run(cmd: ClayCommand) -> Result<()> {
     }
 }
 
-fn run_ddl(a: DdlArgs) -> Result<()> {
+/// The double-layer table of `a`: one point per pressure, and the surface it
+/// was computed for (the JSON document of `clay ddl --json`).
+pub fn ddl_table(a: &DdlArgs) -> Result<DdlTable> {
     let fluid = Electrolyte {
         molar: a.salt_molar,
         valence: a.valence,
@@ -172,63 +175,124 @@ fn run_ddl(a: DdlArgs) -> Result<()> {
     };
     let s_m2_kg = a.specific_surface * 1e3;
     let mut points = Vec::new();
-    if let Some(w) = fluid.theory_warning() {
-        eprintln!("warning: {w}");
-    }
-    println!(
-        "Debye length {:.4} nm; surface charge {:.4} C/m², isolated surface potential {:.1} mV; {:?} boundary",
-        fluid.debye_length_m() * 1e9,
-        charge,
-        potential_v * 1e3,
-        a.boundary
-    );
-    println!(
-        "{:>12} {:>12} {:>14} {:>12} {:>10}",
-        "p (kPa)", "u_mid", "ψ_mid (mV)", "d (nm)", "e"
-    );
     for &p in &a.pressures_kpa {
         if !(p.is_finite() && p > 0.0) {
             return Err(anyhow!("--pressures-kpa {p}: pressures must be positive"));
         }
         let pt = ddl::at_pressure(&fluid, &surface, p * 1e3)?;
-        let e = ddl::void_ratio(a.specific_gravity, s_m2_kg, pt.half_spacing_m);
+        points.push(DdlRow {
+            pressure_kpa: p,
+            half_spacing_m: pt.half_spacing_m,
+            midplane_potential: pt.midplane_potential,
+            midplane_potential_mv: pt.midplane_potential_v * 1e3,
+            surface_potential: pt.surface_potential,
+            void_ratio: ddl::void_ratio(a.specific_gravity, s_m2_kg, pt.half_spacing_m),
+        });
+    }
+    Ok(DdlTable {
+        points,
+        debye_length_m: fluid.debye_length_m(),
+        salt_molar: a.salt_molar,
+        valence: a.valence,
+        surface_charge_c_m2: charge,
+        isolated_surface_potential_mv: potential_v * 1e3,
+        boundary: a.boundary,
+        specific_surface_m2_g: a.specific_surface,
+        specific_gravity: a.specific_gravity,
+        temperature_k: a.temperature_k,
+        dielectric: a.dielectric,
+        theory_warning: fluid.theory_warning(),
+        conventions: DDL_CONVENTIONS.iter().copied().collect(),
+    })
+}
+
+/// One pressure of the double-layer table.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DdlRow {
+    /// Repulsive pressure (kPa).
+    pub pressure_kpa: f64,
+    /// Half the clear spacing between the platelets (m).
+    pub half_spacing_m: f64,
+    /// Midplane potential u = z e ψ_m / k T.
+    pub midplane_potential: f64,
+    /// Midplane potential (mV).
+    pub midplane_potential_mv: f64,
+    /// Surface potential y_s = z e ψ_s / k T.
+    pub surface_potential: f64,
+    /// Void ratio e = G_s ρ_w S d.
+    pub void_ratio: f64,
+}
+
+/// The double-layer table and the surface it holds for.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DdlTable {
+    /// One row per pressure, in the order given.
+    pub points: Vec<DdlRow>,
+    /// Debye length (m).
+    pub debye_length_m: f64,
+    /// Salt concentration (mol/L).
+    pub salt_molar: f64,
+    /// Valence of the symmetric salt.
+    pub valence: u32,
+    /// Surface charge density (C/m²).
+    pub surface_charge_c_m2: f64,
+    /// Potential of an isolated platelet (mV).
+    pub isolated_surface_potential_mv: f64,
+    /// Surface condition during the approach.
+    pub boundary: Boundary,
+    /// Specific surface (m²/g).
+    pub specific_surface_m2_g: f64,
+    /// Specific gravity of the solid.
+    pub specific_gravity: f64,
+    /// Temperature (K).
+    pub temperature_k: f64,
+    /// Relative permittivity of the fluid.
+    pub dielectric: f64,
+    /// Where the point-ion theory is stretched, why.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theory_warning: Option<String>,
+    /// What the columns mean.
+    pub conventions: std::collections::BTreeMap<&'static str, &'static str>,
+}
+
+/// What the double-layer columns mean.
+pub const DDL_CONVENTIONS: [(&str, &str); 3] = [
+    ("midplane_potential", "dimensionless u = z e ψ_m / k T"),
+    (
+        "half_spacing_m",
+        "half the clear distance between parallel platelets",
+    ),
+    ("void_ratio", "e = G_s ρ_w S d, ρ_w = 1000 kg/m³"),
+];
+
+fn run_ddl(a: DdlArgs) -> Result<()> {
+    let t = ddl_table(&a)?;
+    if let Some(w) = &t.theory_warning {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "Debye length {:.4} nm; surface charge {:.4} C/m², isolated surface potential {:.1} mV; {:?} boundary",
+        t.debye_length_m * 1e9,
+        t.surface_charge_c_m2,
+        t.isolated_surface_potential_mv,
+        t.boundary
+    );
+    println!(
+        "{:>12} {:>12} {:>14} {:>12} {:>10}",
+        "p (kPa)", "u_mid", "ψ_mid (mV)", "d (nm)", "e"
+    );
+    for r in &t.points {
         println!(
             "{:>12.4} {:>12.5} {:>14.3} {:>12.5} {:>10.4}",
-            p,
-            pt.midplane_potential,
-            pt.midplane_potential_v * 1e3,
-            pt.half_spacing_m * 1e9,
-            e
+            r.pressure_kpa,
+            r.midplane_potential,
+            r.midplane_potential_mv,
+            r.half_spacing_m * 1e9,
+            r.void_ratio
         );
-        points.push(serde_json::json!({
-            "pressure_kpa": p,
-            "half_spacing_m": pt.half_spacing_m,
-            "midplane_potential": pt.midplane_potential,
-            "midplane_potential_mv": pt.midplane_potential_v * 1e3,
-            "surface_potential": pt.surface_potential,
-            "void_ratio": e,
-        }));
     }
     if let Some(path) = &a.json {
-        let doc = serde_json::json!({
-            "points": points,
-            "debye_length_m": fluid.debye_length_m(),
-            "salt_molar": a.salt_molar,
-            "valence": a.valence,
-            "surface_charge_c_m2": charge,
-            "isolated_surface_potential_mv": potential_v * 1e3,
-            "boundary": format!("{:?}", a.boundary).to_lowercase(),
-            "specific_surface_m2_g": a.specific_surface,
-            "specific_gravity": a.specific_gravity,
-            "temperature_k": a.temperature_k,
-            "dielectric": a.dielectric,
-            "conventions": {
-                "midplane_potential": "dimensionless u = z e ψ_m / k T",
-                "half_spacing_m": "half the clear distance between parallel platelets",
-                "void_ratio": "e = G_s ρ_w S d, ρ_w = 1000 kg/m³",
-            },
-        });
-        porelab::io::write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        porelab::io::write_atomic(path, serde_json::to_string_pretty(&t)?.as_bytes())?;
     }
     Ok(())
 }

@@ -90,6 +90,46 @@ pub fn execute(
     quiet: bool,
     loose_only: bool,
 ) -> Result<PackSummary> {
+    let outcome = execute_states(cfg, file, out, quiet, loose_only, &mut |_| {})?;
+    at_rest(outcome.summary)
+}
+
+/// Where a pack run is: the stage, how far along it (`done` of `total`, in
+/// `unit`), and the progress line.
+#[derive(Clone, Debug)]
+pub struct PackProgress {
+    /// "deposition" or "vibration".
+    pub stage: &'static str,
+    /// How far the stage is.
+    pub done: f64,
+    /// Where it ends (it may grow: settling lasts until the sample is at rest).
+    pub total: f64,
+    /// Unit of `done` and `total`.
+    pub unit: &'static str,
+    /// The progress line of the command line's bar.
+    pub message: String,
+}
+
+/// A finished pack run: its summary and the prepared states.
+pub struct PackOutcome {
+    /// The summary (as summary.json).
+    pub summary: PackSummary,
+    /// The loose sample (e_max).
+    pub loose: PackedState,
+    /// The dense sample (e_min); none with `loose_only`.
+    pub dense: Option<PackedState>,
+}
+
+/// [`execute`] without its equilibrium verdict (see [`PackSummary::not_at_rest`]),
+/// returning the states as well; `progress` sees what the bars show.
+pub fn execute_states(
+    cfg: &PackConfig,
+    file: &str,
+    out: &Path,
+    quiet: bool,
+    loose_only: bool,
+    progress: &mut dyn FnMut(&PackProgress),
+) -> Result<PackOutcome> {
     crate::clear_outputs(out, &PACK_OUTPUTS, &[])?;
     let plan = cfg.resolve().map_err(in_file(file))?;
     crate::prepare_out_dir(out)?;
@@ -128,15 +168,23 @@ pub fn execute(
     );
     let dep = packing
         .deposit(&mut |w, l| {
-            pb.set_position((l.surface_height_m * 1e6) as u64);
-            pb.set_message(format!(
+            let message = format!(
                 "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
                 l.layer,
                 w.particles.len(),
                 l.void_ratio,
                 w.time,
                 if l.settle.steady { "" } else { " (not steady)" }
-            ));
+            );
+            pb.set_position((l.surface_height_m * 1e6) as u64);
+            pb.set_message(message.clone());
+            progress(&PackProgress {
+                stage: "deposition",
+                done: l.surface_height_m * 1e6,
+                total: r.deposition.target_height_m * 1e6,
+                unit: "µm",
+                message,
+            });
         })
         .map_err(in_file(file))?;
     pb.finish();
@@ -156,7 +204,11 @@ pub fn execute(
                 dep.wall_s
             );
         }
-        return at_rest(summary);
+        return Ok(PackOutcome {
+            summary,
+            loose: dep.loose,
+            dense: None,
+        });
     }
 
     // Vibration.
@@ -182,12 +234,20 @@ pub fn execute(
             // Settling lasts until the sample is at rest, possibly past the planned time.
             pb.set_length(pb.length().unwrap_or(0).max(done));
             pb.set_position(done);
-            pb.set_message(format!(
+            let message = format!(
                 "{:?} · height {:.4} mm · t = {:.3} s",
                 phase,
                 rec.sample_height_m * 1e3,
                 w.time - t0
-            ));
+            );
+            pb.set_message(message.clone());
+            progress(&PackProgress {
+                stage: "vibration",
+                done: done as f64,
+                total: pb.length().unwrap_or(0) as f64,
+                unit: "ms",
+                message,
+            });
             partial.push(*rec);
             if last_write.elapsed().as_secs() >= 30 && write_error.is_none() {
                 write_error =
@@ -230,7 +290,11 @@ pub fn execute(
             eprintln!("  warning: {w}");
         }
     }
-    at_rest(summary)
+    Ok(PackOutcome {
+        summary,
+        loose: dep.loose,
+        dense: Some(vib.dense),
+    })
 }
 
 /// The summary, or — when a deposited layer or the final settling reached its

@@ -83,6 +83,13 @@ pub enum Error {
     /// A procedure could not reach its goal.
     #[error("{0}")]
     Procedure(String),
+    /// The job would not fit in this machine's memory (checked before the
+    /// allocation); the message says what to lower.
+    #[error("{0}")]
+    OutOfMemory(String),
+    /// A stop was requested while it ran (see [`crate::interrupt`]).
+    #[error("interrupted: a stop was requested (Ctrl-C) before the computation finished")]
+    Interrupted,
 }
 
 impl Error {

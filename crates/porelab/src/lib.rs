@@ -36,6 +36,7 @@ pub mod dem;
 pub mod error;
 pub mod experiment;
 pub mod flow;
+pub mod interrupt;
 pub mod io;
 pub mod lab;
 pub mod machine;

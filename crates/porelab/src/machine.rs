@@ -25,7 +25,7 @@ pub fn peak_memory_bytes() -> Option<u64> {
 pub fn fits_in_memory(bytes: f64, what: &str, lower: &str) -> crate::error::Result<Option<f64>> {
     let avail = available_memory();
     match avail {
-        Some(a) if bytes > 0.9 * a => Err(crate::error::Error::Procedure(format!(
+        Some(a) if bytes > 0.9 * a => Err(crate::error::Error::OutOfMemory(format!(
             "{what}: about {} of memory needed, {} available: {lower}",
             crate::numerics::human_bytes(bytes),
             crate::numerics::human_bytes(a)

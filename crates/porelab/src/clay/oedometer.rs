@@ -367,11 +367,12 @@ pub fn consolidate(
             params.max_steps,
             &mut |s, f| {
                 taken = s + 1;
-                let go = progress(index, s, f);
+                let go = progress(index, s, f) && !crate::interrupt::requested();
                 stopped |= !go;
                 go
             },
         );
+        crate::interrupt::check()?;
         if stopped {
             break;
         }

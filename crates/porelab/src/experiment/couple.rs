@@ -926,6 +926,7 @@ impl<'a> CoupleRun<'a> {
     /// the lid ends the run with an error: the bottom and the sides are DEM
     /// walls, the lid is not.
     pub fn step(&mut self) -> Result<(CoupledStep, Vec<Record>)> {
+        crate::interrupt::check()?;
         let (cfg, s) = (self.cfg, &mut self.suspension);
         let dt = s
             .next_dt(cfg.run.max_dt_s)

@@ -142,7 +142,7 @@ impl FlowConfig {
 /// What the input was, for the summary.
 #[derive(Clone, Debug, Serialize)]
 pub struct InputInfo {
-    /// "packing", "tiff" or "raw".
+    /// "packing", "tiff", "raw" or "array" (an image handed over in memory).
     pub kind: &'static str,
     /// The file.
     pub path: String,
@@ -440,13 +440,7 @@ impl FlowConfig {
                     }
                     d
                 };
-                let reservoir = self.reservoir_cells.unwrap_or(8);
-                let grid_dims = if self.periodic {
-                    image_dims
-                } else {
-                    permeameter::image_layout(image_dims, axis, reservoir, false).0
-                };
-                let estimate = checked(grid_dims, h)?;
+                let estimate = checked(self.image_grid_dims(image_dims), h)?;
                 let bytes = std::fs::read(path).map_err(|e| Error::Io {
                     path: name.clone(),
                     message: format!("cannot read: {e}"),
@@ -471,30 +465,70 @@ impl FlowConfig {
                         VoxelGrid::from_raw_u8_fractions(&bytes, image_dims, h, &name)?
                     }
                 };
-                let input = InputInfo {
-                    kind: if is_tiff { "tiff" } else { "raw" },
-                    path: name,
-                    spheres: None,
-                    smallest_diameter_m: None,
-                    largest_diameter_m: None,
-                    mould_diameter_m: None,
-                    mould_diameter_source: None,
-                    cells_per_smallest_diameter: None,
-                    image_walls: Some(*walls),
-                };
-                let setup = if self.periodic {
-                    FlowSetup::periodic_image(grid, axis)?
-                } else {
-                    FlowSetup::image_permeameter(&grid, axis, reservoir, false)?
-                };
-                Ok(Prepared {
-                    setup,
-                    input,
-                    estimate,
-                    warnings: Vec::new(),
-                })
+                drop(bytes);
+                let kind = if is_tiff { "tiff" } else { "raw" };
+                self.image_setup(grid, image_input(kind, name, *walls), estimate)
             }
         }
+    }
+
+    /// Like [`prepare`](Self::prepare), for an image already in memory (a
+    /// front end's array): `grid` holds the solid fraction of every voxel, x
+    /// fastest, and `walls` says how they are read. `self.input` is not used.
+    pub fn prepare_grid(
+        &self,
+        grid: VoxelGrid,
+        walls: ImageWalls,
+        name: &str,
+        on_estimate: &mut dyn FnMut(&GridEstimate),
+    ) -> Result<Prepared> {
+        if self.axis > 2 {
+            return Err(Error::invalid(
+                "axis",
+                self.axis,
+                "must be 0, 1 or 2 (x, y, z)",
+            ));
+        }
+        positive("voxel_size_m", grid.voxel_size)?;
+        let estimate = estimate(self.image_grid_dims(grid.dims), grid.voxel_size)?;
+        on_estimate(&estimate);
+        self.image_setup(
+            grid,
+            image_input("array", name.to_string(), walls),
+            estimate,
+        )
+    }
+
+    /// The grid of an image of `image_dims` voxels: the image itself in a
+    /// periodic cell, with its reservoirs and sleeve in the permeameter.
+    fn image_grid_dims(&self, image_dims: [usize; 3]) -> [usize; 3] {
+        if self.periodic {
+            image_dims
+        } else {
+            let reservoir = self.reservoir_cells.unwrap_or(8);
+            permeameter::image_layout(image_dims, self.axis, reservoir, false).0
+        }
+    }
+
+    /// The flow setup of an image read into `grid`.
+    fn image_setup(
+        &self,
+        grid: VoxelGrid,
+        input: InputInfo,
+        estimate: GridEstimate,
+    ) -> Result<Prepared> {
+        let setup = if self.periodic {
+            FlowSetup::periodic_image(grid, self.axis)?
+        } else {
+            let reservoir = self.reservoir_cells.unwrap_or(8);
+            FlowSetup::image_permeameter(&grid, self.axis, reservoir, false)?
+        };
+        Ok(Prepared {
+            setup,
+            input,
+            estimate,
+            warnings: Vec::new(),
+        })
     }
 
     /// The drive: the body force (N/m³) of a periodic cell, by default ρ g
@@ -506,6 +540,21 @@ impl FlowConfig {
                 .unwrap_or(self.fluid.density_kg_m3 * crate::material::STANDARD_GRAVITY_M_S2),
             Mode::Permeameter => self.pressure_drop_pa,
         }
+    }
+}
+
+/// The input record of an image.
+fn image_input(kind: &'static str, path: String, walls: ImageWalls) -> InputInfo {
+    InputInfo {
+        kind,
+        path,
+        spheres: None,
+        smallest_diameter_m: None,
+        largest_diameter_m: None,
+        mould_diameter_m: None,
+        mould_diameter_source: None,
+        cells_per_smallest_diameter: None,
+        image_walls: Some(walls),
     }
 }
 

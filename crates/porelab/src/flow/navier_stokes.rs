@@ -137,6 +137,7 @@ pub fn solve(
     };
     let mut last = 0.0;
     while info.iterations < params.max_steps {
+        crate::interrupt::check()?;
         for a in 0..3 {
             let u = &field.u;
             let (solid, wall_diag) = (&geo.solid[a], &diag[a]);

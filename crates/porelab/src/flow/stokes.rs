@@ -375,6 +375,7 @@ pub fn solve(
         chunked_sum(n, |m| [u[m]])[0] / n as f64
     };
     while info.iterations < params.max_iterations {
+        crate::interrupt::check()?;
         info.iterations += 1;
         let s = 1.0 / beta;
         v.par_iter_mut().zip(&y).for_each(|(v, y)| *v = s * y);

@@ -218,6 +218,7 @@ pub fn deposit(
         }
         let fall_time = (2.0 * (release_height + p.drop_gap_m) / g).sqrt();
         let info = settle(w, stepper, first, fall_time, &p.steady, &mut |_, _| {});
+        crate::interrupt::check()?;
         let part = &w.particles;
         surface = free_surface_height(&part.pos, &part.radius, radius, 0.25 * d50, 0.0);
         let sample = MouldSample {

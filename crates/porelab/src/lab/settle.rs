@@ -70,7 +70,8 @@ pub fn settle(
         let steady = spent >= min_time_s
             && rms < c.speed_tolerance_m_s
             && max < 10.0 * c.speed_tolerance_m_s;
-        if steady || spent >= c.max_time_s {
+        // A stop request ends the settling unsteady; the caller checks it.
+        if steady || spent >= c.max_time_s || crate::interrupt::requested() {
             return SettleInfo {
                 time_s: spent,
                 steady,

@@ -176,6 +176,7 @@ pub fn vibrate(
         next_record = next;
         info
     };
+    crate::interrupt::check()?;
     let height_before = w.walls.plate.unwrap().z;
 
     let cycles = (p.duration_s * p.frequency_hz).round() as u64;
@@ -190,6 +191,7 @@ pub fn vibrate(
         let n = interval_steps.min(((t_end - w.time) / w.dt).round().max(1.0) as u64);
         stepper.run(w, n);
         sample(w, Phase::Vibration, &mut record, &mut next_record);
+        crate::interrupt::check()?;
     }
     let height_end = w.walls.plate.unwrap().z - w.walls.motion.at(w.time).0;
     w.walls.motion = MouldMotion::Static;
@@ -206,6 +208,7 @@ pub fn vibrate(
         record.extend(local);
         info
     };
+    crate::interrupt::check()?;
     Ok(VibrationReport {
         record,
         plate_mass_kg: mass,

@@ -1,0 +1,412 @@
+"""porelab — a virtual soil laboratory, from Python.
+
+Pore-scale permeability of images and sphere packings (a staggered-grid Stokes
+solver, verified against Zick & Homsy and van der Hoef et al.), streamlines and
+their tortuosity, DEM packings prepared the way a laboratory does (deposition,
+then vibration after ASTM D4253), the clay double layer, and the whole SIMSOLS
+experiment. The same code as the ``porelab`` command line: the same numbers,
+files and messages.
+
+Conventions (every function says which it uses):
+
+* Images are NumPy arrays indexed ``[z, y, x]`` (C order, x fastest), as in
+  PoreSpy. **True / nonzero = solid** — the opposite of PoreSpy, whose True is
+  pore space: pass ``~im`` for a PoreSpy image.
+* Vectors (velocities, positions, streamline points) have columns
+  ``(x, y, z)``; a velocity array is ``velocity[z, y, x, component]``.
+* Units are SI and are in the names: ``voxel_size`` in m, ``permeability_m2``,
+  ``pressure_drop_pa``; the clay functions take kPa, mol/L and m²/g, as named.
+
+Long calls release the GIL, stop with Ctrl-C (``KeyboardInterrupt``) and take
+an optional ``progress`` callable that receives a dict per update (see
+:func:`tqdm_progress`). Errors are ``ValueError`` (bad input, with the
+command line's message), ``TypeError`` (an array of a dtype that has no
+meaning here), ``MemoryError`` (a job that would not fit this machine, refused
+before it starts), ``OSError`` and ``ArithmeticError`` (a solver that failed
+numerically). A solve that ends before its steady criterion warns with
+:class:`NotConverged` (or raises it, with ``on_not_converged="raise"``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import warnings
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _porelab
+from ._porelab import FlowResult, PackResult, PackState, StreamlineResult
+
+__version__ = _porelab.__version__
+
+__all__ = [
+    "FlowResult",
+    "NotConverged",
+    "PackResult",
+    "PackState",
+    "StreamlineResult",
+    "ddl",
+    "pack",
+    "permeability",
+    "run",
+    "streamlines",
+    "tqdm_progress",
+]
+
+#: Water at 20 °C (IAPWS): density (kg/m³) and dynamic viscosity (Pa s).
+WATER_20C = {"density_kg_m3": 998.2, "viscosity_pa_s": 1.002e-3}
+
+_AXES = {"x": 0, "y": 1, "z": 2, 0: 0, 1: 1, 2: 2}
+
+Progress = Optional[Callable[[dict], Any]]
+
+
+class NotConverged(RuntimeWarning):
+    """A solve or a sample preparation ended before its steady criterion.
+
+    Issued as a warning (the result is returned, with ``converged = False``)
+    or raised, with ``on_not_converged="raise"``."""
+
+
+def _verdict(message: Optional[str], on_not_converged: str) -> None:
+    if message is None:
+        return
+    if on_not_converged == "raise":
+        raise NotConverged(message)
+    if on_not_converged == "warn":
+        warnings.warn(message, NotConverged, stacklevel=3)
+
+
+def _check_policy(on_not_converged: str) -> None:
+    if on_not_converged not in ("warn", "raise", "ignore"):
+        raise ValueError(
+            f"on_not_converged = {on_not_converged!r}: must be 'warn', 'raise' or 'ignore'"
+        )
+
+
+def _threads(threads: int) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise ValueError(f"threads = {threads!r}: must be an integer ≥ 0 (0 uses every core)")
+    return int(threads)
+
+
+def permeability(
+    image: np.ndarray,
+    voxel_size: float,
+    axis: Union[str, int] = "z",
+    periodic: bool = False,
+    *,
+    walls: str = "staircase",
+    pressure_drop_pa: float = 40.0,
+    body_force_n_m3: Optional[float] = None,
+    viscosity_pa_s: float = WATER_20C["viscosity_pa_s"],
+    density_kg_m3: float = WATER_20C["density_kg_m3"],
+    solver: str = "stokes",
+    tolerance: Optional[float] = None,
+    max_iterations: Optional[int] = None,
+    reservoir_cells: Optional[int] = None,
+    threads: int = 0,
+    progress: Progress = None,
+    on_not_converged: str = "warn",
+) -> FlowResult:
+    """Permeability, hydraulic conductivity and tortuosity of a segmented image.
+
+    Parameters
+    ----------
+    image : ndarray, shape (nz, ny, nx)
+        Indexed ``[z, y, x]``. bool or any integer dtype: True / nonzero =
+        solid, 0 = pore (as the command line reads a raw image). With
+        ``walls="partial_volume"`` the values are solid fractions: uint8 v/255,
+        uint16 v/65535, float32/float64 in [0, 1]. Any memory order; a
+        C-contiguous array is read in place.
+    voxel_size : float
+        Voxel edge (m).
+    axis : "x", "y" or "z" (or 0, 1, 2)
+        Flow direction.
+    periodic : bool
+        False: the permeameter — the image between two fluid reservoirs along
+        the axis, in a sealed one-voxel sleeve, driven by ``pressure_drop_pa``.
+        True: the image is one period of a periodic medium, driven by
+        ``body_force_n_m3`` (default ρ g, a hydraulic gradient of 1).
+    walls : "staircase" or "partial_volume"
+        Binary image with the walls on the voxel faces, or grey levels as
+        solid fractions with the walls inside the voxels.
+    pressure_drop_pa : float
+        Pressure drop across the sample (Pa), permeameter.
+    body_force_n_m3 : float, optional
+        Body force (N/m³), periodic cell.
+    viscosity_pa_s, density_kg_m3 : float
+        The pore fluid (default water at 20 °C).
+    solver : "stokes" or "navier_stokes"
+        Steady Stokes (Re → 0, MINRES) or transient Navier–Stokes to steady state.
+    tolerance, max_iterations : optional
+        The steady criterion and the most iterations (the solver's defaults).
+    reservoir_cells : int, optional
+        Fluid cells of each reservoir (default 8).
+    threads : int
+        Worker threads, 0 for every core; the result does not depend on it.
+    progress : callable, optional
+        Called with ``{"stage": "flow", "iteration", "residual",
+        "darcy_velocity_m_s"}`` as the solve goes.
+    on_not_converged : "warn", "raise" or "ignore"
+        What an unconverged solve does (its result has ``converged = False``).
+
+    Returns
+    -------
+    FlowResult
+        ``permeability_m2`` (k, m²), ``hydraulic_conductivity_m_s`` (K = k ρ g / μ),
+        ``porosity``, ``hydraulic_tortuosity``, ``converged``, ``velocity``
+        (nz, ny, nx, 3; m/s, cell-centred), ``pressure`` (nz, ny, nx; Pa) and
+        ``to_dict()`` with the keys of the command line's summary.json.
+    """
+    _check_policy(on_not_converged)
+    if axis not in _AXES:
+        raise ValueError(f"axis = {axis!r}: must be 'x', 'y' or 'z' (or 0, 1, 2)")
+    if not isinstance(image, np.ndarray):
+        raise TypeError(
+            f"image: a {type(image).__name__}; give a NumPy array indexed [z, y, x] "
+            "(np.asarray(...) converts lists and array-likes)"
+        )
+    args = dict(
+        voxel_size=float(voxel_size),
+        axis=_AXES[axis],
+        periodic=bool(periodic),
+        walls=walls,
+        pressure_drop_pa=float(pressure_drop_pa),
+        body_force_n_m3=None if body_force_n_m3 is None else float(body_force_n_m3),
+        viscosity_pa_s=float(viscosity_pa_s),
+        density_kg_m3=float(density_kg_m3),
+        solver=solver,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        reservoir_cells=reservoir_cells,
+    )
+    r = _porelab.permeability(image, args, _threads(threads), progress)
+    if not r.converged:
+        _verdict(
+            f"the solver did not reach the steady criterion in {r.iterations} iterations "
+            f"(residual {r.residual:.2e}); the result has converged = False",
+            on_not_converged,
+        )
+    return r
+
+
+def streamlines(
+    result: FlowResult,
+    n: int = 30_000,
+    *,
+    seeding: str = "uniform",
+    tolerance_cells: float = 1e-3,
+    keep_points: bool = True,
+    threads: int = 0,
+    progress: Progress = None,
+) -> StreamlineResult:
+    """Streamlines through a solved flow, and their tortuosity.
+
+    ``n`` seeds on the inlet plane of the sample (``seeding="uniform"``, a
+    square grid as in SIMSOLS, or ``"flux_weighted"``), traced by an adaptive
+    Runge–Kutta scheme (local error ``tolerance_cells`` cells per step) to the
+    outlet or until they stall. Seeds that fall in the solid are skipped.
+
+    Returns a :class:`StreamlineResult`: ``lengths`` (m), ``tortuosities``
+    (length / sample length), ``projected_tortuosities`` (n, 2),
+    ``flux_shares``, ``travel_times_s``, ``fates``, ``seeds`` (n, 3),
+    ``polylines`` (one (m, 3) array of (x, y, z) in m per streamline; empty
+    with ``keep_points=False``) and ``to_dict()`` with the keys of the command
+    line's trace.json (means, flux-weighted means, histograms).
+
+    Raises ``ValueError`` for an unconverged or impermeable flow: paths through
+    a field that is not the steady one would look like results.
+    """
+    if not isinstance(result, FlowResult):
+        raise TypeError(
+            f"result: a {type(result).__name__}; give the FlowResult of porelab.permeability"
+        )
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n = {n!r}: must be a positive integer (seeds on the inlet plane)")
+    return _porelab.streamlines(
+        result, int(n), seeding, float(tolerance_cells), bool(keep_points), _threads(threads), progress
+    )
+
+
+def pack(
+    config: Union[str, os.PathLike, Mapping[str, Any], None] = None,
+    out: Union[str, os.PathLike, None] = None,
+    *,
+    loose_only: bool = False,
+    vibration_s: Optional[float] = None,
+    threads: int = 0,
+    progress: Progress = None,
+    on_not_converged: str = "warn",
+) -> PackResult:
+    """Prepare a granular sample: deposition (e_max), then vibration (e_min).
+
+    Parameters
+    ----------
+    config : path, dict or None
+        A ``porelab pack`` TOML file, or a dict with the same sections and keys
+        (units in the names, unknown keys rejected with the file's message);
+        None runs the built-in ``examples/quick.toml``.
+    out : path, optional
+        Folder for the command line's files (summary.json, packings as CSV and
+        VTK, profiles, plots). None: a temporary folder, removed afterwards.
+    loose_only : bool
+        Stop after the deposition.
+    vibration_s : float, optional
+        Override the vibration time (s).
+    threads, progress
+        As for :func:`permeability`; progress dicts carry ``stage``
+        ("deposition" or "vibration"), ``done``, ``total``, ``unit`` and
+        ``message``.
+    on_not_converged : "warn", "raise" or "ignore"
+        What a sample that did not come to rest within its time limits does.
+
+    Returns
+    -------
+    PackResult
+        ``loose`` and ``dense`` (:class:`PackState`: ``positions`` (N, 3) and
+        ``radii`` (N,) in m, mould axis z with its base at z = 0;
+        ``void_ratio``, ``porosity``, ``height_m``), ``to_dict()`` (the keys
+        of summary.json) and ``not_at_rest``.
+    """
+    _check_policy(on_not_converged)
+    path, text = None, None
+    if isinstance(config, Mapping):
+        text = json.dumps(config)
+    elif config is not None:
+        path = os.fspath(config)
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="porelab-pack-") as tmp:
+            r = _porelab.pack(path, text, tmp, loose_only, vibration_s, _threads(threads), progress)
+    else:
+        r = _porelab.pack(
+            path, text, os.fspath(out), loose_only, vibration_s, _threads(threads), progress
+        )
+    if r.not_at_rest is not None:
+        _verdict(r.not_at_rest, on_not_converged)
+    return r
+
+
+def ddl(
+    salt_molar: float,
+    valence: int = 1,
+    surface_charge: Optional[float] = None,
+    specific_surface: float = 800.0,
+    pressures_kpa: Sequence[float] = (10, 20, 50, 100, 200, 500, 1000, 2000),
+    *,
+    surface_potential_mv: Optional[float] = None,
+    boundary: str = "charge",
+    temperature_k: float = 298.15,
+    dielectric: float = 78.5,
+    specific_gravity: float = 2.7,
+    full: bool = False,
+) -> Union[list, dict]:
+    """Double-layer swelling of parallel clay platelets (Gouy–Chapman, Bolt 1956).
+
+    For each pressure (kPa) the exact plate–plate solution of the
+    Poisson–Boltzmann equation: midplane potential, half-spacing and void
+    ratio e = G_s ρ_w S d.
+
+    Parameters
+    ----------
+    salt_molar : float
+        Salt concentration of the pore fluid (mol/L).
+    valence : int
+        Cation valence of the symmetric salt (1: NaCl, 2: a z:z salt).
+    surface_charge : float
+        Surface charge density (C/m²); montmorillonite about 0.11–0.12. Give
+        it or ``surface_potential_mv`` (mV), not both.
+    specific_surface : float
+        Specific surface (m²/g); montmorillonite about 800.
+    pressures_kpa : sequence of float
+        Pressures (kPa).
+    boundary : "charge" or "potential"
+        Surface condition during the approach.
+    temperature_k, dielectric, specific_gravity : float
+        The fluid and the solid.
+    full : bool
+        False: one dict per pressure (``pd.DataFrame(rows)`` makes a table),
+        keys pressure_kpa, half_spacing_m, midplane_potential,
+        midplane_potential_mv, surface_potential, void_ratio. True: the whole
+        document of ``porelab clay ddl --json`` (rows under "points", the
+        Debye length, the surface, the conventions).
+    """
+    table = _porelab.ddl(
+        float(salt_molar),
+        int(valence),
+        None if surface_charge is None else float(surface_charge),
+        None if surface_potential_mv is None else float(surface_potential_mv),
+        boundary,
+        float(specific_surface),
+        [float(p) for p in pressures_kpa],
+        float(temperature_k),
+        float(dielectric),
+        float(specific_gravity),
+    )
+    if table.get("theory_warning"):
+        warnings.warn(table["theory_warning"], RuntimeWarning, stacklevel=2)
+    return table if full else table["points"]
+
+
+def run(
+    config: Union[str, os.PathLike, None] = None,
+    out: Union[str, os.PathLike] = "runs/default",
+    *,
+    resume: bool = False,
+    resolution_study: bool = False,
+    threads: int = 0,
+    on_not_converged: str = "warn",
+) -> dict:
+    """The SIMSOLS experiment end to end, as ``porelab run``.
+
+    Packs the loose and the dense sample, runs the permeameter and the
+    streamlines on both, and writes the Table 1 report (report.md,
+    report.json) and every stage's files under ``out``. ``config`` is a
+    ``porelab run`` TOML file (None: the built-in default experiment);
+    ``resume`` continues a run in ``out`` from its last finished stage.
+    Returns report.json as a dict. Ctrl-C stops it; the stages already
+    finished stay written and can be resumed.
+    """
+    _check_policy(on_not_converged)
+    path = None if config is None else os.fspath(config)
+    report, verdict = _porelab.run(
+        path, os.fspath(out), bool(resume), bool(resolution_study), _threads(threads)
+    )
+    _verdict(verdict, on_not_converged)
+    return json.loads(report)
+
+
+def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
+    """A ``progress`` callable that drives a tqdm bar (``pip install tqdm``).
+
+    The bar follows streamline and pack progress by count, and the flow
+    solve by iteration, with the residual in its postfix::
+
+        r = porelab.permeability(im, 1e-5, progress=porelab.tqdm_progress())
+    """
+    from tqdm.auto import tqdm
+
+    state: dict = {"bar": None, "stage": None}
+
+    def update(event: dict) -> None:
+        stage = event.get("stage")
+        bar = state["bar"]
+        if bar is None or stage != state["stage"]:
+            if bar is not None:
+                bar.close()
+            total = event.get("total")
+            bar = tqdm(total=total, desc=stage, unit=event.get("unit", "it"), **tqdm_kwargs)
+            state["bar"], state["stage"] = bar, stage
+        if "iteration" in event:
+            bar.n = event["iteration"]
+            bar.set_postfix(residual=f"{event['residual']:.2e}", refresh=False)
+        else:
+            if event.get("total") is not None and bar.total != event["total"]:
+                bar.total = event["total"]
+            bar.n = event.get("done", bar.n)
+        bar.refresh()
+
+    return update
