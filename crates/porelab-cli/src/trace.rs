@@ -224,6 +224,24 @@ pub fn trace_and_write(
     Ok(report)
 }
 
+/// The document of trace.json: the report, what its quantities mean, and the
+/// provenance.
+pub fn trace_document(r: &TraceReport) -> serde_json::Value {
+    let mut json = serde_json::json!({
+        "trace": r,
+        "conventions": {
+            "tortuosity": "path length / sample length L, for the streamlines that reached the outlet",
+            "projection_planes": "the two planes that contain the flow axis; SIMSOLS calls them XY and ZY for their vertical Y axis",
+            "tortuosity_projection_1, _2 (vtp)": "the projections onto projection_planes[0] and [1]",
+            "flux_weighted_mean": "weighted by the inlet flux each streamline carries (the axial velocity at its seed with uniform seeding); comparable with the volume-averaged hydraulic tortuosity of the flow solve",
+            "fate": Fate::ALL.iter().map(|f| format!("{} = {}", f.code(), f.name())).collect::<Vec<_>>(),
+            "histogram": "30 equal bins from lo to hi, common to the 3D and projected tortuosities",
+        },
+    });
+    crate::provenance(&mut json);
+    json
+}
+
 fn write_outputs(
     out: &Path,
     passage: &Passage,
@@ -292,18 +310,7 @@ fn write_outputs(
     };
     write_atomic(&out.join("streamlines.vtp"), &vtp.encode())?;
     // trace.json
-    let mut json = serde_json::json!({
-        "trace": r,
-        "conventions": {
-            "tortuosity": "path length / sample length L, for the streamlines that reached the outlet",
-            "projection_planes": "the two planes that contain the flow axis; SIMSOLS calls them XY and ZY for their vertical Y axis",
-            "tortuosity_projection_1, _2 (vtp)": "the projections onto projection_planes[0] and [1]",
-            "flux_weighted_mean": "weighted by the inlet flux each streamline carries (the axial velocity at its seed with uniform seeding); comparable with the volume-averaged hydraulic tortuosity of the flow solve",
-            "fate": Fate::ALL.iter().map(|f| format!("{} = {}", f.code(), f.name())).collect::<Vec<_>>(),
-            "histogram": "30 equal bins from lo to hi, common to the 3D and projected tortuosities",
-        },
-    });
-    crate::provenance(&mut json);
+    let json = trace_document(r);
     write_atomic(
         &out.join("trace.json"),
         (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),

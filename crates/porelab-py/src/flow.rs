@@ -1,6 +1,6 @@
 //! The permeameter and the streamlines on NumPy images.
 
-use crate::convert::{json_to_py, run_job};
+use crate::convert::{json_to_py, run_job, to_py_err};
 use numpy::{Element, PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use porelab::experiment::flow::{self as flow_exp, FlowConfig, FlowInput, FlowSummary, Solver};
 use porelab::flow::geometry::ImageWalls;
@@ -230,7 +230,8 @@ pub fn permeability(
 ) -> PyResult<FlowResult> {
     let start = Instant::now();
     let walls = walls_of(&args.walls)?;
-    let (dims, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
+    let shape: Vec<usize> = image.getattr("shape")?.extract()?;
+    let dims = dims_of(&shape)?;
     let mut cfg = FlowConfig::new(FlowInput::Image {
         path: "<NumPy array>".into(),
         dims: Some(dims),
@@ -249,6 +250,12 @@ pub fn permeability(
     cfg.tolerance = args.tolerance;
     cfg.max_iterations = args.max_iterations;
     cfg.reservoir_cells = args.reservoir_cells;
+    // The grid's memory is checked before the image is converted: a job too
+    // large for this machine is refused before anything is allocated.
+    porelab::error::require_positive("voxel_size", args.voxel_size)
+        .and_then(|_| flow_exp::estimate(cfg.image_grid_dims(dims), args.voxel_size))
+        .map_err(|e| to_py_err(e.into()))?;
+    let (_, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
     let job = |p: &crate::convert::Progress| -> anyhow::Result<FlowResult> {
         let grid = VoxelGrid {
             dims,
@@ -540,7 +547,7 @@ pub fn streamlines(
         );
         let lateral = passage.lateral();
         Ok(StreamlineResult {
-            report_json: serde_json::to_string(&report)?,
+            report_json: serde_json::to_string(&porelab_cli::trace::trace_document(&report))?,
             sample_length_m: passage.length_m,
             lateral,
             lines,
@@ -633,7 +640,8 @@ impl StreamlineResult {
     fn sample_length_m(&self) -> f64 {
         self.sample_length_m
     }
-    /// The report as a dict: the keys of the command line's trace.json.
+    /// The report as a dict, as the command line's trace.json: the statistics
+    /// under "trace", with "conventions" and the provenance.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         json_to_py(py, &self.report_json)
     }

@@ -181,7 +181,9 @@ pub fn pack(
                 }))
             })?;
         let radius = 0.5 * o.summary.container_diameter_m;
-        let summary = serde_json::to_string(&o.summary)?;
+        let mut summary = serde_json::to_value(&o.summary)?;
+        porelab_cli::provenance(&mut summary);
+        let summary = serde_json::to_string(&summary)?;
         let not_at_rest = o.summary.not_at_rest();
         let loose = PackState::new(&o.loose, radius);
         let dense = o.dense.as_ref().map(|d| PackState::new(d, radius));

@@ -400,13 +400,13 @@ def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
             total = event.get("total")
             bar = tqdm(total=total, desc=stage, unit=event.get("unit", "it"), **tqdm_kwargs)
             state["bar"], state["stage"] = bar, stage
+        # update() leaves the redrawing to tqdm's own rate limit (mininterval).
         if "iteration" in event:
-            bar.n = event["iteration"]
             bar.set_postfix(residual=f"{event['residual']:.2e}", refresh=False)
+            bar.update(event["iteration"] - bar.n)
         else:
             if event.get("total") is not None and bar.total != event["total"]:
                 bar.total = event["total"]
-            bar.n = event.get("done", bar.n)
-        bar.refresh()
+            bar.update(event.get("done", bar.n) - bar.n)
 
     return update

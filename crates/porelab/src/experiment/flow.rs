@@ -501,7 +501,7 @@ impl FlowConfig {
 
     /// The grid of an image of `image_dims` voxels: the image itself in a
     /// periodic cell, with its reservoirs and sleeve in the permeameter.
-    fn image_grid_dims(&self, image_dims: [usize; 3]) -> [usize; 3] {
+    pub fn image_grid_dims(&self, image_dims: [usize; 3]) -> [usize; 3] {
         if self.periodic {
             image_dims
         } else {

@@ -1,0 +1,372 @@
+"""The Python package against the command line it shares its stages with.
+
+The physics is verified in the Rust tests (docs/verification.md); here the
+package must give the command line's numbers to the last bit, read every
+accepted dtype and memory order alike, refuse bad arrays with a clear message,
+and behave as a Python library should (GIL released, Ctrl-C, progress,
+exceptions, warnings).
+
+The command line binary is PORELAB_BIN, or target/release/porelab of this
+repository (built by ``cargo build --release`` or ``cargo test --release``).
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import porelab
+
+REPO = Path(__file__).resolve().parents[3]
+BIN = Path(os.environ.get("PORELAB_BIN", REPO / "target" / "release" / "porelab"))
+VOXEL = 1e-5
+
+
+def cli(*args, cwd=None):
+    """Runs the porelab command line; returns (status, stdout, stderr)."""
+    assert BIN.exists(), f"{BIN} is missing: run cargo build --release -p porelab-cli first"
+    p = subprocess.run([str(BIN), *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return p.returncode, p.stdout, p.stderr
+
+
+def sc_array(n=24, radius_fraction=0.3):
+    """One sphere in a cubic cell of n voxels: the simple-cubic array, [z, y, x], True = solid."""
+    z, y, x = np.mgrid[0:n, 0:n, 0:n]
+    c = (n - 1) / 2
+    return (x - c) ** 2 + (y - c) ** 2 + (z - c) ** 2 <= (radius_fraction * n) ** 2
+
+
+@pytest.fixture(scope="module")
+def sc_cli(tmp_path_factory):
+    """The SC array through the command line: raw file, summary and trace."""
+    d = tmp_path_factory.mktemp("sc")
+    im = sc_array()
+    raw = d / "sc.raw"
+    # A raw image is x fastest, then y, then z: the C order of a [z, y, x] array.
+    raw.write_bytes(im.astype(np.uint8).tobytes())
+    n = im.shape
+    code, _, err = cli(
+        "flow", "--image", raw, "--dims", f"{n[2]},{n[1]},{n[0]}", "--voxel-size-m", VOXEL,
+        "--periodic", "--out", d / "out", "--quiet", "--streamlines", 300,
+    )
+    assert code == 0, err
+    summary = json.loads((d / "out" / "summary.json").read_text())
+    trace = json.loads((d / "out" / "trace.json").read_text())
+    return im, summary, trace
+
+
+@pytest.fixture(scope="module")
+def sc_py():
+    return porelab.permeability(sc_array(), voxel_size=VOXEL, axis="z", periodic=True)
+
+
+def test_sc_array_equals_the_command_line_to_the_last_bit(sc_cli, sc_py):
+    _, summary, _ = sc_cli
+    assert sc_py.permeability_m2 == summary["permeability_m2"]
+    assert sc_py.hydraulic_tortuosity == summary["hydraulic_tortuosity"]
+    assert sc_py.porosity == summary["porosity"]
+    assert sc_py.iterations == summary["iterations"]
+    assert sc_py.converged and summary["converged"]
+
+
+def test_index_order_is_z_y_x():
+    # Solid layers normal to z (im[z, y, x] with z % 4 == 0): slits open along
+    # x and y, closed along z.
+    im = np.zeros((16, 12, 12), bool)
+    im[::4] = True
+    kx, ky, kz = (porelab.permeability(im, VOXEL, axis=a, periodic=True) for a in "xyz")
+    assert kx.permeability_m2 > 0 and np.isclose(kx.permeability_m2, ky.permeability_m2, rtol=1e-12)
+    assert kz.permeability_m2 == 0.0 and kz.impermeable_reason
+    # Plane Poiseuille in slits of N = 3 voxels, a quarter of the box solid:
+    # the MAC scheme's exact discrete value is (N h)²/12 · (1 + 2/N²) on the
+    # open fraction (stokes.rs, plane_slit_permeability_is_h2_over_12); only
+    # the solver's 1e-5 criterion is left.
+    k_mac = (3 * VOXEL) ** 2 / 12 * 0.75 * (1 + 2 / 9)
+    assert abs(kx.permeability_m2 / k_mac - 1) < 1e-5
+
+
+def test_to_dict_has_the_keys_of_summary_json(sc_cli, sc_py):
+    _, summary, _ = sc_cli
+    d = sc_py.to_dict()
+    assert set(d) == set(summary) - {"streamlines"}  # the CLI ran with --streamlines
+    assert d["permeability_m2"] == sc_py.permeability_m2
+    assert d["input"]["kind"] == "array"
+
+
+def test_streamlines_equal_the_command_line(sc_cli, sc_py):
+    _, _, trace = sc_cli
+    s = porelab.streamlines(sc_py, n=300)
+    d = s.to_dict()
+    assert set(d) == set(trace) and set(d["trace"]) == set(trace["trace"])
+    d, trace = d["trace"], trace["trace"]
+    assert d["tortuosity"] == trace["tortuosity"]
+    assert d["fates"] == trace["fates"] and len(s) == trace["streamlines"]
+    assert s.lengths.shape == s.tortuosities.shape == (len(s),)
+    assert s.seeds.shape == (len(s), 3) and s.projected_tortuosities.shape == (len(s), 2)
+    reached = np.array(s.fates) == "outlet"
+    assert np.isclose(s.tortuosities[reached].mean(), trace["tortuosity"]["mean"], rtol=1e-12)
+    line = s.polylines[0]
+    assert line.ndim == 2 and line.shape[1] == 3 and np.allclose(line[0], s.seeds[0])
+    assert set(s.fates) <= {"outlet", "stalled", "wall", "too_long", "recirculating", "too_many_steps"}
+
+
+def test_velocity_and_pressure_arrays(sc_py):
+    im = sc_array()
+    v, p = sc_py.velocity, sc_py.pressure
+    assert v.shape == im.shape + (3,) and p.shape == im.shape
+    assert v.dtype == np.float64 and p.dtype == np.float64
+    assert not np.any(v[im & np.roll(im, 1, 0) & np.roll(im, -1, 0)
+                        & np.roll(im, 1, 1) & np.roll(im, -1, 1)
+                        & np.roll(im, 1, 2) & np.roll(im, -1, 2)])
+    # The mean axial velocity over the box is the Darcy velocity (faces
+    # averaged to centres keep the mean in a periodic cell).
+    assert np.isclose(v[..., 2].mean(), sc_py.darcy_velocity_m_s, rtol=1e-12)
+    assert sc_py.velocity is sc_py.velocity  # built once
+
+
+DTYPES = [
+    lambda im: im,
+    lambda im: np.asfortranarray(im),
+    lambda im: np.repeat(im, 2, axis=2)[:, :, ::2],
+    lambda im: np.ascontiguousarray(im.transpose(2, 1, 0)).transpose(2, 1, 0),
+    lambda im: im.astype(np.uint8),
+    lambda im: im.astype(np.uint8) * 255,
+    lambda im: im.astype(np.int64),
+    lambda im: im.astype(np.uint16) * 7,
+    lambda im: im.astype(np.float32),
+    lambda im: im.astype(np.float64),
+]
+
+
+@pytest.mark.parametrize("make", DTYPES, ids=["bool", "fortran", "strided", "transposed",
+                                               "uint8", "uint8x255", "int64", "uint16", "float32",
+                                               "float64"])
+def test_every_dtype_and_memory_order_gives_the_same_answer(make, sc_py):
+    r = porelab.permeability(make(sc_array()), voxel_size=VOXEL, periodic=True)
+    assert r.permeability_m2 == sc_py.permeability_m2
+
+
+def test_partial_volume_grey_levels_agree_across_dtypes():
+    im = sc_array(16)
+    grey = np.where(im, 1.0, 0.0)
+    grey[8, 8, 3] = 0.5
+    k = [porelab.permeability(a, VOXEL, periodic=True, walls="partial_volume").permeability_m2
+         for a in (grey, grey.astype(np.float32))]
+    assert k[0] == k[1]
+    b = [porelab.permeability(a, VOXEL, periodic=True, walls="partial_volume").permeability_m2
+         for a in (im, im.astype(np.uint8) * 255, im.astype(np.float64))]
+    assert b[0] == b[1] == b[2]
+
+
+@pytest.mark.parametrize("image, kind, words", [
+    (np.zeros((4, 4), bool), ValueError, "3D array"),
+    (np.zeros((0, 4, 4), bool), ValueError, "empty"),
+    (np.full((4, 4, 4), np.nan), ValueError, "image[0, 0, 0]"),
+    (np.full((4, 4, 4), 0.5), ValueError, "partial_volume"),
+    (np.zeros((4, 4, 4), complex), TypeError, "complex"),
+    ([[[0, 1]]], TypeError, "NumPy array"),
+])
+def test_bad_arrays_raise_a_clear_error(image, kind, words):
+    with pytest.raises(kind, match=None) as e:
+        porelab.permeability(image, VOXEL, periodic=True)
+    assert words in str(e.value), str(e.value)
+
+
+def test_a_nan_inside_is_located():
+    im = np.zeros((5, 6, 7), np.float64)
+    im[3, 2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"image\[3, 2, 1\]"):
+        porelab.permeability(im, VOXEL, walls="partial_volume")
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(voxel_size=-1.0), "voxel_size"),
+    (dict(voxel_size=VOXEL, axis="w"), "axis"),
+    (dict(voxel_size=VOXEL, walls="smooth"), "walls"),
+    (dict(voxel_size=VOXEL, solver="lbm"), "solver"),
+    (dict(voxel_size=VOXEL, threads=-2), "threads"),
+    (dict(voxel_size=VOXEL, on_not_converged="shout"), "on_not_converged"),
+    (dict(voxel_size=VOXEL, viscosity_pa_s=0.0), "viscosity"),
+])
+def test_bad_arguments_raise_value_errors(kwargs, words):
+    with pytest.raises(ValueError) as e:
+        porelab.permeability(sc_array(8), **kwargs)
+    assert words in str(e.value), str(e.value)
+
+
+def test_a_grid_too_large_for_memory_is_refused_before_it_is_read():
+    # A broadcast view: 4096³ voxels that occupy one byte.
+    huge = np.broadcast_to(np.zeros(1, bool), (4096, 4096, 4096))
+    with pytest.raises(MemoryError, match="memory"):
+        porelab.permeability(huge, VOXEL, periodic=True)
+
+
+def test_an_all_solid_image_is_impermeable_not_an_error():
+    r = porelab.permeability(np.ones((8, 8, 8), bool), VOXEL)
+    assert r.permeability_m2 == 0.0 and r.impermeable_reason
+    with pytest.raises(ValueError, match="impermeable"):
+        porelab.streamlines(r, n=10)
+
+
+def test_an_unconverged_solve_warns_or_raises():
+    im = sc_array(16)
+    with pytest.warns(porelab.NotConverged, match="steady criterion"):
+        r = porelab.permeability(im, VOXEL, periodic=True, max_iterations=3)
+    assert not r.converged and r.iterations == 3
+    with pytest.raises(porelab.NotConverged):
+        porelab.permeability(im, VOXEL, periodic=True, max_iterations=3, on_not_converged="raise")
+    with pytest.raises(ValueError, match="did not converge"):
+        porelab.streamlines(r, n=10)
+
+
+def test_progress_sees_the_iterations_and_its_exception_stops_the_solve():
+    events = []
+    r = porelab.permeability(sc_array(16), VOXEL, periodic=True, progress=events.append)
+    assert events and all(e["stage"] == "flow" for e in events)
+    assert events[-1]["iteration"] == r.iterations
+
+    def fail(event):
+        raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        porelab.permeability(sc_array(16), VOXEL, periodic=True, progress=fail)
+
+
+def test_the_solve_releases_the_gil():
+    im = sc_array(48)
+    done = threading.Event()
+    ticks = 0
+
+    def solve():
+        porelab.permeability(im, VOXEL, periodic=True, tolerance=1e-9, threads=1)
+        done.set()
+
+    t = threading.Thread(target=solve)
+    start = time.perf_counter()
+    t.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    t.join()
+    elapsed = time.perf_counter() - start
+    # With the GIL held the main thread could not run at all during the solve.
+    assert elapsed > 0.05 and ticks > 0.3 * elapsed / 0.0012, (ticks, elapsed)
+
+
+def test_ctrl_c_stops_a_long_solve(tmp_path):
+    script = tmp_path / "long.py"
+    script.write_text(textwrap.dedent("""
+        import numpy as np, porelab, sys
+        rng = np.random.default_rng(1)
+        im = rng.random((96, 96, 96)) < 0.3
+        print("start", flush=True)
+        try:
+            porelab.permeability(im, 1e-5, periodic=True, tolerance=1e-14, max_iterations=100000)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            sys.exit(7)
+        print("finished", flush=True)
+    """))
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.5)
+    sent = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == 7 and "interrupted" in out, out
+    assert time.perf_counter() - sent < 5.0
+
+
+def test_ddl_equals_the_command_line(tmp_path):
+    rows = porelab.ddl(salt_molar=1e-3, valence=1, surface_charge=0.121, specific_surface=800,
+                       pressures_kpa=[10, 100, 1000])
+    code, _, err = cli("clay", "ddl", "--salt-molar", 1e-3, "--surface-charge-c-m2", 0.121,
+                       "--pressures-kpa", "10,100,1000", "--json", tmp_path / "d.json")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "d.json").read_text())
+    assert rows == doc["points"]
+    full = porelab.ddl(1e-3, surface_charge=0.121, pressures_kpa=[10, 100, 1000], full=True)
+    assert full == doc
+    with pytest.raises(ValueError, match="exactly one"):
+        porelab.ddl(1e-3)
+    with pytest.raises(ValueError, match="pressures"):
+        porelab.ddl(1e-3, surface_charge=0.121, pressures_kpa=[-1])
+
+
+TINY_PACK = {
+    "seed": 1,
+    "mould": {"diameter_mm": 5.0},
+    "sample": {"height_mm": 2.5},
+    "psd": {"diameters_mm": [0.8, 0.9, 1.0], "percent_passing": [0.0, 50.0, 100.0]},
+    "particles": {"youngs_modulus_pa": 5e7, "poisson_ratio": 0.22, "density_kg_m3": 2500.0,
+                  "friction": 0.3, "rolling_friction": 0.0, "restitution": 0.8},
+    "wall": {"youngs_modulus_pa": 5e7, "poisson_ratio": 0.3, "density_kg_m3": 7800.0,
+             "friction": 0.2, "restitution": 0.8},
+    "contact": {"model": "hertz_mindlin"},
+    "vibration": {"duration_s": 0.05, "settle_after_s": 0.02},
+}
+
+
+@pytest.fixture(scope="module")
+def tiny_pack(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pack")
+    events = []
+    r = porelab.pack(TINY_PACK, out=out, progress=events.append)
+    return r, out, events
+
+
+def test_pack_from_a_dict_matches_its_files(tiny_pack):
+    r, out, events = tiny_pack
+    summary = json.loads((out / "summary.json").read_text())
+    assert r.to_dict() == summary
+    assert r.loose.void_ratio == summary["void_ratio_loose"]
+    assert r.dense.void_ratio == summary["void_ratio_dense"]
+    n = summary["n_particles"]
+    assert r.loose.positions.shape == (n, 3) and r.loose.radii.shape == (n,)
+    rows = np.loadtxt(out / "packing_dense.csv", delimiter=",", skiprows=1)
+    assert np.allclose(rows[:, :3], r.dense.positions, rtol=1e-12, atol=0)
+    assert {e["stage"] for e in events} == {"deposition", "vibration"}
+
+
+def test_pack_from_toml_is_the_pack_from_the_dict(tiny_pack, tmp_path):
+    r, _, _ = tiny_pack
+    lines = []
+    for key, value in TINY_PACK.items():
+        if not isinstance(value, dict):
+            lines.append(f"{key} = {json.dumps(value)}")
+    for key, value in TINY_PACK.items():
+        if isinstance(value, dict):
+            lines.append(f"[{key}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in value.items()]
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text("\n".join(lines) + "\n")
+    again = porelab.pack(cfg, loose_only=True)
+    assert again.dense is None
+    assert np.array_equal(again.loose.positions, r.loose.positions)
+
+
+def test_pack_refuses_unknown_keys_with_the_file_message(tmp_path):
+    bad = dict(TINY_PACK, mould={"diameter_mm": 5.0, "colour": "blue"})
+    with pytest.raises(ValueError, match="colour"):
+        porelab.pack(bad)
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[mould]\ndiameter_mm = -5.0\n")
+    with pytest.raises(ValueError, match="bad.toml"):
+        porelab.pack(cfg)
+    with pytest.raises(OSError):
+        porelab.pack(tmp_path / "missing.toml")
+
+
+def test_run_refuses_a_resume_without_a_run(tmp_path):
+    with pytest.raises(ValueError, match="no run to resume"):
+        porelab.run(out=tmp_path / "empty", resume=True)
