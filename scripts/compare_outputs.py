@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Compares two porelab output folders file by file.
 
-    python3 scripts/compare_outputs.py OLD_DIR NEW_DIR
+    python3 scripts/compare_outputs.py OLD_DIR NEW_DIR [--ignore-key KEY ...]
 
 Every file of OLD_DIR must exist in NEW_DIR with the same bytes, except what
 depends on the machine and the clock: in JSON files the keys that hold wall
 times, memory, throughput and the command line are dropped before comparing;
 in CSV files the columns named like them. Files only in NEW_DIR are listed
 (new outputs), not counted as differences. Exits 1 on any difference.
+--ignore-key drops more keys (e.g. `path`, where the two runs read their
+inputs from different folders).
 """
 import csv
 import io
@@ -18,7 +20,7 @@ import sys
 CLOCK_KEYS = {
     "wall_time_s", "stage_wall_time_s", "setup_time_s", "solve_time_s",
     "peak_memory_bytes", "platelet_steps_per_s", "relaxation_s", "flow_s",
-    "command_line", "porelab_version", "threads",
+    "command_line", "command_lines", "porelab_version", "threads",
 }
 
 
@@ -72,4 +74,11 @@ def main(old, new):
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], sys.argv[2]))
+    args = sys.argv[1:]
+    while "--ignore-key" in args:
+        i = args.index("--ignore-key")
+        CLOCK_KEYS.add(args[i + 1])
+        del args[i:i + 2]
+    if len(args) != 2:
+        sys.exit(__doc__)
+    sys.exit(main(args[0], args[1]))

@@ -370,3 +370,58 @@ def test_pack_refuses_unknown_keys_with_the_file_message(tmp_path):
 def test_run_refuses_a_resume_without_a_run(tmp_path):
     with pytest.raises(ValueError, match="no run to resume"):
         porelab.run(out=tmp_path / "empty", resume=True)
+
+
+def tiny_run_toml():
+    """examples/run_default.toml shrunk as the command line's run test does it
+    (crates/porelab-cli/tests/run_cli.rs): 7 mm mould, 4 mm of 0.8–1.0 mm beads."""
+    text = (REPO / "examples" / "run_default.toml").read_text()
+    for a, b in [
+        ("diameter_mm = 12.0", "diameter_mm = 7.0"),
+        ("height_mm = 8.0", "height_mm = 4.0"),
+        ("[0.8, 1.0, 1.25, 1.6]", "[0.8, 0.9, 1.0]"),
+        ("[0.0, 30.0, 70.0, 100.0]", "[0.0, 50.0, 100.0]"),
+        ("duration_s = 0.5", "duration_s = 0.1"),
+        ("youngs_modulus_pa = 1e9", "youngs_modulus_pa = 5e7"),
+        ("cells_per_diameter = 8.0", "cells_per_diameter = 5.0"),
+        ("seeds = 30000", "seeds = 400"),
+    ]:
+        assert a in text, a
+        text = text.replace(a, b)
+    return text
+
+
+def test_run_writes_what_the_command_line_writes(tmp_path):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(tiny_run_toml())
+    code, _, err = cli("run", cfg, "--out", tmp_path / "cli", "--quiet")
+    assert code == 0, err
+    report = porelab.run(cfg, out=tmp_path / "py")
+    assert report == json.loads((tmp_path / "py" / "report.json").read_text())
+    same = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "compare_outputs.py"), tmp_path / "cli",
+         tmp_path / "py", "--ignore-key", "path"],
+        capture_output=True, text=True)
+    assert same.returncode == 0, same.stdout + same.stderr
+
+
+def test_ctrl_c_stops_a_pack(tmp_path):
+    script = tmp_path / "pack.py"
+    script.write_text(textwrap.dedent("""
+        import porelab, sys
+        print("start", flush=True)
+        try:
+            porelab.pack()            # the built-in quick example: minutes
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            sys.exit(7)
+        print("finished", flush=True)
+    """))
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(3.0)
+    sent = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 7 and "interrupted" in out, out
+    assert time.perf_counter() - sent < 5.0
