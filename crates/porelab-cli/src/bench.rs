@@ -92,6 +92,9 @@ pub struct FlowArgs {
     /// one before it, for before/after figures).
     #[arg(long, value_enum, default_value_t = Schur::Darcy)]
     schur: Schur,
+    /// Precision of MINRES's stored work vectors.
+    #[arg(long, value_enum, default_value = "f64")]
+    krylov_storage: crate::flow::KrylovStorageArg,
 }
 
 /// The Schur-complement approximations of the Stokes preconditioner.
@@ -307,6 +310,7 @@ fn flow(a: FlowArgs) -> Result<()> {
                 Schur::Darcy => SchurApproximation::Darcy,
                 Schur::Identity => SchurApproximation::Identity,
             },
+            krylov_storage: a.krylov_storage.into(),
             ..StokesParams::default()
         };
         let (_, info, m) = setup.solve_stokes(&fluid, 1.0, &params, &mut |_| {})?;

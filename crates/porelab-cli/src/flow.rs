@@ -11,11 +11,30 @@ use porelab::experiment::{
 use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::FlowSetup;
 use porelab::flow::solution::{FlowField, HistoryRow, SolveInfo};
+use porelab::flow::stokes::KrylovStorage;
 use porelab::io::vtk::{image_data_cells, CellArray};
 use porelab::io::write_atomic;
 use porelab::material::Fluid;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Precision of the Stokes solver's stored work vectors.
+#[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
+pub enum KrylovStorageArg {
+    /// Double precision (the default).
+    F64,
+    /// Single precision.
+    F32,
+}
+
+impl From<KrylovStorageArg> for KrylovStorage {
+    fn from(a: KrylovStorageArg) -> Self {
+        match a {
+            KrylovStorageArg::F64 => KrylovStorage::F64,
+            KrylovStorageArg::F32 => KrylovStorage::F32,
+        }
+    }
+}
 
 /// Flow axis.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -115,6 +134,11 @@ pub struct FlowArgs {
     /// Most iterations (Stokes) or time steps (Navier–Stokes).
     #[arg(long)]
     max_iterations: Option<usize>,
+    /// Precision of the Stokes solver's stored work vectors: f64, or f32 (96
+    /// bytes per cell less, for grids that would not fit otherwise; k agrees
+    /// within the steady criterion).
+    #[arg(long, value_enum, default_value = "f64")]
+    krylov_storage: KrylovStorageArg,
     /// Trace this many streamlines from the inlet plane after the solve (see
     /// `porelab trace --help`).
     #[arg(long, value_name = "N")]
@@ -180,6 +204,7 @@ impl FlowArgs {
             },
             tolerance: self.tolerance,
             max_iterations: self.max_iterations,
+            krylov_storage: self.krylov_storage.into(),
         }
     }
 }

@@ -6,6 +6,7 @@ use porelab::experiment::flow::{self as flow_exp, FlowConfig, FlowInput, FlowSum
 use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::{image_layout, FlowSetup, Measurement, Mode};
 use porelab::flow::solution::FlowField;
+use porelab::flow::stokes::KrylovStorage;
 use porelab::material::Fluid;
 use porelab::trace::{self, Fate, Seeding, TraceParams};
 use porelab::voxel::VoxelGrid;
@@ -216,6 +217,7 @@ pub struct FlowArgs {
     tolerance: Option<f64>,
     max_iterations: Option<usize>,
     reservoir_cells: Option<usize>,
+    krylov_storage: String,
 }
 
 /// Solves the flow through `image` (see `porelab.permeability`).
@@ -250,10 +252,26 @@ pub fn permeability(
     cfg.tolerance = args.tolerance;
     cfg.max_iterations = args.max_iterations;
     cfg.reservoir_cells = args.reservoir_cells;
+    cfg.krylov_storage = match args.krylov_storage.as_str() {
+        "f64" => KrylovStorage::F64,
+        "f32" => KrylovStorage::F32,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "krylov_storage = {other:?}: must be \"f64\" (the default) or \"f32\" (the \
+                 solver's work vectors in single precision: 96 bytes per cell less)"
+            )))
+        }
+    };
     // The grid's memory is checked before the image is converted: a job too
     // large for this machine is refused before anything is allocated.
     porelab::error::require_positive("voxel_size", args.voxel_size)
-        .and_then(|_| flow_exp::estimate(cfg.image_grid_dims(dims), args.voxel_size))
+        .and_then(|_| {
+            flow_exp::estimate(
+                cfg.image_grid_dims(dims),
+                args.voxel_size,
+                cfg.krylov_storage,
+            )
+        })
         .map_err(|e| to_py_err(e.into()))?;
     let (_, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
     let job = |p: &crate::convert::Progress| -> anyhow::Result<FlowResult> {

@@ -197,11 +197,19 @@ def test_a_nan_inside_is_located():
     (dict(voxel_size=VOXEL, threads=-2), "threads"),
     (dict(voxel_size=VOXEL, on_not_converged="shout"), "on_not_converged"),
     (dict(voxel_size=VOXEL, viscosity_pa_s=0.0), "viscosity"),
+    (dict(voxel_size=VOXEL, krylov_storage="f16"), "krylov_storage"),
 ])
 def test_bad_arguments_raise_value_errors(kwargs, words):
     with pytest.raises(ValueError) as e:
         porelab.permeability(sc_array(8), **kwargs)
     assert words in str(e.value), str(e.value)
+
+
+def test_f32_krylov_storage_agrees_within_the_criterion(sc_py):
+    r = porelab.permeability(sc_array(), VOXEL, periodic=True, krylov_storage="f32")
+    assert r.to_dict()["krylov_storage"] == "f32" and sc_py.to_dict()["krylov_storage"] == "f64"
+    assert abs(r.permeability_m2 / sc_py.permeability_m2 - 1) < 1e-5
+    assert abs(r.iterations - sc_py.iterations) <= 2
 
 
 def test_a_grid_too_large_for_memory_is_refused_before_it_is_read():

@@ -120,6 +120,39 @@ pub fn human_bytes(b: f64) -> String {
     format!("{v:.digits$} {unit}")
 }
 
+/// An element of a stored work vector: f64, or f32 where memory matters more
+/// than the last digits. Arithmetic is f64 either way: a value is widened
+/// when read and rounded once when written, so f64 storage is the plain f64
+/// computation, bit for bit.
+pub trait Stored: Copy + Default + Send + Sync + 'static {
+    /// The value, widened to f64.
+    fn get(self) -> f64;
+    /// `x`, rounded to the stored precision.
+    fn put(x: f64) -> Self;
+}
+
+impl Stored for f64 {
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn put(x: f64) -> Self {
+        x
+    }
+}
+
+impl Stored for f32 {
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self as f64
+    }
+    #[inline(always)]
+    fn put(x: f64) -> Self {
+        x as f32
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -108,6 +108,7 @@ def permeability(
     tolerance: Optional[float] = None,
     max_iterations: Optional[int] = None,
     reservoir_cells: Optional[int] = None,
+    krylov_storage: str = "f64",
     threads: int = 0,
     progress: Progress = None,
     on_not_converged: str = "warn",
@@ -146,6 +147,10 @@ def permeability(
         The steady criterion and the most iterations (the solver's defaults).
     reservoir_cells : int, optional
         Fluid cells of each reservoir (default 8).
+    krylov_storage : "f64" or "f32"
+        Precision of the Stokes solver's stored work vectors: "f32" needs 96
+        bytes per cell less (about 1.35× the voxels fit), and k
+        agrees with "f64" within the steady criterion.
     threads : int
         Worker threads, 0 for every core; the result does not depend on it.
     progress : callable, optional
@@ -183,6 +188,7 @@ def permeability(
         tolerance=tolerance,
         max_iterations=max_iterations,
         reservoir_cells=reservoir_cells,
+        krylov_storage=krylov_storage,
     )
     r = _porelab.permeability(image, args, _threads(threads), progress)
     if not r.converged:

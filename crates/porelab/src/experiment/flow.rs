@@ -12,7 +12,7 @@ use crate::flow::geometry::ImageWalls;
 use crate::flow::navier_stokes::TransientParams;
 use crate::flow::permeameter::{self, FlowSetup, Measurement, Mode};
 use crate::flow::solution::{FlowField, HistoryRow, SolveInfo};
-use crate::flow::stokes::StokesParams;
+use crate::flow::stokes::{KrylovStorage, StokesParams};
 use crate::io::{
     packing::read_packing,
     tiff::{read_tiff_fractions, read_tiff_stack},
@@ -115,6 +115,10 @@ pub struct FlowConfig {
     pub tolerance: Option<f64>,
     /// Most iterations or time steps (the solver's default when absent).
     pub max_iterations: Option<usize>,
+    /// Precision of the Stokes solver's stored work vectors (f32: 96 bytes
+    /// per cell less, for grids that would not fit otherwise).
+    #[serde(default)]
+    pub krylov_storage: KrylovStorage,
 }
 
 impl FlowConfig {
@@ -135,6 +139,7 @@ impl FlowConfig {
             solver: Solver::Stokes,
             tolerance: None,
             max_iterations: None,
+            krylov_storage: KrylovStorage::F64,
         }
     }
 }
@@ -188,17 +193,30 @@ pub struct GridEstimate {
 const SECONDS_PER_CELL_ITERATION: f64 = 1.5e-7;
 const ITERATIONS: [f64; 2] = [35.0, 100.0];
 
-/// The estimate for a grid; refuses one that would not fit in memory.
-pub fn estimate(dims: [usize; 3], h: f64) -> Result<GridEstimate> {
+/// The estimate for a grid solved with the Stokes work vectors stored as
+/// `storage`; refuses one that would not fit in memory (and names f32
+/// storage when that would fit).
+pub fn estimate(dims: [usize; 3], h: f64, storage: KrylovStorage) -> Result<GridEstimate> {
     let cells = dims.iter().map(|&d| d as f64).product::<f64>();
-    let bytes = cells * permeameter::STOKES_BYTES_PER_CELL;
+    let bytes = cells * permeameter::stokes_bytes_per_cell(storage);
+    let compact = cells * permeameter::stokes_bytes_per_cell(KrylovStorage::F32);
+    let fits_compact = crate::machine::available_memory().is_some_and(|a| compact <= 0.9 * a);
+    let lower = if storage == KrylovStorage::F64 && fits_compact {
+        format!(
+            "use coarser cells (--voxel-size-m or --cells-per-diameter), or store the solver's \
+             work vectors in single precision (--krylov-storage f32: about {})",
+            crate::numerics::human_bytes(compact)
+        )
+    } else {
+        "use coarser cells (--voxel-size-m or --cells-per-diameter)".to_string()
+    };
     let avail = crate::machine::fits_in_memory(
         bytes,
         &format!(
             "a {}×{}×{} grid of {h:.3e} m cells ({cells:.3e} cells)",
             dims[0], dims[1], dims[2]
         ),
-        "use coarser cells (--voxel-size-m or --cells-per-diameter)",
+        &lower,
     )?;
     let threads = rayon::current_num_threads() as f64;
     let secs = |it: f64| cells * it * SECONDS_PER_CELL_ITERATION * 2.0 / threads.min(2.0);
@@ -289,7 +307,7 @@ impl FlowConfig {
             return Err(Error::invalid("axis", axis, "must be 0, 1 or 2 (x, y, z)"));
         }
         let mut checked = |dims: [usize; 3], h: f64| -> Result<GridEstimate> {
-            let e = estimate(dims, h)?;
+            let e = estimate(dims, h, self.krylov_storage)?;
             on_estimate(&e);
             Ok(e)
         };
@@ -490,7 +508,11 @@ impl FlowConfig {
             ));
         }
         positive("voxel_size_m", grid.voxel_size)?;
-        let estimate = estimate(self.image_grid_dims(grid.dims), grid.voxel_size)?;
+        let estimate = estimate(
+            self.image_grid_dims(grid.dims),
+            grid.voxel_size,
+            self.krylov_storage,
+        )?;
         on_estimate(&estimate);
         self.image_setup(
             grid,
@@ -606,6 +628,7 @@ pub fn solve(
             if let Some(n) = cfg.max_iterations {
                 p.max_iterations = n;
             }
+            p.krylov_storage = cfg.krylov_storage;
             setup.solve_stokes(&cfg.fluid, drive, &p, on_row)?
         }
         Solver::NavierStokes => {
@@ -663,6 +686,8 @@ pub struct FlowSummary {
     pub measurement: Measurement,
     /// Equations solved.
     pub solver: Solver,
+    /// Precision of the Stokes solver's stored work vectors.
+    pub krylov_storage: KrylovStorage,
     /// Flow axis.
     pub axis: &'static str,
     /// The grid.
@@ -752,6 +777,7 @@ impl FlowSummary {
         FlowSummary {
             measurement: solved.measurement.clone(),
             solver: cfg.solver,
+            krylov_storage: cfg.krylov_storage,
             axis: ["x", "y", "z"][setup.axis],
             grid: GridSummary {
                 dims: g.dims,
@@ -784,5 +810,33 @@ impl FlowSummary {
                 .collect(),
             conventions: FLOW_CONVENTIONS.iter().copied().collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grid that fits with f32 work vectors but not with f64 ones is
+    /// refused in f64 with the way out named, and accepted in f32; one that
+    /// fits neither is refused without it. Nothing is allocated: the
+    /// estimate comes first.
+    #[test]
+    fn the_memory_refusal_names_f32_storage_when_that_would_fit() {
+        let avail = crate::machine::available_memory().expect("Linux reports MemAvailable");
+        let per_cell = |s| permeameter::stokes_bytes_per_cell(s);
+        // Halfway between the two limits, as a cube.
+        let cells = 0.9
+            * avail
+            * 0.5
+            * (1.0 / per_cell(KrylovStorage::F64) + 1.0 / per_cell(KrylovStorage::F32));
+        let n = cells.cbrt().round() as usize;
+        let e = estimate([n; 3], 1e-5, KrylovStorage::F64).unwrap_err();
+        assert!(matches!(e, Error::OutOfMemory(_)), "{e}");
+        assert!(e.to_string().contains("--krylov-storage f32"), "{e}");
+        let ok = estimate([n; 3], 1e-5, KrylovStorage::F32).unwrap();
+        assert_eq!(ok.bytes, (n as f64).powi(3) * per_cell(KrylovStorage::F32));
+        let huge = estimate([4 * n; 3], 1e-5, KrylovStorage::F64).unwrap_err();
+        assert!(!huge.to_string().contains("krylov"), "{huge}");
     }
 }

@@ -25,6 +25,7 @@
 //! the updates are independent, so the result does not depend on the thread count.
 
 use super::stencil::Stencil;
+use crate::numerics::Stored;
 use rayon::prelude::*;
 
 /// Boundary condition of one axis.
@@ -230,12 +231,14 @@ impl Multigrid {
     }
 
     /// [`Self::precondition`] for equation `k` of [`Self::with_sigmas`].
-    pub fn precondition_with(&mut self, k: usize, r: &[f64], z: &mut [f64]) {
+    pub fn precondition_with<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
         let top = &mut self.levels[0];
-        top.f.copy_from_slice(r);
+        top.f.par_iter_mut().zip(r).for_each(|(f, r)| *f = r.get());
         top.p.iter_mut().for_each(|x| *x = 0.0);
         self.v_cycle(k, 0);
-        z.copy_from_slice(&self.levels[0].p);
+        z.par_iter_mut()
+            .zip(&self.levels[0].p)
+            .for_each(|(z, &p)| *z = T::put(p));
     }
 
     /// Number of levels.

@@ -545,6 +545,12 @@ impl FlowSetup {
 /// / cells on `bench flow`: 350 at 128³, 363 at 64³).
 pub const STOKES_BYTES_PER_CELL: f64 = 370.0;
 
+/// [`STOKES_BYTES_PER_CELL`] with the MINRES work vectors stored as `storage`.
+pub fn stokes_bytes_per_cell(storage: super::stokes::KrylovStorage) -> f64 {
+    use super::stokes::KrylovStorage;
+    STOKES_BYTES_PER_CELL - KrylovStorage::F64.bytes_per_cell() + storage.bytes_per_cell()
+}
+
 /// Grid of a mould permeameter: dims (each a multiple of 8, for multigrid),
 /// sample cells along z and reservoir cells below it.
 pub fn mould_layout(

@@ -36,6 +36,7 @@
 //! digits per cycle, and halving its bytes halves its time.
 
 use super::stencil::Stencil;
+use crate::numerics::Stored;
 use rayon::prelude::*;
 use std::ops::{Add, Mul, Sub};
 
@@ -279,19 +280,19 @@ impl PoreMultigrid {
 
     /// One V-cycle from a zero guess: z ≈ L⁺ r, symmetric positive semi-definite;
     /// zero on cells no face joins.
-    pub fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+    pub fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
         let top = &mut self.levels[0];
         top.f
             .par_iter_mut()
             .zip(r)
-            .for_each(|(f, &r)| *f = r as f32);
+            .for_each(|(f, &r)| *f = r.get() as f32);
         top.x.fill(0.0);
         self.cycle(0);
         let top = &self.levels[0];
         z.par_iter_mut()
             .zip(&top.x)
             .zip(&top.inv_diag)
-            .for_each(|((z, &x), &d)| *z = if d > 0.0 { x as f64 } else { 0.0 });
+            .for_each(|((z, &x), &d)| *z = T::put(if d > 0.0 { x as f64 } else { 0.0 }));
     }
 
     fn cycle(&mut self, l: usize) {
@@ -562,10 +563,10 @@ mod tests {
         }
         let mut mg = PoreMultigrid::new(n, cond);
         assert!(mg.depth() >= 3);
-        let mut r = vec![0.0; len];
+        let mut r = vec![0.0f64; len];
         r[3 + n[0] * (4 + n[1] * 5)] = 1.0;
         r[9 + n[0] * (12 + n[1] * 11)] = -1.0;
-        let mut z = vec![0.0; len];
+        let mut z = vec![0.0f64; len];
         mg.precondition(&r, &mut z);
         let lower_slab = (0..len).filter(|&m| m / (n[0] * n[1]) < 16);
         let upper_slab = (0..len).filter(|&m| m / (n[0] * n[1]) >= 16);

@@ -52,6 +52,7 @@ use super::pore_multigrid::PoreMultigrid;
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use super::stencil::Stencil;
 use crate::error::{Error, Result};
+use crate::numerics::Stored;
 use rayon::prelude::*;
 
 /// Parameters of the MINRES solve.
@@ -67,6 +68,32 @@ pub struct StokesParams {
     pub max_iterations: usize,
     /// The approximation of the pressure Schur complement in the preconditioner.
     pub schur: SchurApproximation,
+    /// The precision of MINRES's stored work vectors.
+    pub krylov_storage: KrylovStorage,
+}
+
+/// How MINRES stores its six Lanczos and direction vectors (four unknowns per
+/// cell each). The solution and all arithmetic stay f64.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KrylovStorage {
+    /// f64: 192 bytes per cell, the verified default.
+    #[default]
+    F64,
+    /// f32: 96 bytes per cell less, for grids that would not fit otherwise.
+    /// Each stored value is rounded to 6e-8; the recurrences stay f64, and
+    /// k agrees with the f64 solve within the steady criterion.
+    F32,
+}
+
+impl KrylovStorage {
+    /// Bytes per cell of the six stored vectors.
+    pub fn bytes_per_cell(self) -> f64 {
+        match self {
+            KrylovStorage::F64 => 6.0 * 4.0 * 8.0,
+            KrylovStorage::F32 => 6.0 * 4.0 * 4.0,
+        }
+    }
 }
 
 /// How the preconditioner approximates the inverse of the pressure Schur
@@ -93,6 +120,7 @@ impl Default for StokesParams {
             window: 10,
             max_iterations: 20_000,
             schur: SchurApproximation::Darcy,
+            krylov_storage: KrylovStorage::F64,
         }
     }
 }
@@ -125,13 +153,15 @@ struct System<'a> {
 }
 
 /// Dot product in a fixed order for any thread count.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    chunked_sum(a.len(), |m| [a[m] * b[m]])[0]
+fn dot<T: Stored>(a: &[T], b: &[T]) -> f64 {
+    chunked_sum(a.len(), |m| [a[m].get() * b[m].get()])[0]
 }
 
 /// y ← y + α x.
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    y.par_iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
+fn axpy<S: Stored, T: Stored>(alpha: f64, x: &[S], y: &mut [T]) {
+    y.par_iter_mut()
+        .zip(x)
+        .for_each(|(y, x)| *y = T::put(y.get() + alpha * x.get()));
 }
 
 impl<'a> System<'a> {
@@ -188,20 +218,27 @@ impl<'a> System<'a> {
     /// y = scale · A_a x + G_a p for velocity component a on the fluid faces,
     /// 0 on the solid ones: A_a the viscous stencil with its wall terms (in
     /// units of 1/h²), G_a the pressure gradient when `p` is given.
-    fn momentum_rows(&self, a: usize, scale: f64, x: &[f64], p: Option<&[f64]>, y: &mut [f64]) {
+    fn momentum_rows<T: Stored>(
+        &self,
+        a: usize,
+        scale: f64,
+        x: &[T],
+        p: Option<&[T]>,
+        y: &mut [T],
+    ) {
         let (dims, h) = (self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let (diag, solid, st) = (&self.diag[a], &self.geo.solid[a], &self.stencil);
         y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
             for j in 0..dims[1] {
                 st.row(j, k, 0, 1, |i, m, nb| {
-                    out[i + dims[0] * j] = if solid[m] {
+                    out[i + dims[0] * j] = T::put(if solid[m] {
                         0.0
                     } else {
-                        let s: f64 = nb.iter().map(|&q| x[q]).sum();
-                        let grad = p.map_or(0.0, |p| (p[m] - p[nb[2 * a]]) / h);
-                        scale * (diag[m] as f64 * x[m] - s) + grad
-                    };
+                        let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
+                        let grad = p.map_or(0.0, |p| (p[m].get() - p[nb[2 * a]].get()) / h);
+                        scale * (diag[m] as f64 * x[m].get() - s) + grad
+                    });
                 });
             }
         });
@@ -250,7 +287,7 @@ impl<'a> System<'a> {
     }
 
     /// y = K x with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one after another.
-    fn apply(&self, x: &[f64], y: &mut [f64]) {
+    fn apply<T: Stored>(&self, x: &[T], y: &mut [T]) {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let st = &self.stencil;
@@ -259,7 +296,7 @@ impl<'a> System<'a> {
         let scale = self.mu / (h * h);
         for (a, ya) in yu.chunks_mut(n).enumerate() {
             if self.equation[a].is_none() {
-                ya.fill(0.0);
+                ya.fill(T::put(0.0));
                 continue;
             }
             self.momentum_rows(a, scale, &x[a * n..(a + 1) * n], Some(p), ya);
@@ -269,8 +306,10 @@ impl<'a> System<'a> {
         yp.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
             for j in 0..dims[1] {
                 st.row(j, k, 0, 1, |i, m, nb| {
-                    let d = xu[nb[1]] - xu[m] + xv[nb[3]] - xv[m] + xw[nb[5]] - xw[m];
-                    out[i + dims[0] * j] = -d / h;
+                    let d = xu[nb[1]].get() - xu[m].get() + xv[nb[3]].get() - xv[m].get()
+                        + xw[nb[5]].get()
+                        - xw[m].get();
+                    out[i + dims[0] * j] = T::put(-d / h);
                 });
             }
         });
@@ -278,19 +317,19 @@ impl<'a> System<'a> {
 
     /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
     /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation.
-    fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
+    fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
             let Some(k) = self.equation[a] else {
-                za.fill(0.0);
+                za.fill(T::put(0.0));
                 continue;
             };
             self.mg.precondition_with(k, &r[a * n..(a + 1) * n], za);
             let solid = &self.geo.solid[a];
             let inv_mu = 1.0 / self.mu;
             za.par_iter_mut().zip(solid).for_each(|(z, &s)| {
-                *z = if s { 0.0 } else { *z * inv_mu };
+                *z = T::put(if s { 0.0 } else { z.get() * inv_mu });
             });
         }
         let rp = &r[3 * n..];
@@ -298,13 +337,13 @@ impl<'a> System<'a> {
             None => zp
                 .par_iter_mut()
                 .zip(rp)
-                .for_each(|(z, r)| *z = self.mu * r),
+                .for_each(|(z, r)| *z = T::put(self.mu * r.get())),
             Some(pm) => {
                 pm.precondition(rp, zp);
                 let mu = self.mu;
                 zp.par_iter_mut()
                     .zip(rp)
-                    .for_each(|(z, r)| *z = mu * (r + *z));
+                    .for_each(|(z, r)| *z = T::put(mu * (r.get() + z.get())));
             }
         }
     }
@@ -337,20 +376,36 @@ pub fn solve(
             &format!("one value per face: {n}"),
         ));
     }
-    let mut sys = System::new(geo, mu, axis, params.schur);
+    let sys = System::new(geo, mu, axis, params.schur);
+    match params.krylov_storage {
+        KrylovStorage::F64 => minres::<f64>(sys, axis, force, params, on_iteration),
+        KrylovStorage::F32 => minres::<f32>(sys, axis, force, params, on_iteration),
+    }
+}
+
+/// Preconditioned MINRES (Paige & Saunders 1975) on `sys`, its work vectors
+/// stored as `T`, the solution and the arithmetic in f64.
+fn minres<T: Stored>(
+    mut sys: System<'_>,
+    axis: usize,
+    force: &[f64],
+    params: &StokesParams,
+    on_iteration: &mut dyn FnMut(&HistoryRow),
+) -> Result<(FlowField, SolveInfo)> {
+    let (geo, n) = (sys.geo, sys.n);
     let len = 4 * n;
     // r₁ starts as the right-hand side b.
-    let mut r1 = vec![0.0; len];
+    let mut r1 = vec![T::default(); len];
     r1[axis * n..(axis + 1) * n]
         .par_iter_mut()
         .enumerate()
         .for_each(|(m, x)| {
             if !geo.solid[axis][m] {
-                *x = force[m];
+                *x = T::put(force[m]);
             }
         });
-    let mut x = vec![0.0; len];
-    let mut y = vec![0.0; len];
+    let mut x = vec![0.0f64; len];
+    let mut y = vec![T::default(); len];
     sys.precondition(&r1, &mut y);
     let beta1 = dot(&r1, &y).sqrt();
     let mut info = SolveInfo {
@@ -367,7 +422,11 @@ pub fn solve(
     }
     let mut r2 = r1.clone();
     // Seven vectors of 4n: x, the Lanczos r₁, r₂, v, y = M⁻¹r₂, the directions w, w₂.
-    let (mut v, mut w, mut w2) = (vec![0.0; len], vec![0.0; len], vec![0.0; len]);
+    let (mut v, mut w, mut w2) = (
+        vec![T::default(); len],
+        vec![T::default(); len],
+        vec![T::default(); len],
+    );
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
     let flux = |x: &[f64]| {
@@ -378,7 +437,9 @@ pub fn solve(
         crate::interrupt::check()?;
         info.iterations += 1;
         let s = 1.0 / beta;
-        v.par_iter_mut().zip(&y).for_each(|(v, y)| *v = s * y);
+        v.par_iter_mut()
+            .zip(&y)
+            .for_each(|(v, y)| *v = T::put(s * y.get()));
         sys.apply(&v, &mut y);
         if info.iterations >= 2 {
             axpy(-beta / oldb, &r1, &mut y);
@@ -403,10 +464,9 @@ pub fn solve(
         let denom = 1.0 / gamma;
         // w ← (v − ε w₂ − δ w)/γ, written over the older direction w₂, which
         // then becomes the previous one.
-        w2.par_iter_mut()
-            .zip(&v)
-            .zip(&w)
-            .for_each(|((w2, v), w)| *w2 = (v - oldeps * *w2 - delta * w) * denom);
+        w2.par_iter_mut().zip(&v).zip(&w).for_each(|((w2, v), w)| {
+            *w2 = T::put((v.get() - oldeps * w2.get() - delta * w.get()) * denom)
+        });
         std::mem::swap(&mut w, &mut w2);
         axpy(phi, &w, &mut x);
         let row = HistoryRow {
@@ -818,6 +878,50 @@ mod determinism_tests {
         let (b, ib) = run(2);
         assert_eq!(ia.iterations, ib.iterations);
         assert_eq!(a, b);
+    }
+
+    /// f32 storage of the MINRES work vectors: each stored value is rounded
+    /// to 6e-8, the recurrences stay f64, so the flux must agree with the f64
+    /// solve within the steady criterion (1e-5) after about as many
+    /// iterations, and stay deterministic for any thread count. Twelve
+    /// overlapping spheres in a periodic 32³ cell (porosity ≈ 0.5).
+    #[test]
+    fn f32_krylov_storage_agrees_with_f64_within_the_criterion() {
+        let n = 32;
+        let h = 1e-3 / n as f64;
+        let mut rng = crate::rng::Rng::new(7, 0);
+        let centres: Vec<DVec3> = (0..12)
+            .map(|_| DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 1e-3)
+            .collect();
+        let radii = vec![2.1e-4; centres.len()];
+        let d = face_distances_spheres([n; 3], h, DVec3::ZERO, &centres, &radii, [true; 3], None);
+        let geo = FaceGeometry::from_distances([n; 3], h, &d);
+        let f = vec![1.0; geo.len()];
+        let run = |storage: KrylovStorage, threads: usize| {
+            let params = StokesParams {
+                krylov_storage: storage,
+                ..StokesParams::default()
+            };
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| solve(&geo, 2, 1e-3, &f, &params, &mut |_| {}).unwrap())
+        };
+        let (a, ia) = run(KrylovStorage::F64, 2);
+        let (b, ib) = run(KrylovStorage::F32, 2);
+        let (c, ic) = run(KrylovStorage::F32, 1);
+        assert!(ia.converged && ib.converged, "{ia:?} {ib:?}");
+        let (qa, qb) = (a.superficial_velocity(2), b.superficial_velocity(2));
+        let rel = (qb / qa - 1.0).abs();
+        eprintln!(
+            "f64: {} iterations, f32: {}; flux differs by {rel:.2e}",
+            ia.iterations, ib.iterations
+        );
+        assert!(rel < 1e-5, "{rel}");
+        assert!(ib.iterations.abs_diff(ia.iterations) <= 2, "{ia:?} {ib:?}");
+        assert_eq!(ib.iterations, ic.iterations);
+        assert_eq!(b, c);
     }
 }
 
