@@ -1,7 +1,10 @@
 //! The permeameter and the streamlines on NumPy images.
 
 use crate::convert::{json_to_py, run_job, to_py_err};
-use numpy::{Element, PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{
+    Element, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
+    PyUntypedArrayMethods,
+};
 use porelab::experiment::flow::{self as flow_exp, FlowConfig, FlowInput, FlowSummary, Solver};
 use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::{image_layout, FlowSetup, Measurement, Mode};
@@ -201,11 +204,15 @@ pub struct FlowResult {
     pressure: OnceLock<Py<PyAny>>,
 }
 
-/// The arguments of a permeability call, as the Python layer passes them.
+/// The arguments of a flow call, as the Python layer passes them (every key
+/// present; None where the experiment's default holds).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 pub struct FlowArgs {
-    voxel_size: f64,
+    voxel_size: Option<f64>,
+    cells_per_diameter: Option<f64>,
+    box_m: Option<[f64; 3]>,
+    mould_diameter_m: Option<f64>,
     axis: usize,
     periodic: bool,
     walls: String,
@@ -220,26 +227,15 @@ pub struct FlowArgs {
     krylov_storage: String,
 }
 
-/// Solves the flow through `image` (see `porelab.permeability`).
-#[pyfunction]
-#[pyo3(signature = (image, args, threads=0, progress=None))]
-pub fn permeability(
-    py: Python<'_>,
-    image: &Bound<'_, PyAny>,
-    args: FlowArgs,
-    threads: usize,
-    progress: Option<Bound<'_, PyAny>>,
-) -> PyResult<FlowResult> {
-    let start = Instant::now();
-    let walls = walls_of(&args.walls)?;
-    let shape: Vec<usize> = image.getattr("shape")?.extract()?;
-    let dims = dims_of(&shape)?;
-    let mut cfg = FlowConfig::new(FlowInput::Image {
-        path: "<NumPy array>".into(),
-        dims: Some(dims),
-        walls,
-    });
-    cfg.voxel_size_m = Some(args.voxel_size);
+/// The flow experiment of `args` on `input`.
+fn flow_config(args: &FlowArgs, input: FlowInput) -> PyResult<FlowConfig> {
+    let mut cfg = FlowConfig::new(input);
+    cfg.voxel_size_m = args.voxel_size;
+    if let Some(c) = args.cells_per_diameter {
+        cfg.cells_per_diameter = c;
+    }
+    cfg.box_m = args.box_m;
+    cfg.mould_diameter_m = args.mould_diameter_m;
     cfg.axis = args.axis;
     cfg.periodic = args.periodic;
     cfg.pressure_drop_pa = args.pressure_drop_pa;
@@ -262,26 +258,22 @@ pub fn permeability(
             )))
         }
     };
-    // The grid's memory is checked before the image is converted: a job too
-    // large for this machine is refused before anything is allocated.
-    porelab::error::require_positive("voxel_size", args.voxel_size)
-        .and_then(|_| {
-            flow_exp::estimate(
-                cfg.image_grid_dims(dims),
-                args.voxel_size,
-                cfg.krylov_storage,
-            )
-        })
-        .map_err(|e| to_py_err(e.into()))?;
-    let (_, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
+    Ok(cfg)
+}
+
+/// Prepares (`prepare`) and solves `cfg` on the worker thread; `view` gives
+/// the voxels the result's arrays cover (their count and first grid cell).
+fn solve_flow(
+    py: Python<'_>,
+    cfg: FlowConfig,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+    prepare: impl FnOnce(&FlowConfig) -> porelab::Result<porelab::experiment::flow::Prepared> + Send,
+    view: impl FnOnce(&FlowConfig, &FlowSetup) -> ([usize; 3], [usize; 3]) + Send,
+) -> PyResult<FlowResult> {
+    let start = Instant::now();
     let job = |p: &crate::convert::Progress| -> anyhow::Result<FlowResult> {
-        let grid = VoxelGrid {
-            dims,
-            voxel_size: args.voxel_size,
-            origin: glam::DVec3::ZERO,
-            solid,
-        };
-        let prepared = cfg.prepare_grid(grid, walls, "the array", &mut |_| {})?;
+        let prepared = prepare(&cfg)?;
         let setup_s = start.elapsed().as_secs_f64();
         let solved = flow_exp::solve(&cfg, &prepared.setup, &mut |r| {
             p.report(serde_json::json!({
@@ -301,12 +293,7 @@ pub fn permeability(
         );
         let mut summary = serde_json::to_value(&summary)?;
         porelab_cli::provenance(&mut summary);
-        let offset = if cfg.periodic {
-            [0; 3]
-        } else {
-            let reservoir = prepared.setup.sample_planes[0];
-            image_layout(dims, cfg.axis, reservoir, false).1
-        };
+        let (image_dims, offset) = view(&cfg, &prepared.setup);
         Ok(FlowResult {
             summary_json: serde_json::to_string(&summary)?,
             converged: solved.info.converged,
@@ -316,13 +303,107 @@ pub fn permeability(
             impermeable: solved.impermeable,
             setup: prepared.setup,
             field: solved.field,
-            image_dims: dims,
+            image_dims,
             offset,
             velocity: OnceLock::new(),
             pressure: OnceLock::new(),
         })
     };
     run_job(py, threads, progress.as_ref(), job)
+}
+
+/// Solves the flow through `image` (see `porelab.permeability`).
+#[pyfunction]
+#[pyo3(signature = (image, args, threads=0, progress=None))]
+pub fn permeability(
+    py: Python<'_>,
+    image: &Bound<'_, PyAny>,
+    args: FlowArgs,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<FlowResult> {
+    let walls = walls_of(&args.walls)?;
+    let shape: Vec<usize> = image.getattr("shape")?.extract()?;
+    let dims = dims_of(&shape)?;
+    let h = args.voxel_size.unwrap_or(f64::NAN);
+    let cfg = flow_config(
+        &args,
+        FlowInput::Image {
+            path: "<NumPy array>".into(),
+            dims: Some(dims),
+            walls,
+        },
+    )?;
+    // The grid's memory is checked before the image is converted: a job too
+    // large for this machine is refused before anything is allocated.
+    porelab::error::require_positive("voxel_size", h)
+        .and_then(|_| flow_exp::estimate(cfg.image_grid_dims(dims), h, cfg.krylov_storage))
+        .map_err(|e| to_py_err(e.into()))?;
+    let (_, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
+    let grid = VoxelGrid {
+        dims,
+        voxel_size: h,
+        origin: glam::DVec3::ZERO,
+        solid,
+    };
+    solve_flow(
+        py,
+        cfg,
+        threads,
+        progress,
+        |cfg| cfg.prepare_grid(grid, walls, "the array", &mut |_| {}),
+        |cfg, setup| {
+            let offset = if cfg.periodic {
+                [0; 3]
+            } else {
+                image_layout(dims, cfg.axis, setup.sample_planes[0], false).1
+            };
+            (dims, offset)
+        },
+    )
+}
+
+/// Solves the flow through a sphere packing (see `porelab.packing_permeability`):
+/// `positions` (N, 3) and `radii` (N,) in m; `pack_mould_m` the pack's own
+/// mould diameter, when it came from `porelab.pack`.
+#[pyfunction]
+#[pyo3(signature = (positions, radii, pack_mould_m, args, threads=0, progress=None))]
+pub fn packing_permeability(
+    py: Python<'_>,
+    positions: PyReadonlyArray2<'_, f64>,
+    radii: PyReadonlyArray1<'_, f64>,
+    pack_mould_m: Option<f64>,
+    args: FlowArgs,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<FlowResult> {
+    let shape = positions.shape();
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "positions: an (N, 3) array of sphere centres (x, y, z) in m is needed, not shape {shape:?}"
+        )));
+    }
+    let pos: Vec<glam::DVec3> = positions
+        .as_array()
+        .rows()
+        .into_iter()
+        .map(|r| glam::DVec3::new(r[0], r[1], r[2]))
+        .collect();
+    let radii: Vec<f64> = radii.as_array().iter().copied().collect();
+    let cfg = flow_config(
+        &args,
+        FlowInput::Packing {
+            path: "<NumPy arrays>".into(),
+        },
+    )?;
+    solve_flow(
+        py,
+        cfg,
+        threads,
+        progress,
+        |cfg| cfg.prepare_spheres(&pos, &radii, pack_mould_m, "the arrays", &mut |_| {}),
+        |_, setup| (setup.grid.dims, [0; 3]),
+    )
 }
 
 impl FlowResult {

@@ -39,6 +39,7 @@ pub struct PackState {
     void_ratio: f64,
     height_m: f64,
     coordination_number: f64,
+    mould_diameter_m: f64,
 }
 
 impl PackState {
@@ -56,6 +57,7 @@ impl PackState {
             void_ratio: s.sample(mould_radius).void_ratio(),
             height_m: s.z_top,
             coordination_number: s.coordination_number(),
+            mould_diameter_m: 2.0 * mould_radius,
         }
     }
 }
@@ -99,6 +101,11 @@ impl PackState {
     #[getter]
     fn coordination_number(&self) -> f64 {
         self.coordination_number
+    }
+    /// Inner diameter of the mould (m).
+    #[getter]
+    fn mould_diameter_m(&self) -> f64 {
+        self.mould_diameter_m
     }
     fn __len__(&self) -> usize {
         self.radii.len()

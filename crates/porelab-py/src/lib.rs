@@ -19,6 +19,7 @@ use pyo3::prelude::*;
 fn _porelab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(flow::permeability, m)?)?;
+    m.add_function(wrap_pyfunction!(flow::packing_permeability, m)?)?;
     m.add_function(wrap_pyfunction!(flow::streamlines, m)?)?;
     m.add_function(wrap_pyfunction!(lab::pack, m)?)?;
     m.add_function(wrap_pyfunction!(lab::ddl, m)?)?;

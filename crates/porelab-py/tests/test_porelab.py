@@ -433,3 +433,34 @@ def test_ctrl_c_stops_a_pack(tmp_path):
     out, _ = p.communicate(timeout=60)
     assert p.returncode == 7 and "interrupted" in out, out
     assert time.perf_counter() - sent < 5.0
+
+
+def test_packing_permeability_equals_the_command_line_on_the_packs_file(tiny_pack, tmp_path):
+    r, out, _ = tiny_pack
+    k = porelab.packing_permeability(r.dense, cells_per_diameter=6)
+    code, _, err = cli("flow", "--packing", out / "packing_dense.csv", "--cells-per-diameter", 6,
+                       "--out", tmp_path / "flow", "--quiet")
+    assert code == 0, err
+    summary = json.loads((tmp_path / "flow" / "summary.json").read_text())
+    # The CSV holds every digit (shortest round trip), and the mould diameter
+    # comes from the pack either way.
+    assert k.permeability_m2 == summary["permeability_m2"]
+    assert k.iterations == summary["iterations"]
+    d = k.to_dict()
+    assert d["input"]["mould_diameter_m"] == summary["input"]["mould_diameter_m"]
+    assert k.velocity.shape == tuple(reversed(summary["grid"]["dims"])) + (3,)
+    # The same spheres as plain arrays, with the mould diameter given.
+    again = porelab.packing_permeability((r.dense.positions, r.dense.radii), cells_per_diameter=6,
+                                         mould_diameter_m=r.dense.mould_diameter_m)
+    assert again.permeability_m2 == k.permeability_m2
+
+
+def test_packing_permeability_refuses_bad_spheres():
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        porelab.packing_permeability((np.zeros((4, 2)), np.ones(4)))
+    with pytest.raises(ValueError, match="one radius per centre"):
+        porelab.packing_permeability((np.zeros((4, 3)), np.ones(3)))
+    with pytest.raises(ValueError, match="radius"):
+        porelab.packing_permeability((np.zeros((1, 3)), np.array([-1.0])))
+    with pytest.raises(TypeError, match="PackState"):
+        porelab.packing_permeability(np.zeros((4, 3)))

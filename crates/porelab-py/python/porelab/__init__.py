@@ -50,6 +50,7 @@ __all__ = [
     "StreamlineResult",
     "ddl",
     "pack",
+    "packing_permeability",
     "permeability",
     "run",
     "streamlines",
@@ -177,6 +178,9 @@ def permeability(
         )
     args = dict(
         voxel_size=float(voxel_size),
+        cells_per_diameter=None,
+        box_m=None,
+        mould_diameter_m=None,
         axis=_AXES[axis],
         periodic=bool(periodic),
         walls=walls,
@@ -191,6 +195,99 @@ def permeability(
         krylov_storage=krylov_storage,
     )
     r = _porelab.permeability(image, args, _threads(threads), progress)
+    if not r.converged:
+        _verdict(
+            f"the solver did not reach the steady criterion in {r.iterations} iterations "
+            f"(residual {r.residual:.2e}); the result has converged = False",
+            on_not_converged,
+        )
+    return r
+
+
+def packing_permeability(
+    sample: Union[PackState, tuple],
+    *,
+    cells_per_diameter: float = 8.0,
+    voxel_size: Optional[float] = None,
+    mould_diameter_m: Optional[float] = None,
+    periodic_box_m: Optional[Sequence[float]] = None,
+    axis: Union[str, int] = "z",
+    pressure_drop_pa: float = 40.0,
+    body_force_n_m3: Optional[float] = None,
+    viscosity_pa_s: float = WATER_20C["viscosity_pa_s"],
+    density_kg_m3: float = WATER_20C["density_kg_m3"],
+    solver: str = "stokes",
+    tolerance: Optional[float] = None,
+    max_iterations: Optional[int] = None,
+    reservoir_cells: Optional[int] = None,
+    krylov_storage: str = "f64",
+    threads: int = 0,
+    progress: Progress = None,
+    on_not_converged: str = "warn",
+) -> FlowResult:
+    """Permeability of a sphere packing: ``porelab flow --packing`` on arrays.
+
+    Parameters
+    ----------
+    sample : PackState or (positions, radii)
+        A state of :func:`pack` (its mould diameter comes with it), or sphere
+        centres (N, 3) with columns (x, y, z) and radii (N,), in m; the mould
+        axis is z.
+    cells_per_diameter : float
+        Cells per smallest sphere diameter (8 by default: ≈ +14 % on k of a
+        dense packing, see docs/findings.md); ``voxel_size`` (m) overrides it.
+    mould_diameter_m : float, optional
+        Inner mould diameter (m). Default: the pack's, else the outermost
+        sphere surface.
+    periodic_box_m : (X, Y, Z), optional
+        Solve one period of a periodic packing (box with its lower corner at
+        the origin, m) instead of the permeameter; ``axis`` then picks the
+        flow direction (a packing in its mould flows along z).
+    Other parameters
+        As for :func:`permeability`.
+
+    Returns
+    -------
+    FlowResult
+        As for :func:`permeability`; ``velocity`` and ``pressure`` cover the
+        whole grid (mould and reservoirs), indexed [z, y, x].
+    """
+    _check_policy(on_not_converged)
+    if axis not in _AXES:
+        raise ValueError(f"axis = {axis!r}: must be 'x', 'y' or 'z' (or 0, 1, 2)")
+    if isinstance(sample, PackState):
+        positions, radii, pack_mould = sample.positions, sample.radii, sample.mould_diameter_m
+    elif isinstance(sample, tuple) and len(sample) == 2:
+        positions, radii, pack_mould = sample[0], sample[1], None
+    else:
+        raise TypeError(
+            f"sample: a {type(sample).__name__}; give a PackState (pack(...).dense) or "
+            "(positions (N, 3), radii (N,)) in m"
+        )
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    radii = np.ascontiguousarray(radii, dtype=np.float64)
+    if radii.ndim != 1:
+        raise ValueError(f"radii: a 1D array of N radii is needed, not shape {radii.shape}")
+    periodic = periodic_box_m is not None
+    args = dict(
+        voxel_size=None if voxel_size is None else float(voxel_size),
+        cells_per_diameter=float(cells_per_diameter),
+        box_m=None if not periodic else [float(b) for b in periodic_box_m],
+        mould_diameter_m=None if mould_diameter_m is None else float(mould_diameter_m),
+        axis=_AXES[axis],
+        periodic=periodic,
+        walls="staircase",
+        pressure_drop_pa=float(pressure_drop_pa),
+        body_force_n_m3=None if body_force_n_m3 is None else float(body_force_n_m3),
+        viscosity_pa_s=float(viscosity_pa_s),
+        density_kg_m3=float(density_kg_m3),
+        solver=solver,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        reservoir_cells=reservoir_cells,
+        krylov_storage=krylov_storage,
+    )
+    r = _porelab.packing_permeability(positions, radii, pack_mould, args, _threads(threads), progress)
     if not r.converged:
         _verdict(
             f"the solver did not reach the steady criterion in {r.iterations} iterations "

@@ -92,6 +92,8 @@ class PackState:
     def height_m(self) -> float: """Sample height (m)."""
     @property
     def coordination_number(self) -> float: """Mean sphere–sphere contacts per sphere."""
+    @property
+    def mould_diameter_m(self) -> float: """Inner diameter of the mould (m)."""
 
 class PackResult:
     """A finished pack experiment."""
@@ -124,3 +126,8 @@ def run(
     config: Optional[str], out: str, resume: bool = False, resolution_study: bool = False,
     threads: int = 0,
 ) -> tuple[str, Optional[str]]: ...
+def packing_permeability(
+    positions: npt.NDArray[np.float64], radii: npt.NDArray[np.float64],
+    pack_mould_m: Optional[float], args: dict[str, Any], threads: int = 0,
+    progress: Optional[Callable[[dict[str, Any]], Any]] = None,
+) -> FlowResult: ...

@@ -264,12 +264,18 @@ pub fn mould_diameter(
             return Ok((d, summary.display().to_string()));
         }
     }
+    Ok(outermost_diameter(pos, radii))
+}
+
+/// The diameter of the outermost sphere surface about the z axis (m), and
+/// that name.
+fn outermost_diameter(pos: &[DVec3], radii: &[f64]) -> (f64, String) {
     let r = pos
         .iter()
         .zip(radii)
         .map(|(p, r)| p.x.hypot(p.y) + r)
         .fold(0.0, f64::max);
-    Ok((2.0 * r, "outermost sphere surface".into()))
+    (2.0 * r, "outermost sphere surface".into())
 }
 
 /// A flow experiment ready to solve.
@@ -319,97 +325,16 @@ impl FlowConfig {
                 }
                 let pos: Vec<DVec3> = spheres.iter().map(|s| s.pos).collect();
                 let radii: Vec<f64> = spheres.iter().map(|s| s.radius).collect();
-                let d_min = 2.0 * radii.iter().cloned().fold(f64::INFINITY, f64::min);
-                let d_max = 2.0 * radii.iter().cloned().fold(0.0, f64::max);
-                let h = match self.voxel_size_m {
-                    Some(h) => {
-                        positive("--voxel-size-m", h)?;
-                        h
-                    }
-                    None => {
-                        positive("--cells-per-diameter", self.cells_per_diameter)?;
-                        d_min / self.cells_per_diameter
-                    }
+                let mould = |pos: &[DVec3], radii: &[f64]| {
+                    mould_diameter(self.mould_diameter_m, path, pos, radii)
                 };
-                let reservoir = self
-                    .reservoir_cells
-                    .unwrap_or(((d_max / h).ceil() as usize).max(8));
-                let warnings: Vec<String> = size_warning(d_min, d_max)
-                    .into_iter()
-                    .chain((d_min / h < 4.0).then(|| {
-                        format!(
-                        "{} cells per smallest sphere diameter: below 4 the gaps between spheres \
-                         are not resolved and k is tens of per cent high (+49 % at 4 on the quick \
-                         sample); use 8 or more",
-                        crate::numerics::display((d_min / h * 100.0).round() / 100.0)
-                    )
-                    }))
-                    .collect();
-                let mut input = InputInfo {
-                    kind: "packing",
-                    path: path.display().to_string(),
-                    spheres: Some(pos.len()),
-                    smallest_diameter_m: Some(d_min),
-                    largest_diameter_m: Some(d_max),
-                    mould_diameter_m: None,
-                    mould_diameter_source: None,
-                    cells_per_smallest_diameter: Some(d_min / h),
-                    image_walls: None,
-                };
-                if self.periodic {
-                    let b = self.box_m.ok_or_else(|| {
-                        Error::Procedure(
-                            "--periodic with --packing needs --box-m X,Y,Z (the period in m)"
-                                .into(),
-                        )
-                    })?;
-                    for (k, &v) in b.iter().enumerate() {
-                        positive(["--box-m x", "--box-m y", "--box-m z"][k], v)?;
-                    }
-                    let dims = [0, 1, 2].map(|a| (b[a] / h).round().max(1.0) as usize);
-                    if dims.iter().map(|&d| d as f64).product::<f64>() > 1e12 {
-                        return Err(Error::Procedure(format!(
-                            "--voxel-size-m {h:e}: the box would hold more than 10¹² cells"
-                        )));
-                    }
-                    let estimate = checked(dims, h)?;
-                    let setup = FlowSetup::periodic_spheres(&pos, &radii, b, h, axis)?;
-                    return Ok(Prepared {
-                        setup,
-                        input,
-                        estimate,
-                        warnings,
-                    });
-                }
-                if axis != 2 {
-                    return Err(Error::Procedure(format!(
-                        "--axis {}: a packing in its mould flows along the mould axis, z; use --periodic for other axes",
-                        ["X", "Y", "Z"][axis]
-                    )));
-                }
-                let (diameter, source) = mould_diameter(self.mould_diameter_m, path, &pos, &radii)?;
-                let z_lo = pos
-                    .iter()
-                    .zip(&radii)
-                    .map(|(p, r)| p.z - r)
-                    .fold(f64::INFINITY, f64::min);
-                let z_hi = pos
-                    .iter()
-                    .zip(&radii)
-                    .map(|(p, r)| p.z + r)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let (dims, _, _) =
-                    permeameter::mould_layout(z_hi - z_lo, 0.5 * diameter, h, reservoir)?;
-                input.mould_diameter_m = Some(diameter);
-                input.mould_diameter_source = Some(source);
-                let estimate = checked(dims, h)?;
-                let setup = FlowSetup::mould(&pos, &radii, 0.5 * diameter, h, reservoir, None)?;
-                Ok(Prepared {
-                    setup,
-                    input,
-                    estimate,
-                    warnings,
-                })
+                self.sphere_setup(
+                    &pos,
+                    &radii,
+                    path.display().to_string(),
+                    &mould,
+                    &mut checked,
+                )
             }
             FlowInput::Image { path, dims, walls } => {
                 let h = self.voxel_size_m.ok_or_else(|| {
@@ -490,6 +415,163 @@ impl FlowConfig {
         }
     }
 
+    /// Like [`prepare`](Self::prepare), for spheres already in memory (a front
+    /// end's arrays; `self.input` is not used): centres `pos` and `radii` in m,
+    /// the mould axis z. The mould diameter is `self.mould_diameter_m`, else
+    /// `mould_diameter_m` (the pack's own), else the outermost sphere surface.
+    pub fn prepare_spheres(
+        &self,
+        pos: &[DVec3],
+        radii: &[f64],
+        mould_diameter_m: Option<f64>,
+        name: &str,
+        on_estimate: &mut dyn FnMut(&GridEstimate),
+    ) -> Result<Prepared> {
+        if self.axis > 2 {
+            return Err(Error::invalid(
+                "axis",
+                self.axis,
+                "must be 0, 1 or 2 (x, y, z)",
+            ));
+        }
+        if pos.is_empty() || pos.len() != radii.len() {
+            return Err(Error::Procedure(format!(
+                "{name}: {} centres and {} radii; give one radius per centre, at least one sphere",
+                pos.len(),
+                radii.len()
+            )));
+        }
+        if let Some(k) = (0..pos.len())
+            .find(|&k| !(pos[k].is_finite() && radii[k].is_finite() && radii[k] > 0.0))
+        {
+            return Err(Error::Procedure(format!(
+                "{name}: sphere {k} has centre {:?} and radius {}: centres must be finite and \
+                 radii finite and positive",
+                pos[k].to_array(),
+                radii[k]
+            )));
+        }
+        let mould = |pos: &[DVec3], radii: &[f64]| match (self.mould_diameter_m, mould_diameter_m) {
+            (Some(d), _) => {
+                positive("mould_diameter_m", d)?;
+                Ok((d, "mould_diameter_m".to_string()))
+            }
+            (None, Some(d)) => {
+                positive("the pack's mould diameter", d)?;
+                Ok((d, "the pack's mould".to_string()))
+            }
+            (None, None) => Ok(outermost_diameter(pos, radii)),
+        };
+        let mut checked = |dims: [usize; 3], h: f64| -> Result<GridEstimate> {
+            let e = estimate(dims, h, self.krylov_storage)?;
+            on_estimate(&e);
+            Ok(e)
+        };
+        self.sphere_setup(pos, radii, name.to_string(), &mould, &mut checked)
+    }
+
+    /// The flow setup of spheres: grid, reservoirs and warnings, in a mould
+    /// (its diameter from `mould`) or a periodic box.
+    fn sphere_setup(
+        &self,
+        pos: &[DVec3],
+        radii: &[f64],
+        name: String,
+        mould: &MouldDiameter<'_>,
+        checked: &mut dyn FnMut([usize; 3], f64) -> Result<GridEstimate>,
+    ) -> Result<Prepared> {
+        let axis = self.axis;
+        let d_min = 2.0 * radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let d_max = 2.0 * radii.iter().cloned().fold(0.0, f64::max);
+        let h = match self.voxel_size_m {
+            Some(h) => {
+                positive("--voxel-size-m", h)?;
+                h
+            }
+            None => {
+                positive("--cells-per-diameter", self.cells_per_diameter)?;
+                d_min / self.cells_per_diameter
+            }
+        };
+        let reservoir = self
+            .reservoir_cells
+            .unwrap_or(((d_max / h).ceil() as usize).max(8));
+        let warnings: Vec<String> = size_warning(d_min, d_max)
+            .into_iter()
+            .chain((d_min / h < 4.0).then(|| {
+                format!(
+                    "{} cells per smallest sphere diameter: below 4 the gaps between spheres \
+                 are not resolved and k is tens of per cent high (+49 % at 4 on the quick \
+                 sample); use 8 or more",
+                    crate::numerics::display((d_min / h * 100.0).round() / 100.0)
+                )
+            }))
+            .collect();
+        let mut input = InputInfo {
+            kind: "packing",
+            path: name,
+            spheres: Some(pos.len()),
+            smallest_diameter_m: Some(d_min),
+            largest_diameter_m: Some(d_max),
+            mould_diameter_m: None,
+            mould_diameter_source: None,
+            cells_per_smallest_diameter: Some(d_min / h),
+            image_walls: None,
+        };
+        if self.periodic {
+            let b = self.box_m.ok_or_else(|| {
+                Error::Procedure(
+                    "--periodic with --packing needs --box-m X,Y,Z (the period in m)".into(),
+                )
+            })?;
+            for (k, &v) in b.iter().enumerate() {
+                positive(["--box-m x", "--box-m y", "--box-m z"][k], v)?;
+            }
+            let dims = [0, 1, 2].map(|a| (b[a] / h).round().max(1.0) as usize);
+            if dims.iter().map(|&d| d as f64).product::<f64>() > 1e12 {
+                return Err(Error::Procedure(format!(
+                    "--voxel-size-m {h:e}: the box would hold more than 10¹² cells"
+                )));
+            }
+            let estimate = checked(dims, h)?;
+            let setup = FlowSetup::periodic_spheres(pos, radii, b, h, axis)?;
+            return Ok(Prepared {
+                setup,
+                input,
+                estimate,
+                warnings,
+            });
+        }
+        if axis != 2 {
+            return Err(Error::Procedure(format!(
+                "--axis {}: a packing in its mould flows along the mould axis, z; use --periodic for other axes",
+                ["X", "Y", "Z"][axis]
+            )));
+        }
+        let (diameter, source) = mould(pos, radii)?;
+        let z_lo = pos
+            .iter()
+            .zip(radii)
+            .map(|(p, r)| p.z - r)
+            .fold(f64::INFINITY, f64::min);
+        let z_hi = pos
+            .iter()
+            .zip(radii)
+            .map(|(p, r)| p.z + r)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let (dims, _, _) = permeameter::mould_layout(z_hi - z_lo, 0.5 * diameter, h, reservoir)?;
+        input.mould_diameter_m = Some(diameter);
+        input.mould_diameter_source = Some(source);
+        let estimate = checked(dims, h)?;
+        let setup = FlowSetup::mould(pos, radii, 0.5 * diameter, h, reservoir, None)?;
+        Ok(Prepared {
+            setup,
+            input,
+            estimate,
+            warnings,
+        })
+    }
+
     /// Like [`prepare`](Self::prepare), for an image already in memory (a
     /// front end's array): `grid` holds the solid fraction of every voxel, x
     /// fastest, and `walls` says how they are read. `self.input` is not used.
@@ -564,6 +646,10 @@ impl FlowConfig {
         }
     }
 }
+
+/// Where a packing's mould diameter comes from: (diameter in m, its source)
+/// for the spheres' centres and radii.
+type MouldDiameter<'a> = dyn Fn(&[DVec3], &[f64]) -> Result<(f64, String)> + 'a;
 
 /// The input record of an image.
 fn image_input(kind: &'static str, path: String, walls: ImageWalls) -> InputInfo {
