@@ -66,6 +66,8 @@ macro_rules! float_voxel {
             fn binary(self) -> Result<f32, String> {
                 if self == 0.0 || self == 1.0 {
                     Ok(self as f32)
+                } else if self.is_nan() {
+                    Err("NaN: a voxel is 0 (pore) or 1 (solid), or a solid fraction in [0, 1]".into())
                 } else {
                     Err(format!(
                         "{self} in a binary image: a floating-point image with values other than \

@@ -171,7 +171,7 @@ def test_partial_volume_grey_levels_agree_across_dtypes():
 @pytest.mark.parametrize("image, kind, words", [
     (np.zeros((4, 4), bool), ValueError, "3D array"),
     (np.zeros((0, 4, 4), bool), ValueError, "empty"),
-    (np.full((4, 4, 4), np.nan), ValueError, "image[0, 0, 0]"),
+    (np.full((4, 4, 4), np.nan), ValueError, "image[0, 0, 0] = NaN"),
     (np.full((4, 4, 4), 0.5), ValueError, "partial_volume"),
     (np.zeros((4, 4, 4), complex), TypeError, "complex"),
     ([[[0, 1]]], TypeError, "NumPy array"),
