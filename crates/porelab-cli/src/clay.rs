@@ -77,11 +77,7 @@ pub struct DdlArgs {
     )]
     pub specific_surface: f64,
     /// Pressures (kPa), comma separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "10,20,50,100,200,500,1000,2000"
-    )]
+    #[arg(long, value_delimiter = ',', default_value = DEFAULT_PRESSURES_KPA)]
     pub pressures_kpa: Vec<f64>,
     /// Temperature (K).
     #[arg(long, default_value_t = montmorillonite::TEMPERATURE_K)]
@@ -96,6 +92,9 @@ pub struct DdlArgs {
     #[arg(long)]
     pub json: Option<PathBuf>,
 }
+
+/// The pressures of `clay ddl` by default (kPa), comma separated.
+pub const DEFAULT_PRESSURES_KPA: &str = "10,20,50,100,200,500,1000,2000";
 
 /// Largest surface potential `clay ddl` accepts (mV): beyond it the
 /// point-ion theory has no meaning (and the Grahame charge overflows).

@@ -336,6 +336,28 @@ fn run_in_pool(args: &FlowArgs) -> Result<()> {
     Ok(())
 }
 
+/// The document of summary.json: the experiment's summary and the provenance
+/// (`start`: when the run began, `setup_s` its setup time).
+pub fn summary_document(
+    cfg: &FlowConfig,
+    prepared: &experiment::flow::Prepared,
+    solved: &experiment::flow::Solved,
+    setup_s: f64,
+    start: Instant,
+) -> Result<serde_json::Value> {
+    let summary = FlowSummary::new(
+        cfg,
+        prepared,
+        solved,
+        setup_s,
+        start.elapsed().as_secs_f64(),
+        porelab::machine::peak_memory_bytes(),
+    );
+    let mut summary = serde_json::to_value(&summary)?;
+    crate::provenance(&mut summary);
+    Ok(summary)
+}
+
 /// The files `flow` writes (with --streamlines also those of `trace`).
 pub const FLOW_OUTPUTS: [&str; 5] = [
     "summary.json",
@@ -468,16 +490,7 @@ pub fn execute(
     for w in experiment::flow::regime_warnings(cfg, &solved.measurement, setup.geo.h) {
         eprintln!("warning: {w}");
     }
-    let summary = FlowSummary::new(
-        cfg,
-        &prepared,
-        &solved,
-        setup_s,
-        start.elapsed().as_secs_f64(),
-        porelab::machine::peak_memory_bytes(),
-    );
-    let mut summary = serde_json::to_value(&summary)?;
-    crate::provenance(&mut summary);
+    let mut summary = summary_document(cfg, &prepared, &solved, setup_s, start)?;
     if let Some(rep) = &traced {
         summary["streamlines"] = serde_json::to_value(rep)?;
     }

@@ -5,7 +5,7 @@ use numpy::{
     Element, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
     PyUntypedArrayMethods,
 };
-use porelab::experiment::flow::{self as flow_exp, FlowConfig, FlowInput, FlowSummary, Solver};
+use porelab::experiment::flow::{self as flow_exp, FlowConfig, FlowInput, Solver};
 use porelab::flow::geometry::ImageWalls;
 use porelab::flow::permeameter::{image_layout, FlowSetup, Measurement, Mode};
 use porelab::flow::solution::FlowField;
@@ -285,16 +285,8 @@ fn solve_flow(
                 "darcy_velocity_m_s": r.flux_m_s,
             }))
         })?;
-        let summary = FlowSummary::new(
-            &cfg,
-            &prepared,
-            &solved,
-            setup_s,
-            start.elapsed().as_secs_f64(),
-            porelab::machine::peak_memory_bytes(),
-        );
-        let mut summary = serde_json::to_value(&summary)?;
-        porelab_cli::provenance(&mut summary);
+        let summary =
+            porelab_cli::flow::summary_document(&cfg, &prepared, &solved, setup_s, start)?;
         let (image_dims, offset) = view(&cfg, &prepared.setup);
         Ok(FlowResult {
             summary_json: serde_json::to_string(&summary)?,
@@ -338,8 +330,7 @@ pub fn permeability(
     )?;
     // The grid's memory is checked before the image is converted: a job too
     // large for this machine is refused before anything is allocated.
-    porelab::error::require_positive("voxel_size", h)
-        .and_then(|_| flow_exp::estimate(cfg.image_grid_dims(dims), h, cfg.krylov_storage))
+    cfg.image_estimate(dims, h)
         .map_err(|e| to_py_err(e.into()))?;
     let (_, solid) = image_fractions(image, walls == ImageWalls::PartialVolume)?;
     let grid = VoxelGrid {

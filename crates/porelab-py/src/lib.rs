@@ -15,9 +15,33 @@ mod lab;
 
 use pyo3::prelude::*;
 
+/// The experiments' defaults, from the library and the command line, for the
+/// Python signatures (one place for each value).
+fn defaults(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    use porelab::clay::montmorillonite as mm;
+    use porelab::experiment::flow as f;
+    let water = porelab::material::Fluid::water_20c();
+    let pressures: Vec<f64> = porelab_cli::clay::DEFAULT_PRESSURES_KPA
+        .split(',')
+        .map(|p| p.parse().expect("a number"))
+        .collect();
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("pressure_drop_pa", f::DEFAULT_PRESSURE_DROP_PA)?;
+    d.set_item("cells_per_diameter", f::DEFAULT_CELLS_PER_DIAMETER)?;
+    d.set_item("density_kg_m3", water.density_kg_m3)?;
+    d.set_item("viscosity_pa_s", water.viscosity_pa_s)?;
+    d.set_item("ddl_pressures_kpa", pressures)?;
+    d.set_item("temperature_k", mm::TEMPERATURE_K)?;
+    d.set_item("dielectric", mm::WATER_DIELECTRIC)?;
+    d.set_item("specific_gravity", mm::SPECIFIC_GRAVITY)?;
+    d.set_item("specific_surface_m2_g", mm::SPECIFIC_SURFACE_M2_G)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _porelab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("DEFAULTS", defaults(m.py())?)?;
     m.add_function(wrap_pyfunction!(flow::permeability, m)?)?;
     m.add_function(wrap_pyfunction!(flow::packing_permeability, m)?)?;
     m.add_function(wrap_pyfunction!(flow::streamlines, m)?)?;

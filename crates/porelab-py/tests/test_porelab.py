@@ -271,15 +271,15 @@ def test_the_solve_releases_the_gil():
     assert elapsed > 0.05 and ticks > 0.3 * elapsed / 0.0012, (ticks, elapsed)
 
 
-def test_ctrl_c_stops_a_long_solve(tmp_path):
-    script = tmp_path / "long.py"
-    script.write_text(textwrap.dedent("""
+def interrupted(tmp_path, call, after_s):
+    """Runs ``call`` (Python source) in a subprocess and sends it SIGINT after
+    ``after_s`` seconds: it must raise KeyboardInterrupt within 5 s."""
+    script = tmp_path / "interrupted.py"
+    script.write_text(textwrap.dedent(f"""
         import numpy as np, porelab, sys
-        rng = np.random.default_rng(1)
-        im = rng.random((96, 96, 96)) < 0.3
         print("start", flush=True)
         try:
-            porelab.permeability(im, 1e-5, periodic=True, tolerance=1e-14, max_iterations=100000)
+            {call}
         except KeyboardInterrupt:
             print("interrupted", flush=True)
             sys.exit(7)
@@ -287,12 +287,17 @@ def test_ctrl_c_stops_a_long_solve(tmp_path):
     """))
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "start"
-    time.sleep(1.5)
+    time.sleep(after_s)
     sent = time.perf_counter()
     p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=30)
+    out, _ = p.communicate(timeout=60)
     assert p.returncode == 7 and "interrupted" in out, out
     assert time.perf_counter() - sent < 5.0
+
+
+def test_ctrl_c_stops_a_long_solve(tmp_path):
+    interrupted(tmp_path, "porelab.permeability(np.random.default_rng(1).random((96, 96, 96)) < 0.3, "
+                "1e-5, periodic=True, tolerance=1e-14, max_iterations=100000)", 1.5)
 
 
 def test_ddl_equals_the_command_line(tmp_path):
@@ -414,25 +419,7 @@ def test_run_writes_what_the_command_line_writes(tmp_path):
 
 
 def test_ctrl_c_stops_a_pack(tmp_path):
-    script = tmp_path / "pack.py"
-    script.write_text(textwrap.dedent("""
-        import porelab, sys
-        print("start", flush=True)
-        try:
-            porelab.pack()            # the built-in quick example: minutes
-        except KeyboardInterrupt:
-            print("interrupted", flush=True)
-            sys.exit(7)
-        print("finished", flush=True)
-    """))
-    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "start"
-    time.sleep(3.0)
-    sent = time.perf_counter()
-    p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=60)
-    assert p.returncode == 7 and "interrupted" in out, out
-    assert time.perf_counter() - sent < 5.0
+    interrupted(tmp_path, "porelab.pack()  # the built-in quick example: minutes", 3.0)
 
 
 def test_packing_permeability_equals_the_command_line_on_the_packs_file(tiny_pack, tmp_path):

@@ -57,8 +57,11 @@ __all__ = [
     "tqdm_progress",
 ]
 
+#: The experiments' defaults, from the library (one place for each value).
+_D = _porelab.DEFAULTS
+
 #: Water at 20 °C (IAPWS): density (kg/m³) and dynamic viscosity (Pa s).
-WATER_20C = {"density_kg_m3": 998.2, "viscosity_pa_s": 1.002e-3}
+WATER_20C = {"density_kg_m3": _D["density_kg_m3"], "viscosity_pa_s": _D["viscosity_pa_s"]}
 
 _AXES = {"x": 0, "y": 1, "z": 2, 0: 0, 1: 1, 2: 2}
 
@@ -88,6 +91,48 @@ def _check_policy(on_not_converged: str) -> None:
         )
 
 
+def _flow_args(axis, *, voxel_size=None, cells_per_diameter=None, box_m=None,
+               mould_diameter_m=None, periodic=False, walls="staircase", pressure_drop_pa,
+               body_force_n_m3, viscosity_pa_s, density_kg_m3, solver, tolerance,
+               max_iterations, reservoir_cells, krylov_storage) -> dict:
+    """The argument dict of the native flow calls, numbers as floats."""
+    if axis not in _AXES:
+        raise ValueError(f"axis = {axis!r}: must be 'x', 'y' or 'z' (or 0, 1, 2)")
+
+    def opt(x):
+        return None if x is None else float(x)
+
+    return dict(
+        voxel_size=opt(voxel_size),
+        cells_per_diameter=opt(cells_per_diameter),
+        box_m=None if box_m is None else [float(b) for b in box_m],
+        mould_diameter_m=opt(mould_diameter_m),
+        axis=_AXES[axis],
+        periodic=bool(periodic),
+        walls=walls,
+        pressure_drop_pa=float(pressure_drop_pa),
+        body_force_n_m3=opt(body_force_n_m3),
+        viscosity_pa_s=float(viscosity_pa_s),
+        density_kg_m3=float(density_kg_m3),
+        solver=solver,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        reservoir_cells=reservoir_cells,
+        krylov_storage=krylov_storage,
+    )
+
+
+def _converged(r: FlowResult, on_not_converged: str) -> FlowResult:
+    """`r`, after warning or raising NotConverged if its solve did not converge."""
+    if not r.converged:
+        _verdict(
+            f"the solver did not reach the steady criterion in {r.iterations} iterations "
+            f"(residual {r.residual:.2e}); the result has converged = False",
+            on_not_converged,
+        )
+    return r
+
+
 def _threads(threads: int) -> int:
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
         raise ValueError(f"threads = {threads!r}: must be an integer ≥ 0 (0 uses every core)")
@@ -101,7 +146,7 @@ def permeability(
     periodic: bool = False,
     *,
     walls: str = "staircase",
-    pressure_drop_pa: float = 40.0,
+    pressure_drop_pa: float = _D["pressure_drop_pa"],
     body_force_n_m3: Optional[float] = None,
     viscosity_pa_s: float = WATER_20C["viscosity_pa_s"],
     density_kg_m3: float = WATER_20C["density_kg_m3"],
@@ -169,50 +214,31 @@ def permeability(
         ``to_dict()`` with the keys of the command line's summary.json.
     """
     _check_policy(on_not_converged)
-    if axis not in _AXES:
-        raise ValueError(f"axis = {axis!r}: must be 'x', 'y' or 'z' (or 0, 1, 2)")
     if not isinstance(image, np.ndarray):
         raise TypeError(
             f"image: a {type(image).__name__}; give a NumPy array indexed [z, y, x] "
             "(np.asarray(...) converts lists and array-likes)"
         )
-    args = dict(
-        voxel_size=float(voxel_size),
-        cells_per_diameter=None,
-        box_m=None,
-        mould_diameter_m=None,
-        axis=_AXES[axis],
-        periodic=bool(periodic),
-        walls=walls,
-        pressure_drop_pa=float(pressure_drop_pa),
-        body_force_n_m3=None if body_force_n_m3 is None else float(body_force_n_m3),
-        viscosity_pa_s=float(viscosity_pa_s),
-        density_kg_m3=float(density_kg_m3),
-        solver=solver,
-        tolerance=tolerance,
-        max_iterations=max_iterations,
-        reservoir_cells=reservoir_cells,
+    args = _flow_args(
+        axis, voxel_size=voxel_size, periodic=periodic, walls=walls,
+        pressure_drop_pa=pressure_drop_pa, body_force_n_m3=body_force_n_m3,
+        viscosity_pa_s=viscosity_pa_s, density_kg_m3=density_kg_m3, solver=solver,
+        tolerance=tolerance, max_iterations=max_iterations, reservoir_cells=reservoir_cells,
         krylov_storage=krylov_storage,
     )
     r = _porelab.permeability(image, args, _threads(threads), progress)
-    if not r.converged:
-        _verdict(
-            f"the solver did not reach the steady criterion in {r.iterations} iterations "
-            f"(residual {r.residual:.2e}); the result has converged = False",
-            on_not_converged,
-        )
-    return r
+    return _converged(r, on_not_converged)
 
 
 def packing_permeability(
     sample: Union[PackState, tuple],
     *,
-    cells_per_diameter: float = 8.0,
+    cells_per_diameter: float = _D["cells_per_diameter"],
     voxel_size: Optional[float] = None,
     mould_diameter_m: Optional[float] = None,
     periodic_box_m: Optional[Sequence[float]] = None,
     axis: Union[str, int] = "z",
-    pressure_drop_pa: float = 40.0,
+    pressure_drop_pa: float = _D["pressure_drop_pa"],
     body_force_n_m3: Optional[float] = None,
     viscosity_pa_s: float = WATER_20C["viscosity_pa_s"],
     density_kg_m3: float = WATER_20C["density_kg_m3"],
@@ -253,8 +279,6 @@ def packing_permeability(
         whole grid (mould and reservoirs), indexed [z, y, x].
     """
     _check_policy(on_not_converged)
-    if axis not in _AXES:
-        raise ValueError(f"axis = {axis!r}: must be 'x', 'y' or 'z' (or 0, 1, 2)")
     if isinstance(sample, PackState):
         positions, radii, pack_mould = sample.positions, sample.radii, sample.mould_diameter_m
     elif isinstance(sample, tuple) and len(sample) == 2:
@@ -268,33 +292,17 @@ def packing_permeability(
     radii = np.ascontiguousarray(radii, dtype=np.float64)
     if radii.ndim != 1:
         raise ValueError(f"radii: a 1D array of N radii is needed, not shape {radii.shape}")
-    periodic = periodic_box_m is not None
-    args = dict(
-        voxel_size=None if voxel_size is None else float(voxel_size),
-        cells_per_diameter=float(cells_per_diameter),
-        box_m=None if not periodic else [float(b) for b in periodic_box_m],
-        mould_diameter_m=None if mould_diameter_m is None else float(mould_diameter_m),
-        axis=_AXES[axis],
-        periodic=periodic,
-        walls="staircase",
-        pressure_drop_pa=float(pressure_drop_pa),
-        body_force_n_m3=None if body_force_n_m3 is None else float(body_force_n_m3),
-        viscosity_pa_s=float(viscosity_pa_s),
-        density_kg_m3=float(density_kg_m3),
-        solver=solver,
-        tolerance=tolerance,
-        max_iterations=max_iterations,
-        reservoir_cells=reservoir_cells,
+    args = _flow_args(
+        axis, voxel_size=voxel_size, cells_per_diameter=cells_per_diameter,
+        box_m=periodic_box_m, mould_diameter_m=mould_diameter_m,
+        periodic=periodic_box_m is not None, pressure_drop_pa=pressure_drop_pa,
+        body_force_n_m3=body_force_n_m3, viscosity_pa_s=viscosity_pa_s,
+        density_kg_m3=density_kg_m3, solver=solver, tolerance=tolerance,
+        max_iterations=max_iterations, reservoir_cells=reservoir_cells,
         krylov_storage=krylov_storage,
     )
     r = _porelab.packing_permeability(positions, radii, pack_mould, args, _threads(threads), progress)
-    if not r.converged:
-        _verdict(
-            f"the solver did not reach the steady criterion in {r.iterations} iterations "
-            f"(residual {r.residual:.2e}); the result has converged = False",
-            on_not_converged,
-        )
-    return r
+    return _converged(r, on_not_converged)
 
 
 def streamlines(
@@ -397,14 +405,14 @@ def ddl(
     salt_molar: float,
     valence: int = 1,
     surface_charge: Optional[float] = None,
-    specific_surface: float = 800.0,
-    pressures_kpa: Sequence[float] = (10, 20, 50, 100, 200, 500, 1000, 2000),
+    specific_surface: float = _D["specific_surface_m2_g"],
+    pressures_kpa: Sequence[float] = tuple(_D["ddl_pressures_kpa"]),
     *,
     surface_potential_mv: Optional[float] = None,
     boundary: str = "charge",
-    temperature_k: float = 298.15,
-    dielectric: float = 78.5,
-    specific_gravity: float = 2.7,
+    temperature_k: float = _D["temperature_k"],
+    dielectric: float = _D["dielectric"],
+    specific_gravity: float = _D["specific_gravity"],
     full: bool = False,
 ) -> Union[list, dict]:
     """Double-layer swelling of parallel clay platelets (Gouy–Chapman, Bolt 1956).

@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+#: The experiments' defaults (pressure_drop_pa, cells_per_diameter, the water, the ddl's).
+DEFAULTS: dict[str, Any]
 
 class FlowResult:
     """A solved permeameter or periodic cell on an image (SI units)."""

@@ -308,15 +308,8 @@ impl FlowConfig {
     /// memory and time before it is allocated. Bad input is refused before any
     /// allocation of the grid.
     pub fn prepare(&self, on_estimate: &mut dyn FnMut(&GridEstimate)) -> Result<Prepared> {
-        let axis = self.axis;
-        if axis > 2 {
-            return Err(Error::invalid("axis", axis, "must be 0, 1 or 2 (x, y, z)"));
-        }
-        let mut checked = |dims: [usize; 3], h: f64| -> Result<GridEstimate> {
-            let e = estimate(dims, h, self.krylov_storage)?;
-            on_estimate(&e);
-            Ok(e)
-        };
+        self.check_axis()?;
+        let mut checked = self.checked_estimate(on_estimate);
         match &self.input {
             FlowInput::Packing { path } => {
                 let spheres = read_packing(path)?;
@@ -427,13 +420,7 @@ impl FlowConfig {
         name: &str,
         on_estimate: &mut dyn FnMut(&GridEstimate),
     ) -> Result<Prepared> {
-        if self.axis > 2 {
-            return Err(Error::invalid(
-                "axis",
-                self.axis,
-                "must be 0, 1 or 2 (x, y, z)",
-            ));
-        }
+        self.check_axis()?;
         if pos.is_empty() || pos.len() != radii.len() {
             return Err(Error::Procedure(format!(
                 "{name}: {} centres and {} radii; give one radius per centre, at least one sphere",
@@ -462,11 +449,7 @@ impl FlowConfig {
             }
             (None, None) => Ok(outermost_diameter(pos, radii)),
         };
-        let mut checked = |dims: [usize; 3], h: f64| -> Result<GridEstimate> {
-            let e = estimate(dims, h, self.krylov_storage)?;
-            on_estimate(&e);
-            Ok(e)
-        };
+        let mut checked = self.checked_estimate(on_estimate);
         self.sphere_setup(pos, radii, name.to_string(), &mould, &mut checked)
     }
 
@@ -582,6 +565,25 @@ impl FlowConfig {
         name: &str,
         on_estimate: &mut dyn FnMut(&GridEstimate),
     ) -> Result<Prepared> {
+        let estimate = self.image_estimate(grid.dims, grid.voxel_size)?;
+        on_estimate(&estimate);
+        self.image_setup(
+            grid,
+            image_input("array", name.to_string(), walls),
+            estimate,
+        )
+    }
+
+    /// The estimate for an image of `image_dims` voxels of edge `h` (m), its
+    /// axis and voxel size checked: a front end calls it before it converts
+    /// its array, so that a grid too large is refused before any allocation.
+    pub fn image_estimate(&self, image_dims: [usize; 3], h: f64) -> Result<GridEstimate> {
+        self.check_axis()?;
+        positive("voxel_size_m", h)?;
+        estimate(self.image_grid_dims(image_dims), h, self.krylov_storage)
+    }
+
+    fn check_axis(&self) -> Result<()> {
         if self.axis > 2 {
             return Err(Error::invalid(
                 "axis",
@@ -589,18 +591,19 @@ impl FlowConfig {
                 "must be 0, 1 or 2 (x, y, z)",
             ));
         }
-        positive("voxel_size_m", grid.voxel_size)?;
-        let estimate = estimate(
-            self.image_grid_dims(grid.dims),
-            grid.voxel_size,
-            self.krylov_storage,
-        )?;
-        on_estimate(&estimate);
-        self.image_setup(
-            grid,
-            image_input("array", name.to_string(), walls),
-            estimate,
-        )
+        Ok(())
+    }
+
+    /// [`estimate`] at this experiment's storage, shown to `on_estimate`.
+    fn checked_estimate<'a>(
+        &'a self,
+        on_estimate: &'a mut dyn FnMut(&GridEstimate),
+    ) -> impl FnMut([usize; 3], f64) -> Result<GridEstimate> + 'a {
+        move |dims, h| {
+            let e = estimate(dims, h, self.krylov_storage)?;
+            on_estimate(&e);
+            Ok(e)
+        }
     }
 
     /// The grid of an image of `image_dims` voxels: the image itself in a

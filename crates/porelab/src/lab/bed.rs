@@ -49,5 +49,7 @@ pub fn pour_bed(
         w.add_sphere(*p, *r, 0, 0);
     }
     let fall = (2.0 * h / w.gravity.length()).sqrt();
-    Ok(settle(w, stepper, 0, fall, steady, &mut |_, _| {}))
+    let info = settle(w, stepper, 0, fall, steady, &mut |_, _| {});
+    crate::interrupt::check()?;
+    Ok(info)
 }
