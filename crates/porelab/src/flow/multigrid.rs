@@ -23,6 +23,17 @@
 //!
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
 //! the updates are independent, so the result does not depend on the thread count.
+//!
+//! Storage: every level keeps its z-planes and y-rows in natural order but
+//! splits each x-row into its even-x cells followed by its odd-x cells
+//! ([`place`]). The cells of one colour in a row are then one contiguous run
+//! whose x-neighbours are the other half of the row (shifted by at most one)
+//! and whose y- and z-neighbours are the same half of the neighbouring rows,
+//! so the sweeps and the residual stream contiguous slices (vector loads, half
+//! the bytes of a stride-2 sweep over natural storage). Callers see natural
+//! order: the hierarchy converts on the way in and out. Every cell's
+//! arithmetic, and every sum's order, is that of the natural storage, bit for
+//! bit.
 
 use super::stencil::Stencil;
 use crate::numerics::Stored;
@@ -128,6 +139,48 @@ fn idx(n: [usize; 3], i: usize, j: usize, k: usize) -> usize {
     crate::numerics::linear_index(n, [i, j, k])
 }
 
+/// Where cell x = i of a row of `n0` cells is stored within the row: the
+/// even-x cells first, then the odd-x cells.
+#[inline(always)]
+fn place(i: usize, n0: usize) -> usize {
+    if i.is_multiple_of(2) {
+        i / 2
+    } else {
+        n0.div_ceil(2) + i / 2
+    }
+}
+
+/// Index of cell (i, j, k) in a level's split storage.
+#[inline(always)]
+fn split_idx(n: [usize; 3], i: usize, j: usize, k: usize) -> usize {
+    (k * n[1] + j) * n[0] + place(i, n[0])
+}
+
+/// Copies a natural-order field into split storage (`to_split`) or back,
+/// converting each value; in parallel over z-planes.
+fn permute_rows<S: Copy + Sync, D: Send>(
+    n: [usize; 3],
+    src: &[S],
+    dst: &mut [D],
+    to_split: bool,
+    convert: impl Fn(S) -> D + Sync,
+) {
+    let (n0, plane) = (n[0], n[0] * n[1]);
+    dst.par_chunks_mut(plane)
+        .zip(src.par_chunks(plane))
+        .for_each(|(d, s)| {
+            for (d, s) in d.chunks_mut(n0).zip(s.chunks(n0)) {
+                for i in 0..n0 {
+                    if to_split {
+                        d[place(i, n0)] = convert(s[i]);
+                    } else {
+                        d[i] = convert(s[place(i, n0)]);
+                    }
+                }
+            }
+        });
+}
+
 /// Neighbour index along one axis, or `None` at a closed boundary.
 #[inline]
 fn step(i: usize, n: usize, up: bool, bc: Boundary) -> Option<usize> {
@@ -192,12 +245,9 @@ impl Multigrid {
                 })
                 .collect();
             for (coef, sigma) in coefficients.iter_mut().zip(&sigmas) {
-                coef.push(
-                    sigma
-                        .iter()
-                        .map(|s| (1.0 / (6.0 + h * h * s)) as f32)
-                        .collect(),
-                );
+                let mut c = vec![0.0f32; sigma.len()];
+                permute_rows(n, sigma, &mut c, true, |s| (1.0 / (6.0 + h * h * s)) as f32);
+                coef.push(c);
             }
             levels.push(Level {
                 n,
@@ -233,12 +283,11 @@ impl Multigrid {
     /// [`Self::precondition`] for equation `k` of [`Self::with_sigmas`].
     pub fn precondition_with<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
         let top = &mut self.levels[0];
-        top.f.par_iter_mut().zip(r).for_each(|(f, r)| *f = r.get());
+        permute_rows(top.n, r, &mut top.f, true, T::get);
         top.p.iter_mut().for_each(|x| *x = 0.0);
         self.v_cycle(k, 0);
-        z.par_iter_mut()
-            .zip(&self.levels[0].p)
-            .for_each(|(z, &p)| *z = T::put(p));
+        let top = &self.levels[0];
+        permute_rows(top.n, &top.p, z, false, T::put);
     }
 
     /// Number of levels.
@@ -252,16 +301,17 @@ impl Multigrid {
         // zero mean (its mean is the part no p can produce).
         let singular = self.coefficients[0][0].is_empty();
         let top = &mut self.levels[0];
-        top.f.copy_from_slice(f);
-        if singular {
-            let mean = top.f.iter().sum::<f64>() / top.f.len() as f64;
-            top.f.iter_mut().for_each(|x| *x -= mean);
-        }
-        top.p.copy_from_slice(p);
-        let norm_f = top
-            .f
+        let mean = if singular {
+            f.iter().sum::<f64>() / f.len() as f64
+        } else {
+            0.0
+        };
+        let centred = |x: f64| if singular { x - mean } else { x };
+        permute_rows(top.n, f, &mut top.f, true, centred);
+        permute_rows(top.n, p, &mut top.p, true, |x| x);
+        let norm_f = f
             .iter()
-            .map(|x| x * x)
+            .map(|&x| centred(x) * centred(x))
             .sum::<f64>()
             .sqrt()
             .max(f64::MIN_POSITIVE);
@@ -271,7 +321,7 @@ impl Multigrid {
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0]) / norm_f;
+        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0], true) / norm_f;
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
@@ -279,20 +329,17 @@ impl Multigrid {
         while !info.converged && info.cycles < params.max_cycles {
             self.v_cycle(0, 0);
             info.cycles += 1;
-            let r = residual(&mut self.levels[0], &self.coefficients[0][0]) / norm_f;
+            let r = residual(&mut self.levels[0], &self.coefficients[0][0], true) / norm_f;
             info.last_factor = r / prev;
             info.rel_residual = r;
             prev = r;
             info.converged = r <= params.rel_tolerance;
         }
-        let top = &mut self.levels[0];
-        let mean = if singular {
-            top.p.iter().sum::<f64>() / top.p.len() as f64
-        } else {
-            0.0
-        };
-        for (o, x) in p.iter_mut().zip(&top.p) {
-            *o = x - mean;
+        let top = &self.levels[0];
+        permute_rows(top.n, &top.p, p, false, |x| x);
+        if singular {
+            let mean = p.iter().sum::<f64>() / p.len() as f64;
+            p.iter_mut().for_each(|x| *x -= mean);
         }
         info
     }
@@ -308,7 +355,7 @@ impl Multigrid {
         for _ in 0..self.sweeps {
             smooth(&mut self.levels[l], coef, [0, 1]);
         }
-        residual(&mut self.levels[l], coef);
+        residual(&mut self.levels[l], coef, false);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
@@ -336,22 +383,26 @@ impl Multigrid {
 fn coarse_solve(l: &mut Level, coef: &[f32]) {
     let n = l.n;
     let len = l.p.len();
+    // In natural order (the coefficients stay in split storage).
     let apply = |x: &[f64], out: &mut [f64]| {
         for k in 0..n[2] {
             for j in 0..n[1] {
-                l.stencil.row(j, k, 0, 1, |_, m, nb| {
+                l.stencil.row(j, k, 0, 1, |i, m, nb| {
                     let s: f64 = nb.iter().map(|&q| x[q]).sum();
-                    out[m] = (diagonal(coef, m) * x[m] - s) / l.h2;
+                    let c = m - i + place(i, n[0]);
+                    out[m] = (diagonal(coef, c) * x[m] - s) / l.h2;
                 });
             }
         }
     };
+    let mut f = vec![0.0; len];
+    permute_rows(n, &l.f, &mut f, false, |x| x);
     let mean = if coef.is_empty() {
-        l.f.iter().sum::<f64>() / len as f64
+        f.iter().sum::<f64>() / len as f64
     } else {
         0.0
     };
-    let b: Vec<f64> = l.f.iter().map(|x| x - mean).collect();
+    let b: Vec<f64> = f.iter().map(|x| x - mean).collect();
     let mut x = vec![0.0; len];
     let mut r = b.clone();
     let mut d = r.clone();
@@ -376,12 +427,92 @@ fn coarse_solve(l: &mut Level, coef: &[f32]) {
             d[m] = r[m] + beta * d[m];
         }
     }
-    l.p.copy_from_slice(&x);
+    permute_rows(n, &x, &mut l.p, true, |x| x);
+}
+
+/// The cells of one x-parity of a row whose two x-neighbours are real and
+/// unwrapped: positions `start..start + len` of that half of the row (the end
+/// cells are left to the general update).
+#[inline(always)]
+fn interior_run(parity: usize, n0: usize) -> (usize, usize) {
+    if parity == 0 {
+        (1, (n0 / 2).saturating_sub(1))
+    } else {
+        (0, (n0 - 1) / 2)
+    }
+}
+
+/// Cells of one x-parity in a row of `n0`.
+#[inline(always)]
+fn half_len(parity: usize, n0: usize) -> usize {
+    if parity == 0 {
+        n0.div_ceil(2)
+    } else {
+        n0 / 2
+    }
+}
+
+/// Cells per block of a run (the stack copy of a row that is its own
+/// neighbour across a flat axis).
+const BLOCK: usize = 64;
+
+/// `out[t] = cell(t, s_t)` over a run, s_t the sum of the six neighbours in
+/// stencil order [−x, +x, −y, +y, −z, +z], left to right as the general
+/// update sums them: contiguous slices, so the loop is vectorised.
+#[inline(always)]
+fn stencil_run(out: &mut [f64], nb: [&[f64]; 6], cell: impl Fn(usize, f64) -> f64) {
+    let n = out.len();
+    let [xm, xp, ym, yp, zm, zp] = nb.map(|s| &s[..n]);
+    for t in 0..n {
+        out[t] = cell(t, xm[t] + xp[t] + ym[t] + yp[t] + zm[t] + zp[t]);
+    }
+}
+
+/// Gauss–Seidel over a run of one colour, in place: out[t] = scale(t, s_t +
+/// h² f[t]). `rows` are the run's y- and z-neighbours (−y, +y, −z, +z);
+/// `None` where a flat axis makes the row its own neighbour, which then
+/// reads its values from before the update, as the cell-by-cell sweep does.
+#[inline(always)]
+fn relax_run(
+    out: &mut [f64],
+    x: [&[f64]; 2],
+    rows: [Option<&[f64]>; 4],
+    f: &[f64],
+    h2: f64,
+    scale: impl Fn(usize, f64) -> f64,
+) {
+    let len = out.len();
+    let flat = rows.iter().any(Option::is_none);
+    let mut copy = [0.0f64; BLOCK];
+    let mut t0 = 0;
+    while t0 < len {
+        let b = BLOCK.min(len - t0);
+        let block = t0..t0 + b;
+        if flat {
+            copy[..b].copy_from_slice(&out[block.clone()]);
+        }
+        let row: [&[f64]; 4] = std::array::from_fn(|q| match rows[q] {
+            Some(r) => &r[block.clone()],
+            None => &copy[..b],
+        });
+        let nb = [
+            &x[0][block.clone()],
+            &x[1][block.clone()],
+            row[0],
+            row[1],
+            row[2],
+            row[3],
+        ];
+        let fb = &f[block.clone()];
+        stencil_run(&mut out[block], nb, |t, s| scale(t0 + t, s + h2 * fb[t]));
+        t0 += b;
+    }
 }
 
 /// One red–black Gauss–Seidel sweep, colours in the given order.
 fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
     let n = l.n;
+    let (n0, he) = (n[0], n[0].div_ceil(2));
     for colour in order {
         // Cells of one colour depend only on the other colour, which nobody writes
         // during this colour's sweep.
@@ -390,45 +521,82 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
         let h2 = l.h2;
         let update = |k: usize| {
             let p_ptr = &p_ptr;
-            // SAFETY: element-wise raw access only (no shared slice over memory that
-            // other threads write): within one colour every write touches a distinct
-            // cell of that colour, and every read a cell of the other colour, which no
-            // thread writes during this sweep (an odd periodic z-axis, whose end
-            // planes are same-colour neighbours, is swept by one thread in
-            // order). All indices are < plane · n[2].
+            // SAFETY: element-wise raw access and slices over disjoint memory only:
+            // within one colour every write touches a distinct cell of that colour,
+            // and every read a cell of the other colour, which no thread writes
+            // during this sweep (an odd periodic z-axis, whose end planes are
+            // same-colour neighbours, is swept by one thread in order). A run's
+            // own cells are the one mutable slice; its x-neighbours (the other half
+            // of its row) and its y- and z-neighbours (the same half of the
+            // neighbouring rows, which hold the other colour) are shared slices;
+            // a row that is its own neighbour (a flat axis) is not sliced twice.
+            // All indices are < plane · n[2].
             let read = |m: usize| unsafe { *p_ptr.0.add(m) };
+            let slice = |at: usize, len: usize| unsafe {
+                std::slice::from_raw_parts(p_ptr.0.add(at) as *const f64, len)
+            };
             // The six neighbours summed in stencil order, ghosts included.
             let all_six = |nb: &[usize; 6]| {
                 read(nb[0]) + read(nb[1]) + read(nb[2]) + read(nb[3]) + read(nb[4]) + read(nb[5])
             };
-            for j in 0..n[1] {
-                let i0 = (j + k + colour) % 2;
-                if stencil.periodic {
-                    stencil.row(j, k, i0, 2, |_, m, nb| {
-                        let s = all_six(&nb);
-                        let v = (s + h2 * f[m]) * inverse_diagonal(coef, m);
-                        unsafe { *p_ptr.0.add(m) = v };
-                    });
-                } else {
+            let last = n0 - 1;
+            // One cell, any boundary.
+            let cell = |inner: bool, i: usize, m: usize, nb: [usize; 6]| {
+                let v = if stencil.periodic {
+                    (all_six(&nb) + h2 * f[m]) * inverse_diagonal(coef, m)
+                } else if inner && i > 0 && i < last {
                     // Away from the closed walls all six neighbours are real:
                     // the same sum and quotient as below with c = 6, without
                     // looking for ghosts (bit for bit: 0 + x = x).
-                    let inner = stencil.row_inside(j, k);
-                    let last = n[0] - 1;
-                    stencil.row(j, k, i0, 2, |i, m, nb| {
-                        let v = if inner && i > 0 && i < last {
-                            let s = all_six(&nb);
-                            (s + h2 * f[m]) / diagonal(coef, m)
-                        } else {
-                            // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
-                            let s: f64 =
-                                nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
-                            let c = real_neighbours(m, &nb);
-                            // c real neighbours + h²σ = c − 6 + (6 + h²σ).
-                            (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m))
-                        };
-                        unsafe { *p_ptr.0.add(m) = v };
-                    });
+                    (all_six(&nb) + h2 * f[m]) / diagonal(coef, m)
+                } else {
+                    // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
+                    let s: f64 = nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
+                    let c = real_neighbours(m, &nb);
+                    // c real neighbours + h²σ = c − 6 + (6 + h²σ).
+                    (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m))
+                };
+                unsafe { *p_ptr.0.add(m) = v };
+            };
+            for j in 0..n[1] {
+                // The x-parity of this colour's cells in row j.
+                let parity = (j + k + colour) % 2;
+                let inner = stencil.periodic || stencil.row_inside(j, k);
+                let (start, len) = if inner {
+                    interior_run(parity, n0)
+                } else {
+                    (0, 0)
+                };
+                if len > 0 {
+                    let (base, rows) = stencil.row_starts(j, k);
+                    let own = base + parity * he + start;
+                    let other = base + (1 - parity) * he;
+                    let out = unsafe { std::slice::from_raw_parts_mut(p_ptr.0.add(own), len) };
+                    let x = [slice(other, len), slice(other + 1, len)];
+                    let rows = rows.map(|s| (s != base).then(|| slice(s - base + own, len)));
+                    let fr = &f[own..own + len];
+                    match (stencil.periodic, coef.is_empty()) {
+                        (true, true) => relax_run(out, x, rows, fr, h2, |_, v| v * (1.0 / 6.0)),
+                        (true, false) => {
+                            let c = &coef[own..own + len];
+                            relax_run(out, x, rows, fr, h2, |t, v| v * c[t] as f64)
+                        }
+                        (false, true) => relax_run(out, x, rows, fr, h2, |_, v| v / 6.0),
+                        (false, false) => {
+                            let c = &coef[own..own + len];
+                            relax_run(out, x, rows, fr, h2, |t, v| v / (1.0 / c[t] as f64))
+                        }
+                    }
+                }
+                for r in (0..half_len(parity, n0)).filter(|r| !(start..start + len).contains(r)) {
+                    stencil.row_mapped(
+                        j,
+                        k,
+                        2 * r + parity,
+                        n0,
+                        |i| place(i, n0),
+                        |i, m, nb| cell(inner, i, m, nb),
+                    );
                 }
             }
         };
@@ -447,28 +615,75 @@ struct SharedMut(*mut f64);
 unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
-/// r = f + ∇²p − σ p; returns ‖r‖₂.
-fn residual(l: &mut Level, coef: &[f32]) -> f64 {
+/// r = f + ∇²p − σ p; returns ‖r‖₂ (summed in natural order) when `norm`, else 0.
+fn residual(l: &mut Level, coef: &[f32], norm: bool) -> f64 {
     let n = l.n;
-    let plane = n[0] * n[1];
+    let (n0, he, plane) = (n[0], n[0].div_ceil(2), n[0] * n[1]);
     let (p, f, h2) = (&l.p, &l.f, l.h2);
     let stencil = &l.stencil;
-    let sums: Vec<f64> =
-        l.r.par_chunks_mut(plane)
-            .enumerate()
-            .map(|(k, r)| {
-                let mut s2 = 0.0;
-                for j in 0..n[1] {
-                    stencil.row(j, k, 0, 1, |i, m, nb| {
-                        let s: f64 = nb.iter().map(|&q| p[q]).sum();
-                        let v = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
-                        r[i + n[0] * j] = v;
-                        s2 += v * v;
-                    });
+    let sums: Vec<f64> = l
+        .r
+        .par_chunks_mut(plane)
+        .enumerate()
+        .map(|(k, r)| {
+            let mut s2 = 0.0;
+            for j in 0..n[1] {
+                let inner = stencil.periodic || stencil.row_inside(j, k);
+                let (base, rows) = stencil.row_starts(j, k);
+                for parity in 0..2 {
+                    let (start, len) = if inner {
+                        interior_run(parity, n0)
+                    } else {
+                        (0, 0)
+                    };
+                    if len > 0 {
+                        let own = base + parity * he + start;
+                        let other = base + (1 - parity) * he;
+                        let out = &mut r[own - k * plane..][..len];
+                        let nb = [
+                            &p[other..other + len],
+                            &p[other + 1..other + 1 + len],
+                            &p[rows[0] - base + own..][..len],
+                            &p[rows[1] - base + own..][..len],
+                            &p[rows[2] - base + own..][..len],
+                            &p[rows[3] - base + own..][..len],
+                        ];
+                        let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
+                        if coef.is_empty() {
+                            stencil_run(out, nb, |t, s| fc[t] + (s - 6.0 * pc[t]) / h2);
+                        } else {
+                            let c = &coef[own..own + len];
+                            stencil_run(out, nb, |t, s| {
+                                fc[t] + (s - (1.0 / c[t] as f64) * pc[t]) / h2
+                            });
+                        }
+                    }
+                    for q in (0..half_len(parity, n0)).filter(|q| !(start..start + len).contains(q))
+                    {
+                        stencil.row_mapped(
+                            j,
+                            k,
+                            2 * q + parity,
+                            n0,
+                            |i| place(i, n0),
+                            |_, m, nb| {
+                                let s: f64 = nb.iter().map(|&q| p[q]).sum();
+                                r[m - k * plane] = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
+                            },
+                        );
+                    }
                 }
-                s2
-            })
-            .collect();
+                if norm {
+                    let row = &r[j * n0..(j + 1) * n0];
+                    for i in 0..n0 {
+                        let v = row[place(i, n0)];
+                        s2 += v * v;
+                    }
+                }
+            }
+            s2
+        })
+        .collect();
     sums.iter().sum::<f64>().sqrt()
 }
 
@@ -531,10 +746,14 @@ fn restrict_average(fine: &Level, coarse: &mut Level) {
                 for i in 0..nc[0] {
                     let mut s = 0.0;
                     for &(di, dj, dk) in &children {
-                        s += fine.r
-                            [idx(nf, ratio[0] * i + di, ratio[1] * j + dj, ratio[2] * k + dk)];
+                        s += fine.r[split_idx(
+                            nf,
+                            ratio[0] * i + di,
+                            ratio[1] * j + dj,
+                            ratio[2] * k + dk,
+                        )];
                     }
-                    f[i + nc[0] * j] = w * s;
+                    f[place(i, nc[0]) + nc[0] * j] = w * s;
                 }
             }
         });
@@ -559,11 +778,11 @@ fn restrict_full_weighting(fine: &Level, coarse: &mut Level, bc: [Boundary; 3]) 
                         for &(jj, wj) in &sj {
                             let row = idx(nf, 0, jj, kk);
                             for &(ii, wi) in &si {
-                                s += wk * wj * wi * fine.r[row + ii];
+                                s += wk * wj * wi * fine.r[row + place(ii, nf[0])];
                             }
                         }
                     }
-                    f[i + nc[0] * j] = 0.125 * s;
+                    f[place(i, nc[0]) + nc[0] * j] = 0.125 * s;
                 }
             }
         });
@@ -594,11 +813,11 @@ fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
                 for (wk, kk) in [(0.75, kc), (0.25, ko)] {
                     for (wj, jj) in [(0.75, jc), (0.25, jo)] {
                         for (wi, ii) in [(0.75, ic), (0.25, io)] {
-                            v += wk * wj * wi * cp[idx(nc, ii, jj, kk)];
+                            v += wk * wj * wi * cp[split_idx(nc, ii, jj, kk)];
                         }
                     }
                 }
-                p[i + nf[0] * j] += v;
+                p[place(i, nf[0]) + nf[0] * j] += v;
             }
         }
     });
@@ -608,6 +827,104 @@ fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
 mod tests {
     use super::*;
     use std::f64::consts::TAU;
+
+    /// The split storage is only a storage: one red–black sweep and one
+    /// residual on it equal, to rounding (1e-13 relative), the textbook
+    /// Gauss–Seidel on natural order, p ← (Σ_real p_nb + h² f) / (c + h² σ)
+    /// with c the real neighbours, red cells first, and the residual
+    /// r = f + ∇²p − σp. Grids with periodic and
+    /// closed axes, σ and none, a flat y-axis, a flat x-axis (rows of one cell)
+    /// and rows of six cells.
+    #[test]
+    fn split_storage_sweep_and_residual_equal_natural_gauss_seidel() {
+        use crate::rng::Rng;
+        let (p_, c_) = (Boundary::Periodic, Boundary::Closed);
+        let cases = [
+            ([8, 6, 4], [p_, p_, p_], true),
+            ([8, 8, 6], [c_, p_, c_], false),
+            ([6, 4, 8], [c_, c_, c_], true),
+            ([8, 1, 6], [p_, p_, c_], true),
+            ([1, 8, 8], [p_, p_, p_], true),
+        ];
+        for (case, (n, bc, with_sigma)) in cases.into_iter().enumerate() {
+            let len = n[0] * n[1] * n[2];
+            let h = 0.5;
+            let mut rng = Rng::new(7, case as u64);
+            let sigma: Vec<f64> = if with_sigma {
+                (0..len).map(|_| rng.range(0.0, 3.0)).collect()
+            } else {
+                Vec::new()
+            };
+            let p0: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let f: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let mut mg = Multigrid::with_sigmas(n, h, bc, vec![sigma.clone()]);
+            let l = &mut mg.levels[0];
+            permute_rows(n, &p0, &mut l.p, true, |x| x);
+            permute_rows(n, &f, &mut l.f, true, |x| x);
+            // The sweep stores σ in f32: the reference uses the same values.
+            let s32 = |m: usize| {
+                if with_sigma {
+                    (1.0 / (6.0 + h * h * sigma[m])) as f32 as f64
+                } else {
+                    1.0 / 6.0
+                }
+            };
+            let stencil = Stencil::new(n, bc);
+            let mut nat = p0.clone();
+            for colour in 0..2 {
+                for k in 0..n[2] {
+                    for j in 0..n[1] {
+                        stencil.row(j, k, 0, 1, |i, m, nb| {
+                            if (i + j + k) % 2 != colour {
+                                return;
+                            }
+                            // A closed wall's ghost is the cell itself and drops out;
+                            // so does a flat axis's, except on a fully periodic grid,
+                            // whose sweep reads the cell's own value there.
+                            let real: Vec<usize> = nb
+                                .iter()
+                                .copied()
+                                .filter(|&q| stencil.periodic || q != m)
+                                .collect();
+                            let s: f64 = real.iter().map(|&q| nat[q]).sum();
+                            let diag = 1.0 / s32(m) - 6.0 + real.len() as f64;
+                            nat[m] = (s + h * h * f[m]) / diag;
+                        });
+                    }
+                }
+            }
+            let coef = mg.coefficients[0][0].clone();
+            let l = &mut mg.levels[0];
+            smooth(l, &coef, [0, 1]);
+            residual(l, &coef, false);
+            let (mut swept, mut res) = (vec![0.0; len], vec![0.0; len]);
+            permute_rows(n, &l.p, &mut swept, false, |x| x);
+            permute_rows(n, &l.r, &mut res, false, |x| x);
+            for m in 0..len {
+                assert!(
+                    (swept[m] - nat[m]).abs() <= 1e-13 * nat[m].abs().max(1.0),
+                    "case {case}, cell {m}: {} against {}",
+                    swept[m],
+                    nat[m]
+                );
+            }
+            // r = f + ∇²p − σp on the swept field, natural order.
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    stencil.row(j, k, 0, 1, |_, m, nb| {
+                        let lap: f64 = nb.iter().map(|&q| nat[q] - nat[m]).sum::<f64>() / (h * h);
+                        let sig = (1.0 / s32(m) - 6.0) / (h * h);
+                        let want = f[m] + lap - sig * nat[m];
+                        assert!(
+                            (res[m] - want).abs() <= 1e-12 * want.abs().max(1.0),
+                            "case {case}, residual of cell {m}: {} against {want}",
+                            res[m]
+                        );
+                    });
+                }
+            }
+        }
+    }
 
     /// −∇²p = 3 (2π)² sin 2πx sin 2πy sin 2πz on the periodic unit cube has
     /// p = sin 2πx sin 2πy sin 2πz. The 7-point scheme is second order: the error

@@ -68,6 +68,21 @@ impl Stencil {
         k: usize,
         i0: usize,
         step: usize,
+        f: impl FnMut(usize, usize, [usize; 6]),
+    ) {
+        self.row_mapped(j, k, i0, step, |i| i, f)
+    }
+
+    /// [`Self::row`] for a storage whose rows are permuted: cell x = i of a row
+    /// is stored at the row's start + `place(i)` (the multigrid's even/odd split).
+    #[inline(always)]
+    pub fn row_mapped(
+        &self,
+        j: usize,
+        k: usize,
+        i0: usize,
+        step: usize,
+        place: impl Fn(usize) -> usize,
         mut f: impl FnMut(usize, usize, [usize; 6]),
     ) {
         let n = self.n;
@@ -80,12 +95,37 @@ impl Stencil {
         let (lo0, hi0) = (&self.lo[0], &self.hi[0]);
         let mut i = i0;
         while i < n[0] {
+            let x = place(i);
             f(
                 i,
-                base + i,
-                [base + lo0[i], base + hi0[i], ym + i, yp + i, zm + i, zp + i],
+                base + x,
+                [
+                    base + place(lo0[i]),
+                    base + place(hi0[i]),
+                    ym + x,
+                    yp + x,
+                    zm + x,
+                    zp + x,
+                ],
             );
             i += step;
         }
+    }
+
+    /// Start of row `j` of z-plane `k` and of its four neighbour rows
+    /// [−y, +y, −z, +z] (a closed wall's ghost row is the row itself).
+    #[inline(always)]
+    pub fn row_starts(&self, j: usize, k: usize) -> (usize, [usize; 4]) {
+        let n = self.n;
+        let plane = n[0] * n[1];
+        (
+            k * plane + j * n[0],
+            [
+                k * plane + self.lo[1][j] * n[0],
+                k * plane + self.hi[1][j] * n[0],
+                self.lo[2][k] * plane + j * n[0],
+                self.hi[2][k] * plane + j * n[0],
+            ],
+        )
     }
 }
