@@ -150,12 +150,6 @@ fn place(i: usize, n0: usize) -> usize {
     }
 }
 
-/// Index of cell (i, j, k) in a level's split storage.
-#[inline(always)]
-fn split_idx(n: [usize; 3], i: usize, j: usize, k: usize) -> usize {
-    (k * n[1] + j) * n[0] + place(i, n[0])
-}
-
 /// Copies a natural-order field into split storage (`to_split`) or back,
 /// converting each value; in parallel over z-planes.
 fn permute_rows<S: Copy + Sync, D: Send>(
@@ -170,15 +164,34 @@ fn permute_rows<S: Copy + Sync, D: Send>(
         .zip(src.par_chunks(plane))
         .for_each(|(d, s)| {
             for (d, s) in d.chunks_mut(n0).zip(s.chunks(n0)) {
-                for i in 0..n0 {
-                    if to_split {
-                        d[place(i, n0)] = convert(s[i]);
-                    } else {
-                        d[i] = convert(s[place(i, n0)]);
-                    }
-                }
+                permute_row(s, d, to_split, &convert);
             }
         });
+}
+
+/// [`permute_rows`] for one row.
+#[inline(always)]
+fn permute_row<S: Copy, D>(s: &[S], d: &mut [D], to_split: bool, convert: &impl Fn(S) -> D) {
+    let half = s.len().div_ceil(2);
+    if to_split {
+        let (even, odd) = d.split_at_mut(half);
+        let pairs = s.chunks_exact(2);
+        if let [last] = pairs.remainder() {
+            even[half - 1] = convert(*last);
+        }
+        for ((e, o), x) in even.iter_mut().zip(odd.iter_mut()).zip(pairs) {
+            (*e, *o) = (convert(x[0]), convert(x[1]));
+        }
+    } else {
+        let (even, odd) = s.split_at(half);
+        let mut pairs = d.chunks_exact_mut(2);
+        for ((e, o), x) in even.iter().zip(odd).zip(&mut pairs) {
+            (x[0], x[1]) = (convert(*e), convert(*o));
+        }
+        if let [last] = pairs.into_remainder() {
+            *last = convert(even[half - 1]);
+        }
+    }
 }
 
 /// Neighbour index along one axis, or `None` at a closed boundary.
@@ -674,10 +687,13 @@ fn residual(l: &mut Level, coef: &[f32], norm: bool) -> f64 {
                     }
                 }
                 if norm {
-                    let row = &r[j * n0..(j + 1) * n0];
-                    for i in 0..n0 {
-                        let v = row[place(i, n0)];
-                        s2 += v * v;
+                    // Natural order: even cell c, then odd cell c.
+                    let (even, odd) = r[j * n0..(j + 1) * n0].split_at(he);
+                    for (c, e) in even.iter().enumerate() {
+                        s2 += e * e;
+                        if let Some(o) = odd.get(c) {
+                            s2 += o * o;
+                        }
                     }
                 }
             }
@@ -730,94 +746,189 @@ fn children(ratio: [usize; 3]) -> Vec<(usize, usize, usize)> {
 }
 
 /// Coarse right-hand side = mean of the fine residuals of the children (8, or
-/// 4 with a flat axis).
+/// 4 with a flat axis), summed in the children's order (x fastest). A coarse
+/// row accumulates its fine rows: the x-children of coarse cell i are the
+/// fine row's even and odd cells i, two contiguous runs.
 fn restrict_average(fine: &Level, coarse: &mut Level) {
     let (nf, nc) = (fine.n, coarse.n);
     let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
-    let children = children(ratio);
-    let w = 1.0 / children.len() as f64;
+    let w = 1.0 / (ratio[0] * ratio[1] * ratio[2]) as f64;
     let plane = nc[0] * nc[1];
+    let half = nf[0].div_ceil(2);
     coarse
         .f
         .par_chunks_mut(plane)
         .enumerate()
         .for_each(|(k, f)| {
+            let mut acc = vec![0.0; nc[0]];
             for j in 0..nc[1] {
-                for i in 0..nc[0] {
-                    let mut s = 0.0;
-                    for &(di, dj, dk) in &children {
-                        s += fine.r[split_idx(
-                            nf,
-                            ratio[0] * i + di,
-                            ratio[1] * j + dj,
-                            ratio[2] * k + dk,
-                        )];
+                acc.fill(0.0);
+                for dk in 0..ratio[2] {
+                    for dj in 0..ratio[1] {
+                        let start = idx(nf, 0, ratio[1] * j + dj, ratio[2] * k + dk);
+                        let row = &fine.r[start..start + nf[0]];
+                        if ratio[0] == 2 {
+                            let (even, odd) = row.split_at(half);
+                            for ((a, e), o) in acc.iter_mut().zip(even).zip(odd) {
+                                *a += e;
+                                *a += o;
+                            }
+                        } else {
+                            acc[0] += row[0];
+                        }
                     }
-                    f[place(i, nc[0]) + nc[0] * j] = w * s;
+                }
+                for (i, a) in acc.iter().enumerate() {
+                    f[place(i, nc[0]) + nc[0] * j] = w * a;
                 }
             }
         });
 }
 
-/// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8.
+/// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8,
+/// each coarse cell's 64 terms summed z, then y, then x slowest to fastest.
+/// A coarse row accumulates its 16 fine rows; inside a row the x-terms of
+/// coarse cell i (fine cells 2i − 1 … 2i + 2) are contiguous runs of the
+/// fine row's two halves, and the end cells take the general stencil.
 fn restrict_full_weighting(fine: &Level, coarse: &mut Level, bc: [Boundary; 3]) {
     let (nf, nc) = (fine.n, coarse.n);
     let plane = nc[0] * nc[1];
+    let half = nf[0].div_ceil(2);
+    // Coarse cells whose x-stencil is 2i − 1, 2i, 2i + 1, 2i + 2 unwrapped.
+    let inner = if nf[0] > 1 { 1..nc[0] - 1 } else { 0..0 };
     coarse
         .f
         .par_chunks_mut(plane)
         .enumerate()
         .for_each(|(k, f)| {
             let sk = restriction_stencil(k, nf[2], bc[2]);
+            let mut acc = vec![0.0; nc[0]];
             for j in 0..nc[1] {
                 let sj = restriction_stencil(j, nf[1], bc[1]);
-                for i in 0..nc[0] {
-                    let si = restriction_stencil(i, nf[0], bc[0]);
-                    let mut s = 0.0;
-                    for &(kk, wk) in &sk {
-                        for &(jj, wj) in &sj {
-                            let row = idx(nf, 0, jj, kk);
-                            for &(ii, wi) in &si {
-                                s += wk * wj * wi * fine.r[row + place(ii, nf[0])];
+                acc.fill(0.0);
+                for &(kk, wk) in &sk {
+                    for &(jj, wj) in &sj {
+                        let start = idx(nf, 0, jj, kk);
+                        let row = &fine.r[start..start + nf[0]];
+                        let wkj = wk * wj;
+                        let (w0, w1) = (wkj * 0.25, wkj * 0.75);
+                        let (even, odd) = row.split_at(half);
+                        let r = inner.clone();
+                        let lanes = acc[r.clone()]
+                            .iter_mut()
+                            .zip(&odd[r.start - 1..r.end - 1])
+                            .zip(&even[r.clone()])
+                            .zip(&odd[r.clone()])
+                            .zip(&even[r.start + 1..r.end + 1]);
+                        for ((((a, xm), x0), x1), xp) in lanes {
+                            *a += w0 * xm;
+                            *a += w1 * x0;
+                            *a += w1 * x1;
+                            *a += w0 * xp;
+                        }
+                        for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
+                            for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
+                                acc[i] += wkj * wi * row[place(ii, nf[0])];
                             }
                         }
                     }
-                    f[place(i, nc[0]) + nc[0] * j] = 0.125 * s;
+                }
+                for (i, a) in acc.iter().enumerate() {
+                    f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
                 }
             }
         });
 }
 
 /// Fine p += trilinear interpolation of the coarse correction (weights ¾ and ¼ per
-/// axis from the two nearest coarse cells; at a closed wall the nearer one is used).
+/// axis from the two nearest coarse cells; at a closed wall the nearer one is used),
+/// each fine cell's 8 terms summed z, then y, then x slowest to fastest. The
+/// four coarse rows of a fine row are copied to natural order; the fine row's
+/// even cells 2c then take coarse cells c and c − 1, its odd cells 2c + 1
+/// coarse cells c and c + 1: contiguous runs, the end cells the general rule.
 fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
     let (nf, nc) = (fine.n, coarse.n);
     let plane = nf[0] * nf[1];
+    let half = nf[0].div_ceil(2);
     let cp = &coarse.p;
-    fine.p.par_chunks_mut(plane).enumerate().for_each(|(k, p)| {
-        let pair = |x: usize, n: usize, b: Boundary| -> (usize, usize) {
-            let c = x / 2;
-            let other = if x.is_multiple_of(2) {
-                step(c, n, false, b)
-            } else {
-                step(c, n, true, b)
-            };
-            (c, other.unwrap_or(c))
+    // The two coarse cells of fine cell x along an axis: its parent, and the
+    // neighbour on the side of x (the parent again at a closed wall).
+    let pair = |x: usize, n: usize, b: Boundary| -> (usize, usize) {
+        let c = x / 2;
+        let other = if x.is_multiple_of(2) {
+            step(c, n, false, b)
+        } else {
+            step(c, n, true, b)
         };
+        (c, other.unwrap_or(c))
+    };
+    // Even and odd fine cells whose two coarse cells are c ∓ 1 unwrapped.
+    let (even_inner, odd_inner) = if nf[0] > 1 {
+        (1..half, 0..nc[0] - 1)
+    } else {
+        (0..0, 0..0)
+    };
+    fine.p.par_chunks_mut(plane).enumerate().for_each(|(k, p)| {
         let (kc, ko) = pair(k, nc[2], bc[2]);
+        let mut rows = vec![vec![0.0; nc[0]]; 4];
+        let (mut acc_even, mut acc_odd) = (vec![0.0; half], vec![0.0; nf[0] / 2]);
         for j in 0..nf[1] {
             let (jc, jo) = pair(j, nc[1], bc[1]);
-            for i in 0..nf[0] {
-                let (ic, io) = pair(i, nc[0], bc[0]);
-                let mut v = 0.0;
-                for (wk, kk) in [(0.75, kc), (0.25, ko)] {
-                    for (wj, jj) in [(0.75, jc), (0.25, jo)] {
-                        for (wi, ii) in [(0.75, ic), (0.25, io)] {
-                            v += wk * wj * wi * cp[split_idx(nc, ii, jj, kk)];
-                        }
-                    }
+            let mut w = [0.0; 4];
+            let mut q = 0;
+            for (wk, kk) in [(0.75, kc), (0.25, ko)] {
+                for (wj, jj) in [(0.75, jc), (0.25, jo)] {
+                    let start = idx(nc, 0, jj, kk);
+                    let coarse_row = &cp[start..start + nc[0]];
+                    permute_row(coarse_row, &mut rows[q], false, &|x| x);
+                    w[q] = wk * wj;
+                    q += 1;
                 }
-                p[place(i, nf[0]) + nf[0] * j] += v;
+            }
+            acc_even.fill(0.0);
+            acc_odd.fill(0.0);
+            for (row, &wkj) in rows.iter().zip(&w) {
+                let (w1, w0) = (wkj * 0.75, wkj * 0.25);
+                let r = even_inner.clone();
+                for ((a, c), cm) in acc_even[r.clone()]
+                    .iter_mut()
+                    .zip(&row[r.clone()])
+                    .zip(&row[r.start - 1..r.end - 1])
+                {
+                    *a += w1 * c;
+                    *a += w0 * cm;
+                }
+                let r = odd_inner.clone();
+                for ((a, c), cp) in acc_odd[r.clone()]
+                    .iter_mut()
+                    .zip(&row[r.clone()])
+                    .zip(&row[r.start + 1..r.end + 1])
+                {
+                    *a += w1 * c;
+                    *a += w0 * cp;
+                }
+            }
+            // The end cells: the first even one and the last odd one.
+            let ends = [0, 2 * acc_odd.len().max(1) - 1];
+            for i in ends.into_iter().filter(|&i| i < nf[0]) {
+                let (c, acc) = if i.is_multiple_of(2) {
+                    (i / 2, &mut acc_even)
+                } else {
+                    (i / 2, &mut acc_odd)
+                };
+                let (ic, io) = pair(i, nc[0], bc[0]);
+                for (row, &wkj) in rows.iter().zip(&w) {
+                    acc[c] += wkj * 0.75 * row[ic];
+                    acc[c] += wkj * 0.25 * row[io];
+                }
+            }
+            let out = &mut p[j * nf[0]..(j + 1) * nf[0]];
+            let (even, odd) = out.split_at_mut(half);
+            for (x, a) in even.iter_mut().zip(&acc_even) {
+                *x += a;
+            }
+            for (x, a) in odd.iter_mut().zip(&acc_odd) {
+                *x += a;
             }
         }
     });
@@ -1052,5 +1163,70 @@ mod tests {
             (3.5..4.5).contains(&ratio),
             "error ratio {ratio} ({errors:?})"
         );
+    }
+}
+#[cfg(test)]
+mod stage_timing {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn stage_times() {
+        let n = [128usize; 3];
+        let cells = 128 * 128 * 128;
+        let mut mg = Multigrid::new(n, 1.0, [Boundary::Periodic; 3]);
+        let mut rhs: Vec<f64> = (0..cells)
+            .map(|m| ((m * 7919) % 1000) as f64 - 499.5)
+            .collect();
+        let mean = rhs.iter().sum::<f64>() / cells as f64;
+        rhs.iter_mut().for_each(|x| *x -= mean);
+        let mut p = vec![0.0; cells];
+        let one = MgParams {
+            rel_tolerance: 0.0,
+            max_cycles: 1,
+        };
+        mg.solve(&rhs, &mut p, &one);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            mg.solve(&rhs, &mut p, &one);
+        }
+        eprintln!("solve {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let coef: Vec<f32> = Vec::new();
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            smooth(&mut mg.levels[0], &coef, [0, 1]);
+        }
+        eprintln!("sweep {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            residual(&mut mg.levels[0], &coef, false);
+        }
+        eprintln!("residual {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            residual(&mut mg.levels[0], &coef, true);
+        }
+        eprintln!("residual+norm {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let (f, c) = mg.levels.split_at_mut(1);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            restrict_average(&f[0], &mut c[0]);
+        }
+        eprintln!("restrict avg {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            restrict_full_weighting(&f[0], &mut c[0], [Boundary::Periodic; 3]);
+        }
+        eprintln!("restrict fw {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            prolong_add(&c[0], &mut f[0], [Boundary::Periodic; 3]);
+        }
+        eprintln!("prolong {:.4}", t.elapsed().as_secs_f64() / 5.0);
+        let top = &mut mg.levels[0];
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            permute_rows(n, &rhs, &mut top.f, true, |x| x);
+        }
+        eprintln!("permute {:.4}", t.elapsed().as_secs_f64() / 5.0);
     }
 }
