@@ -523,27 +523,39 @@ fn relax_run(
 }
 
 /// One red–black Gauss–Seidel sweep, colours in the given order.
+///
+/// Both colours go in one pass over the planes (a wavefront: the second
+/// colour of plane k − 1 right after the first colour of plane k, while both
+/// are in cache), which is the two-pass sweep exactly: the first colour of
+/// plane k reads the second colour of planes k − 1 … k + 1 before it is
+/// updated, the second colour of plane k − 1 reads the first colour of planes
+/// k − 2 … k after. The planes are cut into blocks, one wavefront each, in
+/// parallel; the first colour of each block's two end planes goes first, for
+/// all blocks, so no block waits for or races with its neighbours. The result
+/// does not depend on the blocks, hence not on the thread count.
 fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
     let n = l.n;
     let (n0, he) = (n[0], n[0].div_ceil(2));
-    for colour in order {
-        // Cells of one colour depend only on the other colour, which nobody writes
-        // during this colour's sweep.
+    {
         let p_ptr = SharedMut(l.p.as_mut_ptr());
         let (f, stencil) = (&l.f, &l.stencil);
         let h2 = l.h2;
-        let update = |k: usize| {
+        let update = |k: usize, colour: usize| {
             let p_ptr = &p_ptr;
-            // SAFETY: element-wise raw access and slices over disjoint memory only:
-            // within one colour every write touches a distinct cell of that colour,
-            // and every read a cell of the other colour, which no thread writes
-            // during this sweep (an odd periodic z-axis, whose end planes are
-            // same-colour neighbours, is swept by one thread in order). A run's
-            // own cells are the one mutable slice; its x-neighbours (the other half
-            // of its row) and its y- and z-neighbours (the same half of the
-            // neighbouring rows, which hold the other colour) are shared slices;
-            // a row that is its own neighbour (a flat axis) is not sliced twice.
-            // All indices are < plane · n[2].
+            // SAFETY: element-wise raw access and slices over disjoint memory only.
+            // Every write touches a cell of the colour being updated in plane k;
+            // every read a cell of the other colour in planes k − 1 … k + 1
+            // (or the cell itself across a flat axis), which, by the order of
+            // the wavefront above, no thread writes at the same time: a block
+            // writes the first colour of its inner planes and the second
+            // colour of all its planes, and reads across its ends only the
+            // first colour, written before any block starts. An odd periodic
+            // z-axis, whose end planes are same-colour neighbours, is one block.
+            // A run's own cells are the one mutable slice; its x-neighbours (the
+            // other half of its row) and its y- and z-neighbours (the same half
+            // of the neighbouring rows, which hold the other colour) are shared
+            // slices; a row that is its own neighbour (a flat axis) is not
+            // sliced twice. All indices are < plane · n[2].
             let read = |m: usize| unsafe { *p_ptr.0.add(m) };
             let slice = |at: usize, len: usize| unsafe {
                 std::slice::from_raw_parts(p_ptr.0.add(at) as *const f64, len)
@@ -615,12 +627,31 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
         };
         // An odd periodic z-axis is not two-coloured: its first and last
         // planes are neighbours of the same colour, and they must be updated
-        // in a fixed order (a race between threads otherwise).
-        if stencil.wraps_z() && n[2] % 2 == 1 {
-            (0..n[2]).for_each(update);
+        // in a fixed order (a race between threads otherwise): one block.
+        let blocks = if stencil.wraps_z() && n[2] % 2 == 1 {
+            1
         } else {
-            (0..n[2]).into_par_iter().for_each(update);
-        }
+            (2 * rayon::current_num_threads()).clamp(1, n[2])
+        };
+        let block = |b: usize| (b * n[2] / blocks, (b + 1) * n[2] / blocks);
+        let [first, second] = order;
+        (0..blocks).into_par_iter().for_each(|b| {
+            let (k0, k1) = block(b);
+            update(k0, first);
+            if k1 - 1 > k0 {
+                update(k1 - 1, first);
+            }
+        });
+        (0..blocks).into_par_iter().for_each(|b| {
+            let (k0, k1) = block(b);
+            for k in k0 + 1..k1 {
+                if k < k1 - 1 {
+                    update(k, first);
+                }
+                update(k - 1, second);
+            }
+            update(k1 - 1, second);
+        });
     }
 }
 
@@ -944,8 +975,9 @@ mod tests {
     /// Gauss–Seidel on natural order, p ← (Σ_real p_nb + h² f) / (c + h² σ)
     /// with c the real neighbours, red cells first, and the residual
     /// r = f + ∇²p − σp. Grids with periodic and
-    /// closed axes, σ and none, a flat y-axis, a flat x-axis (rows of one cell)
-    /// and rows of six cells.
+    /// closed axes, σ and none, a flat y-axis, a flat x-axis (rows of one cell),
+    /// rows of six cells and an odd periodic z-axis; the same bits for 1, 2
+    /// and 5 threads.
     #[test]
     fn split_storage_sweep_and_residual_equal_natural_gauss_seidel() {
         use crate::rng::Rng;
@@ -956,6 +988,8 @@ mod tests {
             ([6, 4, 8], [c_, c_, c_], true),
             ([8, 1, 6], [p_, p_, c_], true),
             ([1, 8, 8], [p_, p_, p_], true),
+            ([8, 6, 5], [p_, p_, p_], true),
+            ([8, 8, 16], [p_, c_, p_], true),
         ];
         for (case, (n, bc, with_sigma)) in cases.into_iter().enumerate() {
             let len = n[0] * n[1] * n[2];
@@ -1005,6 +1039,21 @@ mod tests {
                 }
             }
             let coef = mg.coefficients[0][0].clone();
+            // The wavefront's blocks follow the thread count; the sweep must not.
+            let mut by_threads = Vec::new();
+            for threads in [1, 2, 5] {
+                let mut l = mg.levels[0].clone();
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| smooth(&mut l, &coef, [0, 1]));
+                by_threads.push(l.p);
+            }
+            assert!(
+                by_threads.iter().all(|p| p == &by_threads[0]),
+                "case {case}: the sweep depends on the thread count"
+            );
             let l = &mut mg.levels[0];
             smooth(l, &coef, [0, 1]);
             residual(l, &coef, false);
