@@ -130,18 +130,64 @@ impl Level {
             + c(2, nb[5]) * (xm - x[nb[5]])
     }
 
-    /// out_m = update(m, f_m − (L x)_m) over every cell (reads x only, so the
-    /// sweep is independent of the thread count).
-    fn residual_map(&self, out: &mut [f32], update: impl Fn(usize, f32) -> f32 + Sync) {
+    /// out = f − L x, or with `JACOBI` the damped Jacobi update
+    /// x + ω D⁻¹ (f − L x), over every cell (reads x only, so the sweep is
+    /// independent of the thread count). A row's cells between its two ends
+    /// have their x-neighbours next to them: contiguous slices, a vectorised
+    /// loop; the ends (which wrap) take the stencil's tables. Same arithmetic
+    /// in both.
+    fn residual_map<const JACOBI: bool>(&self, out: &mut [f32]) {
         let n = self.n;
         let plane = n[0] * n[1];
+        let update = |m: usize, res: f32| {
+            if JACOBI {
+                self.x[m] + JACOBI_WEIGHT * self.inv_diag[m] * res
+            } else {
+                res
+            }
+        };
+        let (x, c) = (&self.x, &self.cond);
         out.par_chunks_mut(plane)
             .with_min_len(planes_per_task(plane))
             .enumerate()
             .for_each(|(k, o)| {
                 for j in 0..n[1] {
-                    self.stencil.row(j, k, 0, 1, |i, m, nb| {
-                        o[i + n[0] * j] = update(m, self.f[m] - self.apply_at(&self.x, m, &nb));
+                    let (base, [ym, yp, zm, zp]) = self.stencil.row_starts(j, k);
+                    let len = n[0].saturating_sub(2);
+                    if len > 0 {
+                        // Cells 1 … n − 2 of the row starting at `start`.
+                        fn run(a: &[f32], start: usize, len: usize) -> &[f32] {
+                            &a[start + 1..start + 1 + len]
+                        }
+                        let r = |a, start| run(a, start, len);
+                        let (xc, xp) = (r(x, base), r(x, base + 1));
+                        let xm = &x[base..base + len];
+                        let (xym, xyp, xzm, xzp) = (r(x, ym), r(x, yp), r(x, zm), r(x, zp));
+                        let (c0, c0p) = (r(&c[0], base), r(&c[0], base + 1));
+                        let (c1, c1p) = (r(&c[1], base), r(&c[1], yp));
+                        let (c2, c2p) = (r(&c[2], base), r(&c[2], zp));
+                        let (f, id) = (r(&self.f, base), r(&self.inv_diag, base));
+                        let o = &mut o[j * n[0] + 1..j * n[0] + 1 + len];
+                        for t in 0..len {
+                            let xt = xc[t];
+                            let lx = c0[t] * (xt - xm[t])
+                                + c0p[t] * (xt - xp[t])
+                                + c1[t] * (xt - xym[t])
+                                + c1p[t] * (xt - xyp[t])
+                                + c2[t] * (xt - xzm[t])
+                                + c2p[t] * (xt - xzp[t]);
+                            let res = f[t] - lx;
+                            o[t] = if JACOBI {
+                                xt + JACOBI_WEIGHT * id[t] * res
+                            } else {
+                                res
+                            };
+                        }
+                    }
+                    // The two end cells (one on a row of one cell).
+                    let step = (n[0] - 1).max(1);
+                    self.stencil.row(j, k, 0, step, |i, m, nb| {
+                        o[i + n[0] * j] = update(m, self.f[m] - self.apply_at(x, m, &nb));
                     });
                 }
             });
@@ -151,16 +197,14 @@ impl Level {
     /// storage.
     fn jacobi(&mut self) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map(&mut out, |m, res| {
-            self.x[m] + JACOBI_WEIGHT * self.inv_diag[m] * res
-        });
+        self.residual_map::<true>(&mut out);
         self.r = std::mem::replace(&mut self.x, out);
     }
 
     /// r = f − L x.
     fn residual(&mut self) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map(&mut out, |_, res| res);
+        self.residual_map::<false>(&mut out);
         self.r = out;
     }
 }
