@@ -344,12 +344,18 @@ fn flow(a: FlowArgs) -> Result<()> {
         let mut p = vec![0.0; cells];
         let one = MgParams { rel_tolerance: 0.0, max_cycles: 1 };
         mg.solve(&rhs, &mut p, &one);
-        let reps = 5;
-        let t = Instant::now();
-        for _ in 0..reps {
-            mg.solve(&rhs, &mut p, &one);
-        }
-        let cycle = t.elapsed().as_secs_f64() / reps as f64;
+        // Five cycles, timed one by one: the mean, and the best, which is the
+        // statistic of the triad (best of five) and so the fair ratio on a
+        // shared machine.
+        let times: Vec<f64> = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                mg.solve(&rhs, &mut p, &one);
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        let cycle = times.iter().sum::<f64>() / times.len() as f64;
+        let best = times.iter().cloned().fold(f64::INFINITY, f64::min);
         // Streamed per fine cell in one V-cycle (model): 4 smoothing sweeps reading
         // p and f and writing p (24 B each), the residual (p, f, r: 24 B), restriction
         // and prolongation (r; p read and written: 24 B), the solve's copies (32 B);
@@ -361,6 +367,11 @@ fn flow(a: FlowArgs) -> Result<()> {
             bytes / cycle / 1e9,
             triad / 1e9,
             100.0 * bytes / cycle / triad
+        );
+        println!(
+            "poisson_v_cycle_best_s={best:.4} effective_bandwidth_gb_s={:.1} ({:.0} % of the triad, both best of five)",
+            bytes / best / 1e9,
+            100.0 * bytes / best / triad
         );
         Ok(())
     })
