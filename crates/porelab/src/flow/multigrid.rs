@@ -334,7 +334,7 @@ impl Multigrid {
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0], true) / norm_f;
+        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0], Keep::Norm) / norm_f;
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
@@ -342,7 +342,7 @@ impl Multigrid {
         while !info.converged && info.cycles < params.max_cycles {
             self.v_cycle(0, 0);
             info.cycles += 1;
-            let r = residual(&mut self.levels[0], &self.coefficients[0][0], true) / norm_f;
+            let r = residual(&mut self.levels[0], &self.coefficients[0][0], Keep::Norm) / norm_f;
             info.last_factor = r / prev;
             info.rel_residual = r;
             prev = r;
@@ -368,7 +368,7 @@ impl Multigrid {
         for _ in 0..self.sweeps {
             smooth(&mut self.levels[l], coef, [0, 1]);
         }
-        residual(&mut self.levels[l], coef, false);
+        residual(&mut self.levels[l], coef, Keep::Field);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
@@ -659,79 +659,105 @@ struct SharedMut(*mut f64);
 unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
-/// r = f + ∇²p − σ p; returns ‖r‖₂ (summed in natural order) when `norm`, else 0.
-fn residual(l: &mut Level, coef: &[f32], norm: bool) -> f64 {
+/// What a residual pass keeps: the field r (for the restriction), or only ‖r‖₂
+/// (the convergence test, which needs no field and writes nothing).
+#[derive(Clone, Copy, PartialEq)]
+enum Keep {
+    Field,
+    Norm,
+}
+
+/// r = f + ∇²p − σ p into the level's r (`Keep::Field`, returns 0), or only
+/// ‖r‖₂, summed in natural order (`Keep::Norm`).
+fn residual(l: &mut Level, coef: &[f32], keep: Keep) -> f64 {
     let n = l.n;
     let (n0, he, plane) = (n[0], n[0].div_ceil(2), n[0] * n[1]);
     let (p, f, h2) = (&l.p, &l.f, l.h2);
     let stencil = &l.stencil;
-    let sums: Vec<f64> = l
-        .r
-        .par_chunks_mut(plane)
-        .enumerate()
-        .map(|(k, r)| {
-            let mut s2 = 0.0;
-            for j in 0..n[1] {
-                let inner = stencil.periodic || stencil.row_inside(j, k);
-                let (base, rows) = stencil.row_starts(j, k);
-                for parity in 0..2 {
-                    let (start, len) = if inner {
-                        interior_run(parity, n0)
-                    } else {
-                        (0, 0)
-                    };
-                    if len > 0 {
-                        let own = base + parity * he + start;
-                        let other = base + (1 - parity) * he;
-                        let out = &mut r[own - k * plane..][..len];
-                        let nb = [
-                            &p[other..other + len],
-                            &p[other + 1..other + 1 + len],
-                            &p[rows[0] - base + own..][..len],
-                            &p[rows[1] - base + own..][..len],
-                            &p[rows[2] - base + own..][..len],
-                            &p[rows[3] - base + own..][..len],
-                        ];
-                        let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
-                        if coef.is_empty() {
-                            stencil_run(out, nb, |t, s| fc[t] + (s - 6.0 * pc[t]) / h2);
-                        } else {
-                            let c = &coef[own..own + len];
-                            stencil_run(out, nb, |t, s| {
-                                fc[t] + (s - (1.0 / c[t] as f64) * pc[t]) / h2
-                            });
-                        }
-                    }
-                    for q in (0..half_len(parity, n0)).filter(|q| !(start..start + len).contains(q))
-                    {
-                        stencil.row_mapped(
-                            j,
-                            k,
-                            2 * q + parity,
-                            n0,
-                            |i| place(i, n0),
-                            |_, m, nb| {
-                                let s: f64 = nb.iter().map(|&q| p[q]).sum();
-                                r[m - k * plane] = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
-                            },
-                        );
-                    }
-                }
-                if norm {
-                    // Natural order: even cell c, then odd cell c.
-                    let (even, odd) = r[j * n0..(j + 1) * n0].split_at(he);
-                    for (c, e) in even.iter().enumerate() {
-                        s2 += e * e;
-                        if let Some(o) = odd.get(c) {
-                            s2 += o * o;
-                        }
-                    }
+    // Row j of plane k into `out` (the row's n0 values in split order).
+    let row = |j: usize, k: usize, out: &mut [f64]| {
+        let inner = stencil.periodic || stencil.row_inside(j, k);
+        let (base, rows) = stencil.row_starts(j, k);
+        for parity in 0..2 {
+            let (start, len) = if inner {
+                interior_run(parity, n0)
+            } else {
+                (0, 0)
+            };
+            if len > 0 {
+                let own = base + parity * he + start;
+                let other = base + (1 - parity) * he;
+                let run = &mut out[own - base..][..len];
+                let nb = [
+                    &p[other..other + len],
+                    &p[other + 1..other + 1 + len],
+                    &p[rows[0] - base + own..][..len],
+                    &p[rows[1] - base + own..][..len],
+                    &p[rows[2] - base + own..][..len],
+                    &p[rows[3] - base + own..][..len],
+                ];
+                let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
+                if coef.is_empty() {
+                    stencil_run(run, nb, |t, s| fc[t] + (s - 6.0 * pc[t]) / h2);
+                } else {
+                    let c = &coef[own..own + len];
+                    stencil_run(run, nb, |t, s| {
+                        fc[t] + (s - (1.0 / c[t] as f64) * pc[t]) / h2
+                    });
                 }
             }
-            s2
-        })
-        .collect();
-    sums.iter().sum::<f64>().sqrt()
+            for q in (0..half_len(parity, n0)).filter(|q| !(start..start + len).contains(q)) {
+                stencil.row_mapped(
+                    j,
+                    k,
+                    2 * q + parity,
+                    n0,
+                    |i| place(i, n0),
+                    |_, m, nb| {
+                        let s: f64 = nb.iter().map(|&q| p[q]).sum();
+                        out[m - base] = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
+                    },
+                );
+            }
+        }
+    };
+    // Σ r² of a row in natural order: even cell c, then odd cell c.
+    let squares = |out: &[f64]| {
+        let (even, odd) = out.split_at(he);
+        let mut s2 = 0.0;
+        for (c, e) in even.iter().enumerate() {
+            s2 += e * e;
+            if let Some(o) = odd.get(c) {
+                s2 += o * o;
+            }
+        }
+        s2
+    };
+    match keep {
+        Keep::Field => {
+            l.r.par_chunks_mut(plane).enumerate().for_each(|(k, r)| {
+                for (j, out) in r.chunks_mut(n0).enumerate() {
+                    row(j, k, out);
+                }
+            });
+            0.0
+        }
+        Keep::Norm => {
+            let sums: Vec<f64> = (0..n[2])
+                .into_par_iter()
+                .map(|k| {
+                    let mut out = vec![0.0; n0];
+                    let mut s2 = 0.0;
+                    for j in 0..n[1] {
+                        row(j, k, &mut out);
+                        s2 += squares(&out);
+                    }
+                    s2
+                })
+                .collect();
+            sums.iter().sum::<f64>().sqrt()
+        }
+    }
 }
 
 /// Fine cells that receive coarse cell `c` in the 1D prolongation, with their
@@ -1056,7 +1082,7 @@ mod tests {
             );
             let l = &mut mg.levels[0];
             smooth(l, &coef, [0, 1]);
-            residual(l, &coef, false);
+            residual(l, &coef, Keep::Field);
             let (mut swept, mut res) = (vec![0.0; len], vec![0.0; len]);
             permute_rows(n, &l.p, &mut swept, false, |x| x);
             permute_rows(n, &l.r, &mut res, false, |x| x);
