@@ -276,7 +276,11 @@ def interrupted(tmp_path, call, after_s):
     ``after_s`` seconds: it must raise KeyboardInterrupt within 5 s."""
     script = tmp_path / "interrupted.py"
     script.write_text(textwrap.dedent(f"""
-        import numpy as np, porelab, sys
+        import numpy as np, porelab, signal, sys
+        # Ctrl-C as in a terminal, even where this test runs in the
+        # background (a non-interactive shell starts background jobs with
+        # SIGINT ignored, and Python then installs no handler).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         print("start", flush=True)
         try:
             {call}
