@@ -300,8 +300,8 @@ def interrupted(tmp_path, call, after_s):
 
 
 def test_ctrl_c_stops_a_long_solve(tmp_path):
-    # 128³ at a tolerance it cannot reach: tens of seconds, so the signal
-    # always lands in the solve (a 96³ solve now ends in about 1.5 s).
+    # 128³ at a tolerance it cannot reach: far longer than the 1.5 s before
+    # the signal, so the signal always lands in the solve.
     interrupted(tmp_path, "porelab.permeability(np.random.default_rng(1).random((128, 128, 128)) < 0.3, "
                 "1e-5, periodic=True, tolerance=1e-14, max_iterations=100000)", 1.5)
 
