@@ -85,16 +85,10 @@ impl Stencil {
         place: impl Fn(usize) -> usize,
         mut f: impl FnMut(usize, usize, [usize; 6]),
     ) {
-        let n = self.n;
-        let plane = n[0] * n[1];
-        let base = k * plane + j * n[0];
-        let ym = k * plane + self.lo[1][j] * n[0];
-        let yp = k * plane + self.hi[1][j] * n[0];
-        let zm = self.lo[2][k] * plane + j * n[0];
-        let zp = self.hi[2][k] * plane + j * n[0];
+        let (base, [ym, yp, zm, zp]) = self.row_starts(j, k);
         let (lo0, hi0) = (&self.lo[0], &self.hi[0]);
         let mut i = i0;
-        while i < n[0] {
+        while i < self.n[0] {
             let x = place(i);
             f(
                 i,
