@@ -16,6 +16,9 @@
 //! The law is a type parameter of the force loop ([`Law`]), so the loop is
 //! monomorphised; [`ContactModel`] is the enum the configuration selects.
 
+#[cfg(target_arch = "x86_64")]
+use super::lanes::F64x4;
+use super::lanes::{Real, V3};
 use super::restitution::{damping_for_restitution, ForceExponents, HERTZ, LINEAR};
 use crate::material::{effective_shear_modulus, effective_youngs_modulus, Solid};
 use glam::DVec3;
@@ -92,25 +95,75 @@ impl PairConstants {
     }
 }
 
-/// Stiffnesses and damping of a contact at overlap δ.
+/// The constants of [`PairConstants`] that the force loop reads, one per lane.
 #[derive(Clone, Copy, Debug)]
-pub struct LawTerms {
-    /// Elastic normal force (N).
-    pub fn_elastic: f64,
-    /// Normal damping coefficient (N s/m).
-    pub gamma_n: f64,
-    /// Tangential stiffness (N/m).
-    pub kt: f64,
-    /// Tangential damping coefficient (N s/m).
-    pub gamma_t: f64,
-    /// Normal contact stiffness for the rolling spring (N/m).
-    pub kn: f64,
+pub struct LaneConstants<S> {
+    /// Effective Young's modulus E* (Pa).
+    pub e_star: S,
+    /// Effective shear modulus G* (Pa).
+    pub g_star: S,
+    /// Sliding friction μ.
+    pub friction: S,
+    /// Dimensionless damping c of the restitution calibration.
+    pub damping: S,
 }
 
-/// A normal + tangential contact law evaluated in the force loop.
+impl From<&PairConstants> for LaneConstants<f64> {
+    #[inline(always)]
+    fn from(pc: &PairConstants) -> Self {
+        LaneConstants {
+            e_star: pc.e_star,
+            g_star: pc.g_star,
+            friction: pc.friction,
+            damping: pc.damping,
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LaneConstants<F64x4> {
+    /// Lane `l` holds the constants of `pc[l]`.
+    #[inline(always)]
+    pub fn gather(pc: [&PairConstants; 4]) -> Self {
+        LaneConstants {
+            e_star: F64x4::from_array([pc[0].e_star, pc[1].e_star, pc[2].e_star, pc[3].e_star]),
+            g_star: F64x4::from_array([pc[0].g_star, pc[1].g_star, pc[2].g_star, pc[3].g_star]),
+            friction: F64x4::from_array([
+                pc[0].friction,
+                pc[1].friction,
+                pc[2].friction,
+                pc[3].friction,
+            ]),
+            damping: F64x4::from_array([
+                pc[0].damping,
+                pc[1].damping,
+                pc[2].damping,
+                pc[3].damping,
+            ]),
+        }
+    }
+}
+
+/// Stiffnesses and damping of a contact at overlap δ.
+#[derive(Clone, Copy, Debug)]
+pub struct LawTerms<S> {
+    /// Elastic normal force (N).
+    pub fn_elastic: S,
+    /// Normal damping coefficient (N s/m).
+    pub gamma_n: S,
+    /// Tangential stiffness (N/m).
+    pub kt: S,
+    /// Tangential damping coefficient (N s/m).
+    pub gamma_t: S,
+    /// Normal contact stiffness for the rolling spring (N/m).
+    pub kn: S,
+}
+
+/// A normal + tangential contact law evaluated in the force loop, for one
+/// contact (`S = f64`) or several side by side ([`F64x4`]).
 pub trait Law: Sync + Send + Copy {
     /// Terms at overlap `delta` (m) for effective radius `r_eff` (m) and mass `m_eff` (kg).
-    fn terms(&self, pc: &PairConstants, r_eff: f64, m_eff: f64, delta: f64) -> LawTerms;
+    fn terms<S: Real>(&self, pc: &LaneConstants<S>, r_eff: S, m_eff: S, delta: S) -> LawTerms<S>;
 }
 
 /// Hertz–Mindlin.
@@ -119,16 +172,17 @@ pub struct Hertz;
 
 impl Law for Hertz {
     #[inline(always)]
-    fn terms(&self, pc: &PairConstants, r_eff: f64, m_eff: f64, delta: f64) -> LawTerms {
+    fn terms<S: Real>(&self, pc: &LaneConstants<S>, r_eff: S, m_eff: S, delta: S) -> LawTerms<S> {
         let sqrt_rd = (r_eff * delta).sqrt();
-        let sn = 2.0 * pc.e_star * sqrt_rd; // dF_n/dδ
-        let st = 8.0 * pc.g_star * sqrt_rd;
+        let sn = S::splat(2.0) * pc.e_star * sqrt_rd; // dF_n/dδ
+        let st = S::splat(8.0) * pc.g_star * sqrt_rd;
+        let two_thirds = S::splat(2.0 / 3.0);
         // γ_n = c √(k m*) δ^{1/4} with k = 4/3 E* √R*, i.e. c √(2/3 S_n m*).
         LawTerms {
-            fn_elastic: 2.0 / 3.0 * sn * delta,
-            gamma_n: pc.damping * (2.0 / 3.0 * sn * m_eff).sqrt(),
+            fn_elastic: two_thirds * sn * delta,
+            gamma_n: pc.damping * (two_thirds * sn * m_eff).sqrt(),
             kt: st,
-            gamma_t: pc.damping * (2.0 / 3.0 * st * m_eff).sqrt(),
+            gamma_t: pc.damping * (two_thirds * st * m_eff).sqrt(),
             kn: sn,
         }
     }
@@ -145,103 +199,120 @@ pub struct Linear {
 
 impl Law for Linear {
     #[inline(always)]
-    fn terms(&self, pc: &PairConstants, _r_eff: f64, m_eff: f64, delta: f64) -> LawTerms {
+    fn terms<S: Real>(&self, pc: &LaneConstants<S>, _r_eff: S, m_eff: S, delta: S) -> LawTerms<S> {
+        let (kn, kt) = (S::splat(self.kn), S::splat(self.kt));
         LawTerms {
-            fn_elastic: self.kn * delta,
-            gamma_n: pc.damping * (self.kn * m_eff).sqrt(),
-            kt: self.kt,
-            gamma_t: pc.damping * (self.kt * m_eff).sqrt(),
-            kn: self.kn,
+            fn_elastic: kn * delta,
+            gamma_n: pc.damping * (kn * m_eff).sqrt(),
+            kt,
+            gamma_t: pc.damping * (kt * m_eff).sqrt(),
+            kn,
         }
     }
 }
 
-/// Geometry and kinematics of one contact, seen from body i.
+/// Geometry and kinematics of one contact (or one per lane), seen from body i.
 #[derive(Clone, Copy, Debug)]
-pub struct ContactKinematics {
+pub struct ContactKinematics<S> {
     /// Unit normal from i towards j (or towards the wall).
-    pub n: DVec3,
+    pub n: V3<S>,
     /// Overlap δ > 0 (m).
-    pub delta: f64,
+    pub delta: S,
     /// Effective radius R* (m).
-    pub r_eff: f64,
+    pub r_eff: S,
     /// Effective mass m* (kg).
-    pub m_eff: f64,
+    pub m_eff: S,
     /// Velocity of i relative to j at the contact point at mid-step, t + Δt/2 (m/s):
     /// advances the tangential spring (midpoint rule).
-    pub v_rel: DVec3,
+    pub v_rel: V3<S>,
     /// The same relative velocity predicted at the end of the step, t + Δt (m/s):
     /// sets the viscous forces, which act at t + Δt, to second order.
-    pub v_rel_end: DVec3,
-    /// Angular velocity of i relative to j (rad/s), for rolling resistance.
-    pub w_rel: DVec3,
+    pub v_rel_end: V3<S>,
 }
 
 /// Result of one contact evaluation: what acts on body i.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct ContactForce {
-    /// Total force on i (N); j receives the opposite.
-    pub force: DVec3,
+#[derive(Clone, Copy, Debug)]
+pub struct ContactForce<S> {
+    /// Normal plus tangential force on i (N); j receives the opposite.
+    pub force: V3<S>,
     /// Tangential part of `force` (N), for the torque arms.
-    pub tangential: DVec3,
-    /// Rolling-resistance torque on i (N m); j receives the opposite.
-    pub rolling_torque: DVec3,
+    pub tangential: V3<S>,
+    /// Normal force, elastic plus viscous, ≥ 0 (N): the Coulomb and rolling limits.
+    pub normal: S,
+    /// Normal contact stiffness (N/m), for the rolling spring.
+    pub kn: S,
 }
 
-/// Evaluates a contact and advances its tangential spring `shear` (m) and rolling
-/// torque `roll` (N m) over the time step `dt` (s).
+/// Evaluates a contact (or one per lane) and advances its tangential spring
+/// `shear` (m) over the time step `dt` (s).
 #[inline(always)]
-pub fn contact_force<L: Law>(
+pub fn contact_force<S: Real, L: Law>(
     law: L,
-    pc: &PairConstants,
-    k: &ContactKinematics,
-    dt: f64,
-    shear: &mut DVec3,
-    roll: &mut DVec3,
-) -> ContactForce {
+    pc: &LaneConstants<S>,
+    k: &ContactKinematics<S>,
+    dt: S,
+    shear: &mut V3<S>,
+) -> ContactForce<S> {
     let n = k.n;
     let t = law.terms(pc, k.r_eff, k.m_eff, k.delta);
     let vn = k.v_rel_end.dot(n); // > 0 when approaching
-    let fn_total = (t.fn_elastic + t.gamma_n * vn).max(0.0);
+    let fn_total = (t.fn_elastic + t.gamma_n * vn).max(S::splat(0.0));
 
     // Tangential spring: rotate the history onto the current tangent plane,
     // keeping its length, then add the tangential displacement of this step.
-    let vt_mid = k.v_rel - k.v_rel.dot(n) * n;
-    let vt = k.v_rel_end - vn * n;
+    let vt_mid = k.v_rel - n.scale(k.v_rel.dot(n));
+    let vt = k.v_rel_end - n.scale(vn);
     let old_len2 = shear.length_squared();
-    let mut s = *shear - shear.dot(n) * n;
+    let s = *shear - n.scale(shear.dot(n));
     let new_len2 = s.length_squared();
-    if new_len2 > 0.0 {
-        s *= (old_len2 / new_len2).sqrt();
-    }
-    s += vt_mid * dt;
-    let mut ft = -t.kt * s - t.gamma_t * vt;
+    let zero = S::splat(0.0);
+    let s = V3::select(new_len2.gt(zero), s.scale((old_len2 / new_len2).sqrt()), s);
+    let s = s + vt_mid.scale(dt);
+    let ft = s.scale(-t.kt) - vt.scale(t.gamma_t);
     let limit = pc.friction * fn_total;
     let ft_len2 = ft.length_squared();
-    if ft_len2 > limit * limit {
-        // Gross sliding: cap at μ f_n and keep the spring consistent with the cap.
-        ft *= limit / ft_len2.sqrt();
-        s = -(ft + t.gamma_t * vt) / t.kt;
-    }
-    *shear = s;
-
-    let mut rolling_torque = DVec3::ZERO;
-    if pc.rolling_friction > 0.0 {
-        let kr = 2.25 * t.kn * (pc.rolling_friction * k.r_eff).powi(2);
-        let wt = k.w_rel - k.w_rel.dot(n) * n;
-        let mut m = *roll - roll.dot(n) * n;
-        m -= kr * wt * dt;
-        let m_lim = pc.rolling_friction * k.r_eff * fn_total;
-        let len = m.length();
-        if len > m_lim {
-            m *= m_lim / len;
-        }
-        *roll = m;
-        rolling_torque = m;
-    }
+    // Gross sliding: cap at μ f_n and keep the spring consistent with the cap.
+    let sliding = ft_len2.gt(limit * limit);
+    let ft_cap = ft.scale(limit / ft_len2.sqrt());
+    let s_cap = (-(ft_cap + vt.scale(t.gamma_t))).div_by(t.kt);
+    let ft = V3::select(sliding, ft_cap, ft);
+    *shear = V3::select(sliding, s_cap, s);
     ContactForce {
-        force: -fn_total * n + ft,
+        force: n.scale(-fn_total) + ft,
         tangential: ft,
-        rolling_torque,
+        normal: fn_total,
+        kn: t.kn,
     }
+}
+
+/// Advances the rolling torque `roll` (N m) of a contact with normal `n`,
+/// effective radius `r_eff` (m), normal stiffness `kn` (N/m) and normal force
+/// `normal` (N) under the relative angular velocity `w_rel` (rad/s) over `dt`
+/// (s), and returns it: EPSD2, k_r = 2.25 k_n μ_r² R*², |M_r| ≤ μ_r R* f_n.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn rolling_torque(
+    pc: &PairConstants,
+    n: DVec3,
+    r_eff: f64,
+    kn: f64,
+    normal: f64,
+    w_rel: DVec3,
+    dt: f64,
+    roll: &mut DVec3,
+) -> DVec3 {
+    if pc.rolling_friction <= 0.0 {
+        return DVec3::ZERO;
+    }
+    let kr = 2.25 * kn * (pc.rolling_friction * r_eff).powi(2);
+    let wt = w_rel - w_rel.dot(n) * n;
+    let mut m = *roll - roll.dot(n) * n;
+    m -= kr * wt * dt;
+    let m_lim = pc.rolling_friction * r_eff * normal;
+    let len = m.length();
+    if len > m_lim {
+        m *= m_lim / len;
+    }
+    *roll = m;
+    m
 }

@@ -2,7 +2,9 @@
 //! walls, time step and the stepping pipeline.
 
 pub mod contact;
+pub mod lanes;
 pub mod neighbors;
+mod pair_forces;
 pub mod particles;
 pub mod restitution;
 pub mod timestep;

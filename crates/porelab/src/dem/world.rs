@@ -18,9 +18,12 @@
 //!    gravity, wall contacts and the second half-kick.
 
 use super::contact::{
-    contact_force, ContactKinematics, ContactModel, Hertz, Law, Linear, PairConstants,
+    contact_force, rolling_torque, ContactKinematics, ContactModel, Hertz, LaneConstants, Law,
+    Linear, PairConstants,
 };
+use super::lanes::V3;
 use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
+use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereState};
 use super::particles::Particles;
 use super::timestep;
 use super::walls::{
@@ -587,38 +590,18 @@ impl Stepper {
         let n_pairs = w.pairs.ij.len();
         self.pair_out.resize(n_pairs, [DVec3::ZERO; 2]);
         let p = &w.particles;
-        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
-        let table = &w.pair_table;
-        let n_mat = w.params.solids.len();
-        let dt = w.dt;
-        let eval = |[i, j]: [u32; 2],
-                    shear: &mut DVec3,
-                    roll: &mut DVec3|
-         -> Option<([DVec3; 2], DVec3)> {
-            let (i, j) = (i as usize, j as usize);
-            let d = p.pos[j] - p.pos[i];
-            let (ri, rj) = (p.radius[i], p.radius[j]);
-            let rsum = ri + rj;
-            let dist2 = d.length_squared();
-            if dist2 >= rsum * rsum {
-                return None;
-            }
-            let dist = dist2.sqrt();
-            let n = d / dist;
-            let (mi, mj) = (p.mass[i], p.mass[j]);
-            let k = ContactKinematics {
-                n,
-                delta: rsum - dist,
-                r_eff: ri * rj / rsum,
-                m_eff: mi * mj / (mi + mj),
-                v_rel: p.vel[i] - p.vel[j] + (ri * p.omega[i] + rj * p.omega[j]).cross(n),
-                v_rel_end: vel_end[i] - vel_end[j]
-                    + (ri * omega_end[i] + rj * omega_end[j]).cross(n),
-                w_rel: p.omega[i] - p.omega[j],
-            };
-            let pc = &table[p.material[i] as usize * n_mat + p.material[j] as usize];
-            let cf = contact_force(law, pc, &k, dt, shear, roll);
-            Some(([cf.force, n.cross(cf.tangential)], cf.rolling_torque))
+        let st = SphereState {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            vel_end: &self.vel_end,
+            omega_end: &self.omega_end,
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            table: &w.pair_table,
+            n_mat: w.params.solids.len(),
+            dt: w.dt,
         };
         let pairs = &mut w.pairs;
         if w.rolling {
@@ -631,15 +614,7 @@ impl Stepper {
                 .zip(self.pair_out.par_chunks_mut(CHUNK))
                 .zip(self.roll_out.par_chunks_mut(CHUNK))
                 .for_each(|((((ij, shear), roll), out), roll_out)| {
-                    for k in 0..ij.len() {
-                        match eval(ij[k], &mut shear[k], &mut roll[k]) {
-                            Some((o, m)) => (out[k], roll_out[k]) = (o, m),
-                            None => {
-                                (shear[k], roll[k]) = (DVec3::ZERO, DVec3::ZERO);
-                                (out[k], roll_out[k]) = ([DVec3::ZERO; 2], DVec3::ZERO);
-                            }
-                        }
-                    }
+                    pair_forces_chunk_rolling(law, &st, ij, (shear, roll), (out, roll_out))
                 });
         } else {
             pairs
@@ -647,18 +622,7 @@ impl Stepper {
                 .par_chunks(CHUNK)
                 .zip(pairs.shear.par_chunks_mut(CHUNK))
                 .zip(self.pair_out.par_chunks_mut(CHUNK))
-                .for_each(|((ij, shear), out)| {
-                    let mut no_roll = DVec3::ZERO;
-                    for k in 0..ij.len() {
-                        match eval(ij[k], &mut shear[k], &mut no_roll) {
-                            Some((o, _)) => out[k] = o,
-                            None => {
-                                shear[k] = DVec3::ZERO;
-                                out[k] = [DVec3::ZERO; 2];
-                            }
-                        }
-                    }
-                });
+                .for_each(|((ij, shear), out)| pair_forces_chunk(law, &st, ij, shear, out));
         }
     }
 
@@ -738,28 +702,42 @@ impl Stepper {
                                     let st = &mut wall_state[k][slot];
                                     wall_touch[k] |= bit;
                                     let kin = ContactKinematics {
-                                        n: wc.n,
+                                        n: wc.n.into(),
                                         delta: wc.delta,
                                         r_eff: r,
                                         m_eff: *m_eff,
-                                        v_rel: vel[k] + (r * omega[k]).cross(wc.n)
-                                            - wc.wall_velocity,
-                                        v_rel_end: vel_end[i] + (r * omega_end[i]).cross(wc.n)
-                                            - wc.wall_velocity,
-                                        w_rel: omega[k],
+                                        v_rel: (vel[k] + (r * omega[k]).cross(wc.n)
+                                            - wc.wall_velocity)
+                                            .into(),
+                                        v_rel_end: (vel_end[i] + (r * omega_end[i]).cross(wc.n)
+                                            - wc.wall_velocity)
+                                            .into(),
                                     };
+                                    let mut shear = V3::from(st.shear);
                                     let cf = contact_force(
                                         law,
-                                        pc,
+                                        &LaneConstants::from(pc),
                                         &kin,
                                         dt,
-                                        &mut st.shear,
+                                        &mut shear,
+                                    );
+                                    st.shear = shear.into();
+                                    let (force, ft) =
+                                        (DVec3::from(cf.force), DVec3::from(cf.tangential));
+                                    let m_roll = rolling_torque(
+                                        pc,
+                                        wc.n,
+                                        r,
+                                        cf.kn,
+                                        cf.normal,
+                                        omega[k],
+                                        dt,
                                         &mut st.roll,
                                     );
-                                    f += cf.force;
-                                    t += r * wc.n.cross(cf.tangential) + cf.rolling_torque;
+                                    f += force;
+                                    t += r * wc.n.cross(ft) + m_roll;
                                     if slot == 2 {
-                                        plate_fz[k] = -cf.force.z;
+                                        plate_fz[k] = -force.z;
                                     }
                                 }
                             }

@@ -1,0 +1,433 @@
+//! Sphere–sphere contact forces over the Verlet list, four contacts at a time.
+//!
+//! A chunk of the pair list is handled in two passes: the first finds the
+//! pairs that touch (|x_j − x_i| < r_i + r_j) and clears the others' springs
+//! and outputs; the second evaluates the contacts in groups of four lanes
+//! ([`F64x4`]) and the last few one by one. The contact law is the same
+//! generic code either way and each lane does the scalar arithmetic, so every
+//! force has the bits of a one-by-one evaluation: the grouping changes the
+//! speed, not the results. On x86-64 CPUs with AVX2 the lanes run in 256-bit
+//! registers (selected at run time; two lanes per SSE2 instruction otherwise).
+
+use super::contact::{contact_force, rolling_torque, ContactForce, ContactKinematics};
+use super::contact::{LaneConstants, Law, PairConstants};
+#[cfg(target_arch = "x86_64")]
+use super::lanes::F64x4;
+use super::lanes::{Real, V3};
+use super::neighbors::CHUNK;
+use glam::DVec3;
+
+/// What the force loop reads of the spheres, at the current step.
+#[derive(Clone, Copy)]
+pub(crate) struct SphereState<'a> {
+    pub pos: &'a [DVec3],
+    pub vel: &'a [DVec3],
+    pub omega: &'a [DVec3],
+    /// Predicted end-of-step velocities.
+    pub vel_end: &'a [DVec3],
+    pub omega_end: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub material: &'a [u16],
+    /// Constants of each pair of materials, row-major.
+    pub table: &'a [PairConstants],
+    pub n_mat: usize,
+    pub dt: f64,
+}
+
+/// The state of sphere j relative to sphere i, before the normal is known.
+#[derive(Clone, Copy)]
+struct PairInputs<S> {
+    /// x_j − x_i (m).
+    d: V3<S>,
+    /// v_i − v_j, mid-step and predicted end of step (m/s).
+    dv: V3<S>,
+    dv_end: V3<S>,
+    /// r_i ω_i + r_j ω_j, mid-step and end of step (m/s).
+    w_sum: V3<S>,
+    w_sum_end: V3<S>,
+    ri: S,
+    rj: S,
+    mi: S,
+    mj: S,
+}
+
+impl SphereState<'_> {
+    #[inline(always)]
+    fn inputs(&self, i: usize, j: usize) -> PairInputs<f64> {
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        PairInputs {
+            d: (self.pos[j] - self.pos[i]).into(),
+            dv: (self.vel[i] - self.vel[j]).into(),
+            dv_end: (self.vel_end[i] - self.vel_end[j]).into(),
+            w_sum: (ri * self.omega[i] + rj * self.omega[j]).into(),
+            w_sum_end: (ri * self.omega_end[i] + rj * self.omega_end[j]).into(),
+            ri,
+            rj,
+            mi: self.mass[i],
+            mj: self.mass[j],
+        }
+    }
+
+    #[inline(always)]
+    fn constants(&self, i: usize, j: usize) -> &PairConstants {
+        &self.table[self.material[i] as usize * self.n_mat + self.material[j] as usize]
+    }
+
+    /// True when spheres i and j overlap.
+    #[inline(always)]
+    fn touching(&self, i: usize, j: usize) -> bool {
+        let rsum = self.radius[i] + self.radius[j];
+        (self.pos[j] - self.pos[i]).length_squared() < rsum * rsum
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PairInputs<F64x4> {
+    #[inline(always)]
+    fn gather(g: [PairInputs<f64>; 4]) -> Self {
+        let [a, b, c, d] = g;
+        PairInputs {
+            d: V3::gather([a.d.into(), b.d.into(), c.d.into(), d.d.into()]),
+            dv: V3::gather([a.dv.into(), b.dv.into(), c.dv.into(), d.dv.into()]),
+            dv_end: V3::gather([
+                a.dv_end.into(),
+                b.dv_end.into(),
+                c.dv_end.into(),
+                d.dv_end.into(),
+            ]),
+            w_sum: V3::gather([
+                a.w_sum.into(),
+                b.w_sum.into(),
+                c.w_sum.into(),
+                d.w_sum.into(),
+            ]),
+            w_sum_end: V3::gather([
+                a.w_sum_end.into(),
+                b.w_sum_end.into(),
+                c.w_sum_end.into(),
+                d.w_sum_end.into(),
+            ]),
+            ri: F64x4::from_array([a.ri, b.ri, c.ri, d.ri]),
+            rj: F64x4::from_array([a.rj, b.rj, c.rj, d.rj]),
+            mi: F64x4::from_array([a.mi, b.mi, c.mi, d.mi]),
+            mj: F64x4::from_array([a.mj, b.mj, c.mj, d.mj]),
+        }
+    }
+}
+
+/// The contact of two touching spheres (one per lane), seen from i: advances
+/// the tangential spring `shear` and returns the force, the unit normal
+/// n = (x_j − x_i)/|x_j − x_i| and the effective radius R* = r_i r_j/(r_i + r_j).
+#[inline(always)]
+fn contact_sphere_sphere<S: Real, L: Law>(
+    law: L,
+    pc: &LaneConstants<S>,
+    g: &PairInputs<S>,
+    dt: S,
+    shear: &mut V3<S>,
+) -> (ContactForce<S>, V3<S>, S) {
+    let rsum = g.ri + g.rj;
+    let dist = g.d.length_squared().sqrt();
+    let n = g.d.div_by(dist);
+    let k = ContactKinematics {
+        n,
+        delta: rsum - dist,
+        r_eff: g.ri * g.rj / rsum,
+        m_eff: g.mi * g.mj / (g.mi + g.mj),
+        v_rel: g.dv + g.w_sum.cross(n),
+        v_rel_end: g.dv_end + g.w_sum_end.cross(n),
+    };
+    let cf = contact_force(law, pc, &k, dt, shear);
+    (cf, n, k.r_eff)
+}
+
+/// Forces of one chunk of pairs without rolling resistance: per pair the force
+/// on the first sphere and n × F_t in `out` (zero for pairs apart, whose
+/// springs are cleared).
+pub(crate) fn pair_forces_chunk<L: Law>(
+    law: L,
+    st: &SphereState,
+    ij: &[[u32; 2]],
+    shear: &mut [DVec3],
+    out: &mut [[DVec3; 2]],
+) {
+    debug_assert!(ij.len() <= CHUNK);
+    // Split the chunk into touching and apart pairs without branching on each
+    // (which way a pair goes is unpredictable).
+    let (mut touching, mut apart) = ([0u16; CHUNK], [0u16; CHUNK]);
+    let (mut n_touching, mut n_apart) = (0, 0);
+    for (k, &[i, j]) in ij.iter().enumerate() {
+        let t = st.touching(i as usize, j as usize);
+        touching[n_touching] = k as u16;
+        apart[n_apart] = k as u16;
+        n_touching += t as usize;
+        n_apart += !t as usize;
+    }
+    for &k in &apart[..n_apart] {
+        shear[k as usize] = DVec3::ZERO;
+        out[k as usize] = [DVec3::ZERO; 2];
+    }
+    let mut touching = &touching[..n_touching];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { contacts_by_four(law, st, ij, touching, shear, out) };
+        touching = &touching[touching.len() / 4 * 4..];
+    }
+    for &k in touching {
+        let k = k as usize;
+        let (i, j) = (ij[k][0] as usize, ij[k][1] as usize);
+        let mut s = V3::from(shear[k]);
+        let pc = LaneConstants::from(st.constants(i, j));
+        let (cf, n, _) = contact_sphere_sphere(law, &pc, &st.inputs(i, j), st.dt, &mut s);
+        shear[k] = s.into();
+        out[k] = [cf.force.into(), n.cross(cf.tangential).into()];
+    }
+}
+
+/// The contacts `touching` (indices into the chunk) four at a time, in AVX
+/// registers; a remainder of fewer than four is left to the caller.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn contacts_by_four<L: Law>(
+    law: L,
+    st: &SphereState,
+    ij: &[[u32; 2]],
+    touching: &[u16],
+    shear: &mut [DVec3],
+    out: &mut [[DVec3; 2]],
+) {
+    let dt = F64x4::splat(st.dt);
+    // No closures here: they would not inherit the target feature and stay calls.
+    for group in touching.chunks_exact(4) {
+        let k = [
+            group[0] as usize,
+            group[1] as usize,
+            group[2] as usize,
+            group[3] as usize,
+        ];
+        let [i0, j0] = ij[k[0]];
+        let [i1, j1] = ij[k[1]];
+        let [i2, j2] = ij[k[2]];
+        let [i3, j3] = ij[k[3]];
+        let (i, j) = (
+            [i0 as usize, i1 as usize, i2 as usize, i3 as usize],
+            [j0 as usize, j1 as usize, j2 as usize, j3 as usize],
+        );
+        let g = PairInputs::gather([
+            st.inputs(i[0], j[0]),
+            st.inputs(i[1], j[1]),
+            st.inputs(i[2], j[2]),
+            st.inputs(i[3], j[3]),
+        ]);
+        let pc = LaneConstants::gather([
+            st.constants(i[0], j[0]),
+            st.constants(i[1], j[1]),
+            st.constants(i[2], j[2]),
+            st.constants(i[3], j[3]),
+        ]);
+        let mut s = V3::gather([shear[k[0]], shear[k[1]], shear[k[2]], shear[k[3]]]);
+        let (cf, n, _) = contact_sphere_sphere(law, &pc, &g, dt, &mut s);
+        let (s, force, arm) = (s.lanes(), cf.force.lanes(), n.cross(cf.tangential).lanes());
+        for l in 0..4 {
+            shear[k[l]] = s[l];
+            out[k[l]] = [force[l], arm[l]];
+        }
+    }
+}
+
+/// Forces of one chunk of pairs with rolling resistance, one contact at a
+/// time: as [`pair_forces_chunk`], and the rolling torque on the first sphere
+/// in `roll_out` (its history in `roll`).
+pub(crate) fn pair_forces_chunk_rolling<L: Law>(
+    law: L,
+    st: &SphereState,
+    ij: &[[u32; 2]],
+    (shear, roll): (&mut [DVec3], &mut [DVec3]),
+    (out, roll_out): (&mut [[DVec3; 2]], &mut [DVec3]),
+) {
+    for (k, &[i, j]) in ij.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        if !st.touching(i, j) {
+            (shear[k], roll[k]) = (DVec3::ZERO, DVec3::ZERO);
+            (out[k], roll_out[k]) = ([DVec3::ZERO; 2], DVec3::ZERO);
+            continue;
+        }
+        let pc = st.constants(i, j);
+        let mut s = V3::from(shear[k]);
+        let (cf, n, r_eff) =
+            contact_sphere_sphere(law, &pc.into(), &st.inputs(i, j), st.dt, &mut s);
+        shear[k] = s.into();
+        let n = DVec3::from(n);
+        let w_rel = st.omega[i] - st.omega[j];
+        roll_out[k] = rolling_torque(pc, n, r_eff, cf.kn, cf.normal, w_rel, st.dt, &mut roll[k]);
+        out[k] = [cf.force.into(), n.cross(cf.tangential.into())];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::contact::{ContactModel, Hertz, Linear};
+    use crate::material::Solid;
+    use crate::rng::Rng;
+
+    /// A chunk of random pairs between spheres of two materials: about two
+    /// thirds overlapping, with random velocities, spins and springs (zero,
+    /// small, and large enough to slide).
+    struct Case {
+        pos: Vec<DVec3>,
+        vel: Vec<DVec3>,
+        omega: Vec<DVec3>,
+        vel_end: Vec<DVec3>,
+        omega_end: Vec<DVec3>,
+        radius: Vec<f64>,
+        mass: Vec<f64>,
+        material: Vec<u16>,
+        table: Vec<PairConstants>,
+        ij: Vec<[u32; 2]>,
+        shear: Vec<DVec3>,
+    }
+
+    impl Case {
+        fn new(seed: u64, n_pairs: usize) -> Self {
+            let mut rng = Rng::new(seed, 0);
+            let mut v = |s: f64| DVec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s));
+            let n = 2 * n_pairs;
+            let mut c = Case {
+                pos: Vec::new(),
+                vel: (0..n).map(|_| v(0.1)).collect(),
+                omega: (0..n).map(|_| v(50.0)).collect(),
+                vel_end: (0..n).map(|_| v(0.1)).collect(),
+                omega_end: (0..n).map(|_| v(50.0)).collect(),
+                radius: Vec::new(),
+                mass: Vec::new(),
+                material: Vec::new(),
+                table: Vec::new(),
+                ij: (0..n_pairs as u32).map(|k| [2 * k, 2 * k + 1]).collect(),
+                shear: Vec::new(),
+            };
+            let mut rng = Rng::new(seed, 1);
+            for k in 0..n_pairs {
+                let (ri, rj) = (rng.range(0.5e-3, 1e-3), rng.range(0.5e-3, 1e-3));
+                let dir = DVec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                )
+                .normalize();
+                // Gap from −2 % (overlap) to +1 % of the radii's sum.
+                let dist = (ri + rj) * (1.0 + rng.range(-0.02, 0.01));
+                let x = DVec3::new(k as f64 * 1e-2, 0.0, 0.0);
+                c.pos.extend([x, x + dist * dir]);
+                c.radius.extend([ri, rj]);
+                c.mass
+                    .extend([2500.0 * ri.powi(3) * 4.19, 2500.0 * rj.powi(3) * 4.19]);
+                c.material
+                    .extend([rng.below(2) as u16, rng.below(2) as u16]);
+                let s = match k % 3 {
+                    0 => DVec3::ZERO,
+                    1 => 1e-7 * DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()),
+                    _ => 1e-4 * DVec3::new(rng.uniform(), rng.uniform(), rng.uniform()),
+                };
+                c.shear.push(s);
+            }
+            let mut soft = Solid::glass();
+            soft.youngs_modulus_pa = 1e7;
+            soft.friction = 0.3;
+            let solids = [Solid::glass(), soft];
+            for a in &solids {
+                for b in &solids {
+                    c.table.push(PairConstants::particle_particle(
+                        a,
+                        b,
+                        &ContactModel::HertzMindlin,
+                    ));
+                }
+            }
+            c
+        }
+
+        fn state(&self) -> SphereState<'_> {
+            SphereState {
+                pos: &self.pos,
+                vel: &self.vel,
+                omega: &self.omega,
+                vel_end: &self.vel_end,
+                omega_end: &self.omega_end,
+                radius: &self.radius,
+                mass: &self.mass,
+                material: &self.material,
+                table: &self.table,
+                n_mat: 2,
+                dt: 5e-6,
+            }
+        }
+
+        /// Springs and outputs of `pair_forces_chunk`, and of the scalar
+        /// contact law applied to each pair on its own; the number of contacts
+        /// in gross sliding (|F_t| = μ F_n).
+        fn both<L: Law>(&self, law: L) -> ([(Vec<DVec3>, Vec<[DVec3; 2]>); 2], usize) {
+            let st = self.state();
+            let mut shear = self.shear.clone();
+            let mut out = vec![[DVec3::splat(7.0); 2]; self.ij.len()];
+            pair_forces_chunk(law, &st, &self.ij, &mut shear, &mut out);
+            let mut shear_1 = self.shear.clone();
+            let mut out_1 = vec![[DVec3::ZERO; 2]; self.ij.len()];
+            let mut sliding = 0;
+            for (k, &[i, j]) in self.ij.iter().enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                if !st.touching(i, j) {
+                    shear_1[k] = DVec3::ZERO;
+                    continue;
+                }
+                let mut s = V3::from(shear_1[k]);
+                let pc = LaneConstants::from(st.constants(i, j));
+                let (cf, n, _) = contact_sphere_sphere(law, &pc, &st.inputs(i, j), st.dt, &mut s);
+                shear_1[k] = s.into();
+                out_1[k] = [cf.force.into(), n.cross(cf.tangential).into()];
+                let limit = pc.friction * cf.normal;
+                sliding += ((cf.tangential.length_squared().sqrt() - limit).abs() < 1e-12 * limit)
+                    as usize;
+            }
+            ([(shear, out), (shear_1, out_1)], sliding)
+        }
+    }
+
+    /// The grouped evaluation (four lanes in AVX registers where the CPU has
+    /// AVX2, the scalar law for the rest) gives every force and spring bit for
+    /// bit as the scalar law one pair at a time, for Hertz–Mindlin and the
+    /// linear law, sticking and sliding contacts, zero and non-zero history,
+    /// two materials. Exact equality: the lanes do the same IEEE operations.
+    #[test]
+    fn four_lanes_give_the_bits_of_one_contact_at_a_time() {
+        #[cfg(target_arch = "x86_64")]
+        assert!(
+            std::arch::is_x86_feature_detected!("avx2"),
+            "this test checks the AVX2 lanes; the CPU has none"
+        );
+        let case = Case::new(17, CHUNK - 3);
+        let st = case.state();
+        let touching = case
+            .ij
+            .iter()
+            .filter(|&&[i, j]| st.touching(i as usize, j as usize))
+            .count();
+        assert!(
+            touching > CHUNK / 2 && touching < CHUNK,
+            "{touching} touching"
+        );
+        for (law, ([(shear, out), (shear_1, out_1)], sliding)) in [
+            ("Hertz", case.both(Hertz)),
+            ("linear", case.both(Linear { kn: 1e4, kt: 3e3 })),
+        ] {
+            assert!(
+                sliding > 20 && sliding < touching - 20,
+                "{law}: {sliding} of {touching} contacts slide"
+            );
+            assert_eq!(shear, shear_1, "{law}");
+            assert_eq!(out, out_1, "{law}");
+        }
+    }
+}
