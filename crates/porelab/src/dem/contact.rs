@@ -273,10 +273,17 @@ pub fn contact_force<S: Real, L: Law>(
     let ft_len2 = ft.length_squared();
     // Gross sliding: cap at μ f_n and keep the spring consistent with the cap.
     let sliding = ft_len2.gt(limit * limit);
-    let ft_cap = ft.scale(limit / ft_len2.sqrt());
-    let s_cap = (-(ft_cap + vt.scale(t.gamma_t))).div_by(t.kt);
-    let ft = V3::select(sliding, ft_cap, ft);
-    *shear = V3::select(sliding, s_cap, s);
+    let (ft, s) = if S::any(sliding) {
+        let ft_cap = ft.scale(limit / ft_len2.sqrt());
+        let s_cap = (-(ft_cap + vt.scale(t.gamma_t))).div_by(t.kt);
+        (
+            V3::select(sliding, ft_cap, ft),
+            V3::select(sliding, s_cap, s),
+        )
+    } else {
+        (ft, s)
+    };
+    *shear = s;
     ContactForce {
         force: n.scale(-fn_total) + ft,
         tangential: ft,

@@ -33,6 +33,8 @@ pub trait Real:
     fn gt(self, other: Self) -> Self::Mask;
     /// `a` where `m` holds, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// True when `m` holds in some lane.
+    fn any(m: Self::Mask) -> bool;
 }
 
 impl Real for f64 {
@@ -60,6 +62,10 @@ impl Real for f64 {
         } else {
             b
         }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
     }
 }
 
@@ -145,6 +151,10 @@ mod avx {
         #[inline(always)]
         fn select(m: __m256d, a: Self, b: Self) -> Self {
             F64x4(unsafe { _mm256_blendv_pd(b.0, a.0, m) })
+        }
+        #[inline(always)]
+        fn any(m: __m256d) -> bool {
+            unsafe { _mm256_movemask_pd(m) != 0 }
         }
     }
 }

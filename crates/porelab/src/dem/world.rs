@@ -687,57 +687,61 @@ impl Stepper {
                                 t -= roll_out[q as usize];
                             }
                         }
-                        let walls = walls_now.contacts(x, r, m);
-                        let pc = &table[material[i] as usize];
-                        for (slot, contact) in walls.iter().enumerate() {
-                            let bit = 1u8 << slot;
-                            match contact {
-                                None => {
-                                    if wall_touch[k] & bit != 0 {
-                                        wall_state[k][slot] = PairState::default();
-                                        wall_touch[k] &= !bit;
+                        // Most spheres are far from every wall and have no wall history.
+                        if wall_touch[k] != 0 || walls_now.near(x, r) {
+                            let walls = walls_now.contacts(x, r, m);
+                            let pc = &table[material[i] as usize];
+                            for (slot, contact) in walls.iter().enumerate() {
+                                let bit = 1u8 << slot;
+                                match contact {
+                                    None => {
+                                        if wall_touch[k] & bit != 0 {
+                                            wall_state[k][slot] = PairState::default();
+                                            wall_touch[k] &= !bit;
+                                        }
                                     }
-                                }
-                                Some((wc, m_eff)) => {
-                                    let st = &mut wall_state[k][slot];
-                                    wall_touch[k] |= bit;
-                                    let kin = ContactKinematics {
-                                        n: wc.n.into(),
-                                        delta: wc.delta,
-                                        r_eff: r,
-                                        m_eff: *m_eff,
-                                        v_rel: (vel[k] + (r * omega[k]).cross(wc.n)
-                                            - wc.wall_velocity)
-                                            .into(),
-                                        v_rel_end: (vel_end[i] + (r * omega_end[i]).cross(wc.n)
-                                            - wc.wall_velocity)
-                                            .into(),
-                                    };
-                                    let mut shear = V3::from(st.shear);
-                                    let cf = contact_force(
-                                        law,
-                                        &LaneConstants::from(pc),
-                                        &kin,
-                                        dt,
-                                        &mut shear,
-                                    );
-                                    st.shear = shear.into();
-                                    let (force, ft) =
-                                        (DVec3::from(cf.force), DVec3::from(cf.tangential));
-                                    let m_roll = rolling_torque(
-                                        pc,
-                                        wc.n,
-                                        r,
-                                        cf.kn,
-                                        cf.normal,
-                                        omega[k],
-                                        dt,
-                                        &mut st.roll,
-                                    );
-                                    f += force;
-                                    t += r * wc.n.cross(ft) + m_roll;
-                                    if slot == 2 {
-                                        plate_fz[k] = -force.z;
+                                    Some((wc, m_eff)) => {
+                                        let st = &mut wall_state[k][slot];
+                                        wall_touch[k] |= bit;
+                                        let kin = ContactKinematics {
+                                            n: wc.n.into(),
+                                            delta: wc.delta,
+                                            r_eff: r,
+                                            m_eff: *m_eff,
+                                            v_rel: (vel[k] + (r * omega[k]).cross(wc.n)
+                                                - wc.wall_velocity)
+                                                .into(),
+                                            v_rel_end: (vel_end[i]
+                                                + (r * omega_end[i]).cross(wc.n)
+                                                - wc.wall_velocity)
+                                                .into(),
+                                        };
+                                        let mut shear = V3::from(st.shear);
+                                        let cf = contact_force(
+                                            law,
+                                            &LaneConstants::from(pc),
+                                            &kin,
+                                            dt,
+                                            &mut shear,
+                                        );
+                                        st.shear = shear.into();
+                                        let (force, ft) =
+                                            (DVec3::from(cf.force), DVec3::from(cf.tangential));
+                                        let m_roll = rolling_torque(
+                                            pc,
+                                            wc.n,
+                                            r,
+                                            cf.kn,
+                                            cf.normal,
+                                            omega[k],
+                                            dt,
+                                            &mut st.roll,
+                                        );
+                                        f += force;
+                                        t += r * wc.n.cross(ft) + m_roll;
+                                        if slot == 2 {
+                                            plate_fz[k] = -force.z;
+                                        }
                                     }
                                 }
                             }
@@ -782,6 +786,21 @@ impl WallsNow {
             sides: w.walls.box_xy,
             u_dot,
         }
+    }
+
+    /// False when a sphere at `x` of radius `r` touches no wall, so that
+    /// [`Self::contacts`] would find none: the contact functions' own tests,
+    /// written with the same operations (true may still mean no contact).
+    #[inline(always)]
+    fn near(&self, x: DVec3, r: f64) -> bool {
+        self.base.is_some_and(|z| r - (x.z - z) > 0.0)
+            || self
+                .cylinder
+                .is_some_and(|rc| x.x * x.x + x.y * x.y > (rc - r) * (rc - r))
+            || self.plate.is_some_and(|pl| r - (pl.z - x.z) > 0.0)
+            || self
+                .sides
+                .is_some_and(|l| x.x < r || x.y < r || x.x > l[0] - r || x.y > l[1] - r)
     }
 
     /// The contact of a sphere at `x` of radius `r` and mass `m` with each wall
