@@ -88,7 +88,7 @@ mod avx {
         pub fn from_array(x: [f64; 4]) -> Self {
             // SAFETY (all intrinsics of this module): F64x4 exists only in code
             // compiled for AVX, after a run-time check.
-            F64x4(unsafe { _mm256_loadu_pd(x.as_ptr()) })
+            F64x4(unsafe { _mm256_setr_pd(x[0], x[1], x[2], x[3]) })
         }
         /// The four lanes.
         #[inline(always)]

@@ -536,7 +536,12 @@ impl Stepper {
         let t0 = std::time::Instant::now();
         self.pair_forces(w, law);
         let t1 = std::time::Instant::now();
-        self.walls_and_kick(w, law);
+        // Rolling resistance is a type-level switch, so the gather's test compiles out.
+        if w.rolling {
+            self.walls_and_kick::<L, true>(w, law);
+        } else {
+            self.walls_and_kick::<L, false>(w, law);
+        }
         self.timings.pair_forces_s += (t1 - t0).as_secs_f64();
         self.timings.gather_walls_kick_s += t1.elapsed().as_secs_f64();
     }
@@ -626,7 +631,7 @@ impl Stepper {
         }
     }
 
-    fn walls_and_kick<L: Law>(&mut self, w: &mut World, law: L) {
+    fn walls_and_kick<L: Law, const ROLLING: bool>(&mut self, w: &mut World, law: L) {
         let n = w.particles.len();
         self.plate_fz.clear();
         self.plate_fz.resize(n, 0.0);
@@ -637,7 +642,6 @@ impl Stepper {
         let table = &w.wall_table;
         let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
         let (pair_out, roll_out) = (&self.pair_out, &self.roll_out);
-        let rolling = w.rolling;
         let pairs = &w.pairs;
         let p = &mut w.particles;
         let (ext_force, ext_torque) = (&p.external_force, &p.external_torque);
@@ -673,7 +677,7 @@ impl Stepper {
                             let o = &pair_out[q];
                             f += o[0];
                             t += r * o[1];
-                            if rolling {
+                            if ROLLING {
                                 t += roll_out[q];
                             }
                         }
@@ -683,7 +687,7 @@ impl Stepper {
                             let o = &pair_out[q as usize];
                             f -= o[0];
                             t += r * o[1];
-                            if rolling {
+                            if ROLLING {
                                 t -= roll_out[q as usize];
                             }
                         }
