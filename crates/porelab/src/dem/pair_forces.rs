@@ -273,6 +273,9 @@ mod tests {
     use crate::material::Solid;
     use crate::rng::Rng;
 
+    /// The springs and the per-pair outputs of a chunk.
+    type Outputs = (Vec<DVec3>, Vec<[DVec3; 2]>);
+
     /// A chunk of random pairs between spheres of two materials: about two
     /// thirds overlapping, with random velocities, spins and springs (zero,
     /// small, and large enough to slide).
@@ -368,7 +371,7 @@ mod tests {
         /// Springs and outputs of `pair_forces_chunk`, and of the scalar
         /// contact law applied to each pair on its own; the number of contacts
         /// in gross sliding (|F_t| = μ F_n).
-        fn both<L: Law>(&self, law: L) -> ([(Vec<DVec3>, Vec<[DVec3; 2]>); 2], usize) {
+        fn both<L: Law>(&self, law: L) -> ([Outputs; 2], usize) {
             let st = self.state();
             let mut shear = self.shear.clone();
             let mut out = vec![[DVec3::splat(7.0); 2]; self.ij.len()];
