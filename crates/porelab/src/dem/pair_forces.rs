@@ -35,11 +35,9 @@ pub(crate) struct SphereState<'a> {
     pub dt: f64,
 }
 
-/// The state of sphere j relative to sphere i, before the normal is known.
+/// The motion of sphere j relative to sphere i, and their radii and masses.
 #[derive(Clone, Copy)]
 struct PairInputs<S> {
-    /// x_j − x_i (m).
-    d: V3<S>,
     /// v_i − v_j, mid-step and predicted end of step (m/s).
     dv: V3<S>,
     dv_end: V3<S>,
@@ -57,7 +55,6 @@ impl SphereState<'_> {
     fn inputs(&self, i: usize, j: usize) -> PairInputs<f64> {
         let (ri, rj) = (self.radius[i], self.radius[j]);
         PairInputs {
-            d: (self.pos[j] - self.pos[i]).into(),
             dv: (self.vel[i] - self.vel[j]).into(),
             dv_end: (self.vel_end[i] - self.vel_end[j]).into(),
             w_sum: (ri * self.omega[i] + rj * self.omega[j]).into(),
@@ -74,11 +71,12 @@ impl SphereState<'_> {
         &self.table[self.material[i] as usize * self.n_mat + self.material[j] as usize]
     }
 
-    /// True when spheres i and j overlap.
+    /// x_j − x_i, and whether spheres i and j overlap.
     #[inline(always)]
-    fn touching(&self, i: usize, j: usize) -> bool {
+    fn separation(&self, i: usize, j: usize) -> (DVec3, bool) {
         let rsum = self.radius[i] + self.radius[j];
-        (self.pos[j] - self.pos[i]).length_squared() < rsum * rsum
+        let d = self.pos[j] - self.pos[i];
+        (d, d.length_squared() < rsum * rsum)
     }
 }
 
@@ -88,7 +86,6 @@ impl PairInputs<F64x4> {
     fn gather(g: [PairInputs<f64>; 4]) -> Self {
         let [a, b, c, d] = g;
         PairInputs {
-            d: V3::gather([a.d.into(), b.d.into(), c.d.into(), d.d.into()]),
             dv: V3::gather([a.dv.into(), b.dv.into(), c.dv.into(), d.dv.into()]),
             dv_end: V3::gather([
                 a.dv_end.into(),
@@ -116,20 +113,22 @@ impl PairInputs<F64x4> {
     }
 }
 
-/// The contact of two touching spheres (one per lane), seen from i: advances
-/// the tangential spring `shear` and returns the force, the unit normal
-/// n = (x_j − x_i)/|x_j − x_i| and the effective radius R* = r_i r_j/(r_i + r_j).
+/// The contact of two touching spheres (one per lane) at separation
+/// d = x_j − x_i, seen from i: advances the tangential spring `shear` and
+/// returns the force, the unit normal n = d/|d| and the effective radius
+/// R* = r_i r_j/(r_i + r_j).
 #[inline(always)]
 fn contact_sphere_sphere<S: Real, L: Law>(
     law: L,
     pc: &LaneConstants<S>,
+    d: V3<S>,
     g: &PairInputs<S>,
     dt: S,
     shear: &mut V3<S>,
 ) -> (ContactForce<S>, V3<S>, S) {
     let rsum = g.ri + g.rj;
-    let dist = g.d.length_squared().sqrt();
-    let n = g.d.div_by(dist);
+    let dist = d.length_squared().sqrt();
+    let n = d.div_by(dist);
     let k = ContactKinematics {
         n,
         delta: rsum - dist,
@@ -154,12 +153,19 @@ pub(crate) fn pair_forces_chunk<L: Law>(
 ) {
     debug_assert!(ij.len() <= CHUNK);
     // Split the chunk into touching and apart pairs without branching on each
-    // (which way a pair goes is unpredictable).
-    let (mut touching, mut apart) = ([0u16; CHUNK], [0u16; CHUNK]);
+    // (which way a pair goes is unpredictable); keep the touching pairs' x_j − x_i.
+    let mut touching = Touching {
+        k: [0; CHUNK],
+        d: [[0.0; CHUNK]; 3],
+    };
+    let mut apart = [0u16; CHUNK];
     let (mut n_touching, mut n_apart) = (0, 0);
     for (k, &[i, j]) in ij.iter().enumerate() {
-        let t = st.touching(i as usize, j as usize);
-        touching[n_touching] = k as u16;
+        let (d, t) = st.separation(i as usize, j as usize);
+        touching.k[n_touching] = k as u16;
+        touching.d[0][n_touching] = d.x;
+        touching.d[1][n_touching] = d.y;
+        touching.d[2][n_touching] = d.z;
         apart[n_apart] = k as u16;
         n_touching += t as usize;
         n_apart += !t as usize;
@@ -168,44 +174,57 @@ pub(crate) fn pair_forces_chunk<L: Law>(
         shear[k as usize] = DVec3::ZERO;
         out[k as usize] = [DVec3::ZERO; 2];
     }
-    let mut touching = &touching[..n_touching];
+    let mut first = 0;
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        unsafe { contacts_by_four(law, st, ij, touching, shear, out) };
-        touching = &touching[touching.len() / 4 * 4..];
+        unsafe { contacts_by_four(law, st, ij, &touching, n_touching, shear, out) };
+        first = n_touching / 4 * 4;
     }
-    for &k in touching {
-        let k = k as usize;
+    for t in first..n_touching {
+        let k = touching.k[t] as usize;
         let (i, j) = (ij[k][0] as usize, ij[k][1] as usize);
+        let d = V3 {
+            x: touching.d[0][t],
+            y: touching.d[1][t],
+            z: touching.d[2][t],
+        };
         let mut s = V3::from(shear[k]);
         let pc = LaneConstants::from(st.constants(i, j));
-        let (cf, n, _) = contact_sphere_sphere(law, &pc, &st.inputs(i, j), st.dt, &mut s);
+        let (cf, n, _) = contact_sphere_sphere(law, &pc, d, &st.inputs(i, j), st.dt, &mut s);
         shear[k] = s.into();
         out[k] = [cf.force.into(), n.cross(cf.tangential).into()];
     }
 }
 
-/// The contacts `touching` (indices into the chunk) four at a time, in AVX
-/// registers; a remainder of fewer than four is left to the caller.
+/// The touching pairs of a chunk: their indices in the chunk and x_j − x_i,
+/// by component, so that four consecutive ones load as one register.
+struct Touching {
+    k: [u16; CHUNK],
+    d: [[f64; CHUNK]; 3],
+}
+
+/// The first `n` contacts of `touching` four at a time, in AVX registers; a
+/// remainder of fewer than four is left to the caller.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn contacts_by_four<L: Law>(
     law: L,
     st: &SphereState,
     ij: &[[u32; 2]],
-    touching: &[u16],
+    touching: &Touching,
+    n: usize,
     shear: &mut [DVec3],
     out: &mut [[DVec3; 2]],
 ) {
     let dt = F64x4::splat(st.dt);
     // No closures here: they would not inherit the target feature and stay calls.
-    for group in touching.chunks_exact(4) {
+    for t in (0..n / 4 * 4).step_by(4) {
         let k = [
-            group[0] as usize,
-            group[1] as usize,
-            group[2] as usize,
-            group[3] as usize,
+            touching.k[t] as usize,
+            touching.k[t + 1] as usize,
+            touching.k[t + 2] as usize,
+            touching.k[t + 3] as usize,
         ];
         let [i0, j0] = ij[k[0]];
         let [i1, j1] = ij[k[1]];
@@ -221,6 +240,12 @@ unsafe fn contacts_by_four<L: Law>(
             st.inputs(i[2], j[2]),
             st.inputs(i[3], j[3]),
         ]);
+        let [dx, dy, dz] = &touching.d;
+        let d = V3 {
+            x: F64x4::from_array([dx[t], dx[t + 1], dx[t + 2], dx[t + 3]]),
+            y: F64x4::from_array([dy[t], dy[t + 1], dy[t + 2], dy[t + 3]]),
+            z: F64x4::from_array([dz[t], dz[t + 1], dz[t + 2], dz[t + 3]]),
+        };
         let pc = LaneConstants::gather([
             st.constants(i[0], j[0]),
             st.constants(i[1], j[1]),
@@ -228,7 +253,7 @@ unsafe fn contacts_by_four<L: Law>(
             st.constants(i[3], j[3]),
         ]);
         let mut s = V3::gather([shear[k[0]], shear[k[1]], shear[k[2]], shear[k[3]]]);
-        let (cf, n, _) = contact_sphere_sphere(law, &pc, &g, dt, &mut s);
+        let (cf, n, _) = contact_sphere_sphere(law, &pc, d, &g, dt, &mut s);
         let (s, force, arm) = (s.lanes(), cf.force.lanes(), n.cross(cf.tangential).lanes());
         for l in 0..4 {
             shear[k[l]] = s[l];
@@ -249,7 +274,8 @@ pub(crate) fn pair_forces_chunk_rolling<L: Law>(
 ) {
     for (k, &[i, j]) in ij.iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
-        if !st.touching(i, j) {
+        let (d, touching) = st.separation(i, j);
+        if !touching {
             (shear[k], roll[k]) = (DVec3::ZERO, DVec3::ZERO);
             (out[k], roll_out[k]) = ([DVec3::ZERO; 2], DVec3::ZERO);
             continue;
@@ -257,7 +283,7 @@ pub(crate) fn pair_forces_chunk_rolling<L: Law>(
         let pc = st.constants(i, j);
         let mut s = V3::from(shear[k]);
         let (cf, n, r_eff) =
-            contact_sphere_sphere(law, &pc.into(), &st.inputs(i, j), st.dt, &mut s);
+            contact_sphere_sphere(law, &pc.into(), d.into(), &st.inputs(i, j), st.dt, &mut s);
         shear[k] = s.into();
         let n = DVec3::from(n);
         let w_rel = st.omega[i] - st.omega[j];
@@ -381,13 +407,15 @@ mod tests {
             let mut sliding = 0;
             for (k, &[i, j]) in self.ij.iter().enumerate() {
                 let (i, j) = (i as usize, j as usize);
-                if !st.touching(i, j) {
+                let (d, touching) = st.separation(i, j);
+                if !touching {
                     shear_1[k] = DVec3::ZERO;
                     continue;
                 }
                 let mut s = V3::from(shear_1[k]);
                 let pc = LaneConstants::from(st.constants(i, j));
-                let (cf, n, _) = contact_sphere_sphere(law, &pc, &st.inputs(i, j), st.dt, &mut s);
+                let (cf, n, _) =
+                    contact_sphere_sphere(law, &pc, d.into(), &st.inputs(i, j), st.dt, &mut s);
                 shear_1[k] = s.into();
                 out_1[k] = [cf.force.into(), n.cross(cf.tangential).into()];
                 let limit = pc.friction * cf.normal;
@@ -415,7 +443,7 @@ mod tests {
         let touching = case
             .ij
             .iter()
-            .filter(|&&[i, j]| st.touching(i as usize, j as usize))
+            .filter(|&&[i, j]| st.separation(i as usize, j as usize).1)
             .count();
         assert!(
             touching > CHUNK / 2 && touching < CHUNK,
