@@ -124,7 +124,7 @@ impl From<&PairConstants> for LaneConstants<f64> {
 impl LaneConstants<F64x4> {
     /// Lane `l` holds the constants of `pc[l]`.
     #[inline(always)]
-    pub fn gather(pc: [&PairConstants; 4]) -> Self {
+    pub(crate) fn gather(pc: [&PairConstants; 4]) -> Self {
         LaneConstants {
             e_star: F64x4::from_array([pc[0].e_star, pc[1].e_star, pc[2].e_star, pc[3].e_star]),
             g_star: F64x4::from_array([pc[0].g_star, pc[1].g_star, pc[2].g_star, pc[3].g_star]),

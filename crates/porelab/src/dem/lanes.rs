@@ -69,12 +69,13 @@ impl Real for f64 {
     }
 }
 
-/// Four f64 lanes in one 256-bit AVX register. Only code compiled with AVX
-/// enabled (a `#[target_feature(enable = "avx2")]` function, after a run-time
-/// check) may use it: its operations are AVX intrinsics, inlined there.
+/// Four f64 lanes in one 256-bit AVX register. Crate-private: only code
+/// compiled with AVX enabled (a `#[target_feature(enable = "avx2")]`
+/// function, called after a run-time check) may create one, because its
+/// operations are AVX intrinsics, inlined there.
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy, Debug)]
-pub struct F64x4(pub core::arch::x86_64::__m256d);
+pub(crate) struct F64x4(pub(crate) core::arch::x86_64::__m256d);
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
@@ -85,14 +86,14 @@ mod avx {
     impl F64x4 {
         /// Lane `l` is `x[l]`.
         #[inline(always)]
-        pub fn from_array(x: [f64; 4]) -> Self {
+        pub(crate) fn from_array(x: [f64; 4]) -> Self {
             // SAFETY (all intrinsics of this module): F64x4 exists only in code
             // compiled for AVX, after a run-time check.
             F64x4(unsafe { _mm256_setr_pd(x[0], x[1], x[2], x[3]) })
         }
         /// The four lanes.
         #[inline(always)]
-        pub fn to_array(self) -> [f64; 4] {
+        pub(crate) fn to_array(self) -> [f64; 4] {
             let mut out = [0.0; 4];
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self.0) };
             out
@@ -267,7 +268,7 @@ impl From<V3<f64>> for DVec3 {
 impl V3<F64x4> {
     /// Lane `l` is `v[l]`.
     #[inline(always)]
-    pub fn gather(v: [DVec3; 4]) -> Self {
+    pub(crate) fn gather(v: [DVec3; 4]) -> Self {
         V3 {
             x: F64x4::from_array([v[0].x, v[1].x, v[2].x, v[3].x]),
             y: F64x4::from_array([v[0].y, v[1].y, v[2].y, v[3].y]),
@@ -276,7 +277,7 @@ impl V3<F64x4> {
     }
     /// The four lanes as `DVec3`s.
     #[inline(always)]
-    pub fn lanes(&self) -> [DVec3; 4] {
+    pub(crate) fn lanes(&self) -> [DVec3; 4] {
         let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
         [
             DVec3::new(x[0], y[0], z[0]),
