@@ -12,7 +12,7 @@
 //!    the end-of-step velocity is predicted;
 //! 2. the Verlet list is rebuilt if a sphere moved more than skin/2;
 //! 3. pair forces, in parallel over fixed chunks of pairs, one evaluation per
-//!    pair (the touching ones four at a time: [`super::pair_forces`]), written
+//!    pair (the touching ones four at a time, `pair_forces.rs`), written
 //!    to a per-pair buffer (F_ij = −F_ji exactly);
 //! 4. in parallel per sphere: gather of its pair forces in a fixed order (the
 //!    pair list's adjacency, so the sum does not depend on the thread count),
