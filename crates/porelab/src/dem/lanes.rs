@@ -1,7 +1,8 @@
 //! Scalars that are one contact (`f64`) or four contacts side by side
-//! ([`F64x4`]), so that a contact law is written once and evaluated either way.
+//! (`F64x4`, crate-private), so that a contact law is written once and
+//! evaluated either way.
 //!
-//! Every operation of [`F64x4`] is the IEEE operation of `f64` applied to each
+//! Every operation of `F64x4` is the IEEE operation of `f64` applied to each
 //! lane (add, subtract, multiply, divide and square root are correctly
 //! rounded in AVX as in scalar code, and nothing is fused), in the same order
 //! as the scalar code ([`V3`] repeats glam's formulas term for term), so four

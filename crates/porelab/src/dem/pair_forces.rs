@@ -6,8 +6,9 @@
 //! ([`F64x4`]) and the last few one by one. The contact law is the same
 //! generic code either way and each lane does the scalar arithmetic, so every
 //! force has the bits of a one-by-one evaluation: the grouping changes the
-//! speed, not the results. On x86-64 CPUs with AVX2 the lanes run in 256-bit
-//! registers (selected at run time; two lanes per SSE2 instruction otherwise).
+//! speed, not the results. The lanes are 256-bit AVX registers, used on
+//! x86-64 CPUs with AVX2 (checked at run time); other CPUs evaluate every
+//! contact one by one.
 
 use super::contact::{contact_force, rolling_torque, ContactForce, ContactKinematics};
 use super::contact::{LaneConstants, Law, PairConstants};
@@ -178,8 +179,7 @@ pub(crate) fn pair_forces_chunk<L: Law>(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        unsafe { contacts_by_four(law, st, ij, &touching, n_touching, shear, out) };
-        first = n_touching / 4 * 4;
+        first = unsafe { contacts_by_four(law, st, ij, &touching, n_touching, shear, out) };
     }
     for t in first..n_touching {
         let k = touching.k[t] as usize;
@@ -204,8 +204,9 @@ struct Touching {
     d: [[f64; CHUNK]; 3],
 }
 
-/// The first `n` contacts of `touching` four at a time, in AVX registers; a
-/// remainder of fewer than four is left to the caller.
+/// The first `n` contacts of `touching` four at a time, in AVX registers;
+/// returns how many it evaluated (a remainder of fewer than four is left to
+/// the caller).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn contacts_by_four<L: Law>(
@@ -216,10 +217,11 @@ unsafe fn contacts_by_four<L: Law>(
     n: usize,
     shear: &mut [DVec3],
     out: &mut [[DVec3; 2]],
-) {
+) -> usize {
+    let n_by_four = n / 4 * 4;
     let dt = F64x4::splat(st.dt);
     // No closures here: they would not inherit the target feature and stay calls.
-    for t in (0..n / 4 * 4).step_by(4) {
+    for t in (0..n_by_four).step_by(4) {
         let k = [
             touching.k[t] as usize,
             touching.k[t + 1] as usize,
@@ -260,6 +262,7 @@ unsafe fn contacts_by_four<L: Law>(
             out[k[l]] = [force[l], arm[l]];
         }
     }
+    n_by_four
 }
 
 /// Forces of one chunk of pairs with rolling resistance, one contact at a
