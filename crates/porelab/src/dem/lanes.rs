@@ -70,6 +70,20 @@ impl Real for f64 {
     }
 }
 
+/// A sphere's centre and radius, (x, y, z, r) in metres, aligned to 32 bytes
+/// so that the four come in one load from one cache line.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct CentreRadius(pub [f64; 4]);
+
+impl CentreRadius {
+    /// Centre `x` (m) and radius `r` (m).
+    #[inline(always)]
+    pub fn new(x: DVec3, r: f64) -> Self {
+        CentreRadius([x.x, x.y, x.z, r])
+    }
+}
+
 /// Four f64 lanes in one 256-bit AVX register. Crate-private: only code
 /// compiled with AVX enabled (a `#[target_feature(enable = "avx2")]`
 /// function, called after a run-time check) may create one, because its
@@ -80,7 +94,7 @@ pub(crate) struct F64x4(pub(crate) core::arch::x86_64::__m256d);
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{F64x4, Real};
+    use super::{CentreRadius, F64x4, Real};
     use core::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -99,6 +113,72 @@ mod avx {
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self.0) };
             out
         }
+        /// Lanes x, y, z, r.
+        #[inline(always)]
+        pub(crate) fn load(b: &CentreRadius) -> Self {
+            // Aligned: CentreRadius is 32-byte aligned.
+            F64x4(unsafe { _mm256_load_pd(b.0.as_ptr()) })
+        }
+        /// Lanes 0–2 of `self` and lane 3 of `o`.
+        #[inline(always)]
+        pub(crate) fn with_last_of(self, o: Self) -> Self {
+            F64x4(unsafe { _mm256_blend_pd::<0b1000>(self.0, o.0) })
+        }
+        /// Rows to columns: lane l of the c-th result is lane c of `r[l]`.
+        #[inline(always)]
+        pub(crate) fn transpose(r: [Self; 4]) -> [Self; 4] {
+            unsafe {
+                let t0 = _mm256_unpacklo_pd(r[0].0, r[1].0); // r0[0] r1[0] r0[2] r1[2]
+                let t1 = _mm256_unpackhi_pd(r[0].0, r[1].0); // r0[1] r1[1] r0[3] r1[3]
+                let t2 = _mm256_unpacklo_pd(r[2].0, r[3].0);
+                let t3 = _mm256_unpackhi_pd(r[2].0, r[3].0);
+                [
+                    F64x4(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+                    F64x4(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+                    F64x4(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+                    F64x4(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+                ]
+            }
+        }
+        /// Bit l set where lane l of `m` holds.
+        #[inline(always)]
+        pub(crate) fn bits(m: __m256d) -> u32 {
+            unsafe { _mm256_movemask_pd(m) as u32 }
+        }
+        /// Writes the lanes whose bit is set in `bits` (< 16), in lane order,
+        /// to the start of `dst`; the rest of `dst[..4]` receives other lanes.
+        #[inline(always)]
+        pub(crate) fn store_selected(self, bits: u32, dst: &mut [f64]) {
+            let dst = &mut dst[..4];
+            unsafe {
+                // Each f64 lane is two 32-bit halves: permute the halves.
+                let idx = _mm256_loadu_si256(LEFT_PACK[bits as usize & 15].as_ptr().cast());
+                let packed = _mm256_permutevar8x32_ps(_mm256_castpd_ps(self.0), idx);
+                _mm256_storeu_ps(dst.as_mut_ptr().cast(), packed);
+            }
+        }
+    }
+
+    /// For each 4-bit mask, the 32-bit halves that move the selected lanes
+    /// to the front, in order.
+    static LEFT_PACK: [[u32; 8]; 16] = left_pack();
+
+    const fn left_pack() -> [[u32; 8]; 16] {
+        let mut t = [[0u32; 8]; 16];
+        let mut m = 0;
+        while m < 16 {
+            let (mut lane, mut n) = (0, 0);
+            while lane < 4 {
+                if m & (1 << lane) != 0 {
+                    t[m][2 * n] = 2 * lane as u32;
+                    t[m][2 * n + 1] = 2 * lane as u32 + 1;
+                    n += 1;
+                }
+                lane += 1;
+            }
+            m += 1;
+        }
+        t
     }
 
     macro_rules! lane_binary {

@@ -14,14 +14,15 @@ use super::contact::{contact_force, rolling_torque, ContactForce, ContactKinemat
 use super::contact::{LaneConstants, Law, PairConstants};
 #[cfg(target_arch = "x86_64")]
 use super::lanes::F64x4;
-use super::lanes::{Real, V3};
+use super::lanes::{CentreRadius, Real, V3};
 use super::neighbors::CHUNK;
 use glam::DVec3;
 
 /// What the force loop reads of the spheres, at the current step.
 #[derive(Clone, Copy)]
 pub(crate) struct SphereState<'a> {
-    pub pos: &'a [DVec3],
+    /// Centres and radii.
+    pub centre_radius: &'a [CentreRadius],
     pub vel: &'a [DVec3],
     pub omega: &'a [DVec3],
     /// Predicted end-of-step velocities.
@@ -75,8 +76,10 @@ impl SphereState<'_> {
     /// x_j − x_i, and whether spheres i and j overlap.
     #[inline(always)]
     fn separation(&self, i: usize, j: usize) -> (DVec3, bool) {
-        let rsum = self.radius[i] + self.radius[j];
-        let d = self.pos[j] - self.pos[i];
+        let ([xi, yi, zi, ri], [xj, yj, zj, rj]) =
+            (self.centre_radius[i].0, self.centre_radius[j].0);
+        let rsum = ri + rj;
+        let d = DVec3::new(xj - xi, yj - yi, zj - zi);
         (d, d.length_squared() < rsum * rsum)
     }
 }
@@ -153,35 +156,23 @@ pub(crate) fn pair_forces_chunk<L: Law>(
     out: &mut [[DVec3; 2]],
 ) {
     debug_assert!(ij.len() <= CHUNK);
-    // Split the chunk into touching and apart pairs without branching on each
-    // (which way a pair goes is unpredictable); keep the touching pairs' x_j − x_i.
-    let mut touching = Touching {
-        k: [0; CHUNK],
-        d: [[0.0; CHUNK]; 3],
-    };
-    let mut apart = [0u16; CHUNK];
-    let (mut n_touching, mut n_apart) = (0, 0);
-    for (k, &[i, j]) in ij.iter().enumerate() {
-        let (d, t) = st.separation(i as usize, j as usize);
-        touching.k[n_touching] = k as u16;
-        touching.d[0][n_touching] = d.x;
-        touching.d[1][n_touching] = d.y;
-        touching.d[2][n_touching] = d.z;
-        apart[n_apart] = k as u16;
-        n_touching += t as usize;
-        n_apart += !t as usize;
-    }
-    for &k in &apart[..n_apart] {
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
+    let split = Split::of(st, ij, avx2);
+    let touching = &split.touching;
+    for &k in &split.apart[..split.n_apart] {
         shear[k as usize] = DVec3::ZERO;
         out[k as usize] = [DVec3::ZERO; 2];
     }
     let mut first = 0;
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        first = unsafe { contacts_by_four(law, st, ij, &touching, n_touching, shear, out) };
+    if avx2 {
+        // SAFETY: the CPU has AVX2, checked above.
+        first = unsafe { contacts_by_four(law, st, ij, touching, shear, out) };
     }
-    for t in first..n_touching {
+    for t in first..touching.n {
         let k = touching.k[t] as usize;
         let (i, j) = (ij[k][0] as usize, ij[k][1] as usize);
         let d = V3 {
@@ -197,11 +188,109 @@ pub(crate) fn pair_forces_chunk<L: Law>(
     }
 }
 
+/// A chunk's pairs split into touching and apart, in chunk order, without a
+/// branch per pair (which way a pair goes is unpredictable).
+struct Split {
+    touching: Touching,
+    /// Indices in the chunk of the pairs apart.
+    apart: [u16; CHUNK],
+    n_apart: usize,
+}
+
 /// The touching pairs of a chunk: their indices in the chunk and x_j − x_i,
 /// by component, so that four consecutive ones load as one register.
 struct Touching {
     k: [u16; CHUNK],
     d: [[f64; CHUNK]; 3],
+    n: usize,
+}
+
+impl Split {
+    /// Splits the pairs `ij` of a chunk, four at a time where `avx2` says
+    /// the CPU can.
+    #[inline(always)]
+    fn of(st: &SphereState, ij: &[[u32; 2]], avx2: bool) -> Self {
+        let mut split = Split {
+            touching: Touching {
+                k: [0; CHUNK],
+                d: [[0.0; CHUNK]; 3],
+                n: 0,
+            },
+            apart: [0; CHUNK],
+            n_apart: 0,
+        };
+        let mut first = 0;
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the caller checked that the CPU has AVX2.
+            first = unsafe { split_by_four(st.centre_radius, ij, &mut split) };
+        }
+        let _ = avx2;
+        // The counts stay in registers: stored through `self` on every pair,
+        // they would be reloaded (and stall) on the next.
+        let (mut n, mut n_apart) = (split.touching.n, split.n_apart);
+        let t = &mut split.touching;
+        for (k, &[i, j]) in ij.iter().enumerate().skip(first) {
+            let (d, touching) = st.separation(i as usize, j as usize);
+            t.k[n] = k as u16;
+            t.d[0][n] = d.x;
+            t.d[1][n] = d.y;
+            t.d[2][n] = d.z;
+            split.apart[n_apart] = k as u16;
+            n += touching as usize;
+            n_apart += !touching as usize;
+        }
+        (split.touching.n, split.n_apart) = (n, n_apart);
+        split
+    }
+}
+
+/// Splits the first pairs of `ij` four at a time into `split` (empty), as
+/// [`Split::of`] does one at a time; returns how many it split (a remainder
+/// of fewer than four is left to the caller).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn split_by_four(
+    centre_radius: &[CentreRadius],
+    ij: &[[u32; 2]],
+    split: &mut Split,
+) -> usize {
+    let n_by_four = ij.len() / 4 * 4;
+    let (mut n, mut n_apart) = (0, 0);
+    let t = &mut split.touching;
+    for k in (0..n_by_four).step_by(4) {
+        let rows = [
+            separation_and_sum(centre_radius, ij[k]),
+            separation_and_sum(centre_radius, ij[k + 1]),
+            separation_and_sum(centre_radius, ij[k + 2]),
+            separation_and_sum(centre_radius, ij[k + 3]),
+        ];
+        let [x, y, z, rsum] = F64x4::transpose(rows);
+        let bits = F64x4::bits((rsum * rsum).gt(V3 { x, y, z }.length_squared()));
+        x.store_selected(bits, &mut t.d[0][n..]);
+        y.store_selected(bits, &mut t.d[1][n..]);
+        z.store_selected(bits, &mut t.d[2][n..]);
+        for l in 0..4 {
+            let touching = (bits >> l) & 1;
+            t.k[n] = (k + l) as u16;
+            split.apart[n_apart] = (k + l) as u16;
+            n += touching as usize;
+            n_apart += (touching ^ 1) as usize;
+        }
+    }
+    (t.n, split.n_apart) = (n, n_apart);
+    n_by_four
+}
+
+/// x_j − x_i and r_i + r_j of pair [i, j], as lanes x, y, z, r.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn separation_and_sum(centre_radius: &[CentreRadius], [i, j]: [u32; 2]) -> F64x4 {
+    let (a, b) = (
+        F64x4::load(&centre_radius[i as usize]),
+        F64x4::load(&centre_radius[j as usize]),
+    );
+    (b - a).with_last_of(a + b)
 }
 
 /// The first `n` contacts of `touching` four at a time, in AVX registers;
@@ -214,11 +303,10 @@ unsafe fn contacts_by_four<L: Law>(
     st: &SphereState,
     ij: &[[u32; 2]],
     touching: &Touching,
-    n: usize,
     shear: &mut [DVec3],
     out: &mut [[DVec3; 2]],
 ) -> usize {
-    let n_by_four = n / 4 * 4;
+    let n_by_four = touching.n / 4 * 4;
     let dt = F64x4::splat(st.dt);
     // No closures here: they would not inherit the target feature and stay calls.
     for t in (0..n_by_four).step_by(4) {
@@ -310,6 +398,7 @@ mod tests {
     /// small, and large enough to slide).
     struct Case {
         pos: Vec<DVec3>,
+        centre_radius: Vec<CentreRadius>,
         vel: Vec<DVec3>,
         omega: Vec<DVec3>,
         vel_end: Vec<DVec3>,
@@ -329,6 +418,7 @@ mod tests {
             let n = 2 * n_pairs;
             let mut c = Case {
                 pos: Vec::new(),
+                centre_radius: Vec::new(),
                 vel: (0..n).map(|_| v(0.1)).collect(),
                 omega: (0..n).map(|_| v(50.0)).collect(),
                 vel_end: (0..n).map(|_| v(0.1)).collect(),
@@ -365,6 +455,9 @@ mod tests {
                 };
                 c.shear.push(s);
             }
+            c.centre_radius = (c.pos.iter().zip(&c.radius))
+                .map(|(&x, &r)| CentreRadius::new(x, r))
+                .collect();
             let mut soft = Solid::glass();
             soft.youngs_modulus_pa = 1e7;
             soft.friction = 0.3;
@@ -383,7 +476,7 @@ mod tests {
 
         fn state(&self) -> SphereState<'_> {
             SphereState {
-                pos: &self.pos,
+                centre_radius: &self.centre_radius,
                 vel: &self.vel,
                 omega: &self.omega,
                 vel_end: &self.vel_end,

@@ -22,7 +22,7 @@ use super::contact::{
     contact_force, rolling_torque, ContactKinematics, ContactModel, Hertz, LaneConstants, Law,
     Linear, PairConstants,
 };
-use super::lanes::V3;
+use super::lanes::{CentreRadius, V3};
 use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
 use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereState};
 use super::particles::Particles;
@@ -445,6 +445,8 @@ pub struct Stepper {
     grid: CellGrid,
     vel_end: Vec<DVec3>,
     omega_end: Vec<DVec3>,
+    /// The spheres' centres and radii, packed for the contact search.
+    centre_radius: Vec<CentreRadius>,
     /// Per pair: force on the first sphere and n × F_t (the torques are r_i and r_j
     /// times it).
     pair_out: Vec<[DVec3; 2]>,
@@ -506,6 +508,10 @@ impl Stepper {
                 let old = std::mem::take(&mut w.wall_touch);
                 w.wall_touch.extend(perm.iter().map(|&k| old[k as usize]));
                 remap_pairs(&mut w.pairs, &perm);
+                let p = &w.particles;
+                self.centre_radius.clear();
+                self.centre_radius
+                    .extend((p.pos.iter().zip(&p.radius)).map(|(&x, &r)| CentreRadius::new(x, r)));
             }
             if w.rolling && w.pairs.roll.len() != w.pairs.ij.len() {
                 w.pairs.roll.resize(w.pairs.ij.len(), DVec3::ZERO);
@@ -553,12 +559,13 @@ impl Stepper {
         let dt = w.dt;
         let h = 0.5 * dt;
         let p = &mut w.particles;
-        let (force, torque, inv_mass, inv_inertia) =
-            (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
+        let (force, torque, inv_mass, inv_inertia, radius) =
+            (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.radius);
         let ref_pos = &w.ref_pos;
         let valid = w.list_valid && ref_pos.len() == p.pos.len();
         self.vel_end.resize(p.len(), DVec3::ZERO);
         self.omega_end.resize(p.len(), DVec3::ZERO);
+        self.centre_radius.resize(p.len(), CentreRadius::default());
         let max_disp2 = p
             .pos
             .par_chunks_mut(CHUNK)
@@ -566,24 +573,28 @@ impl Stepper {
             .zip(p.omega.par_chunks_mut(CHUNK))
             .zip(self.vel_end.par_chunks_mut(CHUNK))
             .zip(self.omega_end.par_chunks_mut(CHUNK))
+            .zip(self.centre_radius.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((((pos, vel), omega), vel_end), omega_end))| {
-                let mut m = 0.0f64;
-                for k in 0..pos.len() {
-                    let i = c * CHUNK + k;
-                    let dv = h * inv_mass[i] * force[i];
-                    let dw = h * inv_inertia[i] * torque[i];
-                    vel[k] += dv;
-                    omega[k] += dw;
-                    vel_end[k] = vel[k] + dv;
-                    omega_end[k] = omega[k] + dw;
-                    pos[k] += dt * vel[k];
-                    if valid {
-                        m = m.max(pos[k].distance_squared(ref_pos[i]));
+            .map(
+                |(c, (((((pos, vel), omega), vel_end), omega_end), centre_radius))| {
+                    let mut m = 0.0f64;
+                    for k in 0..pos.len() {
+                        let i = c * CHUNK + k;
+                        let dv = h * inv_mass[i] * force[i];
+                        let dw = h * inv_inertia[i] * torque[i];
+                        vel[k] += dv;
+                        omega[k] += dw;
+                        vel_end[k] = vel[k] + dv;
+                        omega_end[k] = omega[k] + dw;
+                        pos[k] += dt * vel[k];
+                        centre_radius[k] = CentreRadius::new(pos[k], radius[i]);
+                        if valid {
+                            m = m.max(pos[k].distance_squared(ref_pos[i]));
+                        }
                     }
-                }
-                m
-            })
+                    m
+                },
+            )
             .reduce(|| 0.0, f64::max);
         if let Some(pl) = w.walls.plate.as_mut() {
             pl.vz += h * plate_acceleration(pl, w.gravity.z);
@@ -597,7 +608,7 @@ impl Stepper {
         self.pair_out.resize(n_pairs, [DVec3::ZERO; 2]);
         let p = &w.particles;
         let st = SphereState {
-            pos: &p.pos,
+            centre_radius: &self.centre_radius,
             vel: &p.vel,
             omega: &p.omega,
             vel_end: &self.vel_end,
