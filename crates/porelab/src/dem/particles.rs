@@ -87,24 +87,20 @@ impl Particles {
 
     /// Reorders every field: sphere `k` of the result is sphere `perm[k]` of `self`.
     pub fn permute(&mut self, perm: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
-            let old = std::mem::take(v);
-            v.extend(perm.iter().map(|&k| old[k as usize]));
-        }
-        apply(&mut self.pos, perm);
-        apply(&mut self.vel, perm);
-        apply(&mut self.omega, perm);
-        apply(&mut self.force, perm);
-        apply(&mut self.torque, perm);
-        apply(&mut self.external_force, perm);
-        apply(&mut self.external_torque, perm);
-        apply(&mut self.radius, perm);
-        apply(&mut self.mass, perm);
-        apply(&mut self.inv_mass, perm);
-        apply(&mut self.inv_inertia, perm);
-        apply(&mut self.material, perm);
-        apply(&mut self.layer, perm);
-        apply(&mut self.id, perm);
+        permute(&mut self.pos, perm);
+        permute(&mut self.vel, perm);
+        permute(&mut self.omega, perm);
+        permute(&mut self.force, perm);
+        permute(&mut self.torque, perm);
+        permute(&mut self.external_force, perm);
+        permute(&mut self.external_torque, perm);
+        permute(&mut self.radius, perm);
+        permute(&mut self.mass, perm);
+        permute(&mut self.inv_mass, perm);
+        permute(&mut self.inv_inertia, perm);
+        permute(&mut self.material, perm);
+        permute(&mut self.layer, perm);
+        permute(&mut self.id, perm);
     }
 
     /// A copy in input order (sorted by `id`), for output.
@@ -149,4 +145,10 @@ impl Particles {
     pub fn solid_volume(&self) -> f64 {
         self.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum()
     }
+}
+
+/// Reorders `v`: element `k` of the result is element `perm[k]` of `v`.
+pub fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+    let old = std::mem::take(v);
+    v.extend(perm.iter().map(|&k| old[k as usize]));
 }

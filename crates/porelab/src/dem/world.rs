@@ -25,7 +25,7 @@ use super::contact::{
 use super::lanes::{CentreRadius, V3};
 use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
 use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereState};
-use super::particles::Particles;
+use super::particles::{permute, Particles};
 use super::timestep;
 use super::walls::{
     contact_sphere_ceiling, contact_sphere_cylinder, contact_sphere_floor, contact_sphere_sides,
@@ -503,11 +503,12 @@ impl Stepper {
                     .grid
                     .cell_order(&w.particles.pos, &w.particles.radius, w.skin);
                 w.particles.permute(&perm);
-                let old = std::mem::take(&mut w.wall_state);
-                w.wall_state.extend(perm.iter().map(|&k| old[k as usize]));
-                let old = std::mem::take(&mut w.wall_touch);
-                w.wall_touch.extend(perm.iter().map(|&k| old[k as usize]));
+                permute(&mut w.wall_state, &perm);
+                permute(&mut w.wall_touch, &perm);
                 remap_pairs(&mut w.pairs, &perm);
+                // This step's predicted end-of-step velocities follow their spheres.
+                permute(&mut self.vel_end, &perm);
+                permute(&mut self.omega_end, &perm);
                 let p = &w.particles;
                 self.centre_radius.clear();
                 self.centre_radius
@@ -876,5 +877,62 @@ mod tests {
         assert!((o.sphere_max - 0.02).abs() < 1e-6, "{o:?}");
         assert!((o.sphere_mean - 0.02).abs() < 1e-6, "{o:?}");
         assert!((o.wall_max - 0.003).abs() < 1e-6, "{o:?}");
+    }
+
+    /// The step that reorders the spheres in space (a list rebuild with at
+    /// least `REORDER_MIN_SPHERES`) evaluates every contact with each sphere's
+    /// own predicted end-of-step velocity: 1100 moving, touching spheres
+    /// added in a shuffled order end their first step bit for bit where the
+    /// same spheres added in the order the world sorts them into (which it
+    /// keeps) end it.
+    #[test]
+    fn reordering_keeps_each_sphere_its_own_motion() {
+        let mut rng = crate::rng::Rng::new(3, 0);
+        let mut spheres: Vec<(DVec3, DVec3, DVec3)> = Vec::new();
+        for k in 0..1100 {
+            let (a, b, c) = ((k % 11) as f64, ((k / 11) % 10) as f64, (k / 110) as f64);
+            let mut v = |s: f64| DVec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s));
+            let x = 0.98e-3 * DVec3::new(a, b, c) + v(5e-6);
+            spheres.push((x, v(0.05), v(50.0)));
+        }
+        for k in (1..spheres.len()).rev() {
+            spheres.swap(k, rng.below(k + 1));
+        }
+        let step_once = |order: &[usize]| {
+            let mut params = WorldParams::new(Solid::glass(), Solid::glass());
+            params.gravity = DVec3::ZERO;
+            let mut w = World::new(params).unwrap();
+            for &k in order {
+                let (x, v, omega) = spheres[k];
+                let i = w.add_sphere(x, 0.5e-3, 0, k as u32);
+                (w.particles.vel[i], w.particles.omega[i]) = (v, omega);
+            }
+            let lim = w.time_step_limits(0.5e-3, 0.5);
+            w.set_time_step(None, &lim).unwrap();
+            // The first step drifts, sorts, and evaluates the contacts.
+            Stepper::new().step(&mut w);
+            w
+        };
+        let shuffled: Vec<usize> = (0..spheres.len()).collect();
+        let a = step_once(&shuffled);
+        let sorted: Vec<usize> = a.particles.layer.iter().map(|&l| l as usize).collect();
+        assert_ne!(sorted, shuffled, "the world did not reorder the spheres");
+        let b = step_once(&sorted);
+        assert_eq!(
+            b.particles.layer, a.particles.layer,
+            "the sorted order moved"
+        );
+        assert!(a.contact_count() > 2000, "{} contacts", a.contact_count());
+        let (p, q) = (&a.particles, &b.particles);
+        for (what, x, y) in [
+            ("positions", &p.pos, &q.pos),
+            ("velocities", &p.vel, &q.vel),
+            ("angular velocities", &p.omega, &q.omega),
+            ("forces", &p.force, &q.force),
+            ("torques", &p.torque, &q.torque),
+        ] {
+            let differ = x.iter().zip(y).filter(|(u, v)| u != v).count();
+            assert_eq!(differ, 0, "{differ} of {} {what} differ", x.len());
+        }
     }
 }
