@@ -16,9 +16,7 @@
 //! The law is a type parameter of the force loop ([`Law`]), so the loop is
 //! monomorphised; [`ContactModel`] is the enum the configuration selects.
 
-#[cfg(target_arch = "x86_64")]
-use super::lanes::F64x4;
-use super::lanes::{Real, V3};
+use super::lanes::{Real, Row4, V3};
 use super::restitution::{damping_for_restitution, ForceExponents, HERTZ, LINEAR};
 use crate::material::{effective_shear_modulus, effective_youngs_modulus, Solid};
 use glam::DVec3;
@@ -120,27 +118,11 @@ impl From<&PairConstants> for LaneConstants<f64> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-impl LaneConstants<F64x4> {
-    /// Lane `l` holds the constants of `pc[l]`.
-    #[inline(always)]
-    pub(crate) fn gather(pc: [&PairConstants; 4]) -> Self {
-        LaneConstants {
-            e_star: F64x4::from_array([pc[0].e_star, pc[1].e_star, pc[2].e_star, pc[3].e_star]),
-            g_star: F64x4::from_array([pc[0].g_star, pc[1].g_star, pc[2].g_star, pc[3].g_star]),
-            friction: F64x4::from_array([
-                pc[0].friction,
-                pc[1].friction,
-                pc[2].friction,
-                pc[3].friction,
-            ]),
-            damping: F64x4::from_array([
-                pc[0].damping,
-                pc[1].damping,
-                pc[2].damping,
-                pc[3].damping,
-            ]),
-        }
+impl LaneConstants<f64> {
+    /// (E*, G*, μ, c) of `pc`, in one row, for loading into lanes.
+    pub fn row(pc: &PairConstants) -> Row4 {
+        let c = LaneConstants::from(pc);
+        Row4([c.e_star, c.g_star, c.friction, c.damping])
     }
 }
 
@@ -160,7 +142,7 @@ pub struct LawTerms<S> {
 }
 
 /// A normal + tangential contact law evaluated in the force loop, for one
-/// contact (`S = f64`) or several side by side ([`F64x4`]).
+/// contact (`S = f64`) or several side by side (four AVX lanes).
 pub trait Law: Sync + Send + Copy {
     /// Terms at overlap `delta` (m) for effective radius `r_eff` (m) and mass `m_eff` (kg).
     fn terms<S: Real>(&self, pc: &LaneConstants<S>, r_eff: S, m_eff: S, delta: S) -> LawTerms<S>;

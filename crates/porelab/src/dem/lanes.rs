@@ -70,17 +70,17 @@ impl Real for f64 {
     }
 }
 
-/// A sphere's centre and radius, (x, y, z, r) in metres, aligned to 32 bytes
-/// so that the four come in one load from one cache line.
+/// Four f64 aligned to 32 bytes, so that they come in one load from one
+/// cache line: a vector and a scalar, such as a sphere's centre and radius.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
-pub struct CentreRadius(pub [f64; 4]);
+pub struct Row4(pub [f64; 4]);
 
-impl CentreRadius {
-    /// Centre `x` (m) and radius `r` (m).
+impl Row4 {
+    /// (v.x, v.y, v.z, w).
     #[inline(always)]
-    pub fn new(x: DVec3, r: f64) -> Self {
-        CentreRadius([x.x, x.y, x.z, r])
+    pub fn new(v: DVec3, w: f64) -> Self {
+        Row4([v.x, v.y, v.z, w])
     }
 }
 
@@ -94,7 +94,7 @@ pub(crate) struct F64x4(pub(crate) core::arch::x86_64::__m256d);
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::{CentreRadius, F64x4, Real};
+    use super::{F64x4, Real, Row4};
     use core::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -113,10 +113,10 @@ mod avx {
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), self.0) };
             out
         }
-        /// Lanes x, y, z, r.
+        /// Lane l is `b.0[l]`.
         #[inline(always)]
-        pub(crate) fn load(b: &CentreRadius) -> Self {
-            // Aligned: CentreRadius is 32-byte aligned.
+        pub(crate) fn load(b: &Row4) -> Self {
+            // Aligned: a Row4 is 32-byte aligned.
             F64x4(unsafe { _mm256_load_pd(b.0.as_ptr()) })
         }
         /// Lanes 0–2 of `self` and lane 3 of `o`.

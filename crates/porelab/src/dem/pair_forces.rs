@@ -14,27 +14,61 @@ use super::contact::{contact_force, rolling_torque, ContactForce, ContactKinemat
 use super::contact::{LaneConstants, Law, PairConstants};
 #[cfg(target_arch = "x86_64")]
 use super::lanes::F64x4;
-use super::lanes::{CentreRadius, Real, V3};
+use super::lanes::{Real, Row4, V3};
 use super::neighbors::CHUNK;
 use glam::DVec3;
 
 /// What the force loop reads of the spheres, at the current step.
 #[derive(Clone, Copy)]
 pub(crate) struct SphereState<'a> {
-    /// Centres and radii.
-    pub centre_radius: &'a [CentreRadius],
-    pub vel: &'a [DVec3],
+    /// Centres and radii, (x, y, z, r).
+    pub centre_radius: &'a [Row4],
+    pub motion: &'a [SphereMotion],
+    /// Angular velocities at mid-step, for rolling resistance.
     pub omega: &'a [DVec3],
-    /// Predicted end-of-step velocities.
-    pub vel_end: &'a [DVec3],
-    pub omega_end: &'a [DVec3],
-    pub radius: &'a [f64],
-    pub mass: &'a [f64],
     pub material: &'a [u16],
     /// Constants of each pair of materials, row-major.
     pub table: &'a [PairConstants],
+    /// The same as [`LaneConstants::row`]s.
+    pub table_rows: &'a [Row4],
     pub n_mat: usize,
     pub dt: f64,
+}
+
+/// What the contacts read of one sphere's motion, in two cache lines and in
+/// rows of four, so that four spheres transpose into lanes:
+/// (v, m), (v_end, r), (r ω, 0), (r ω_end, 0), with v and ω the mid-step
+/// velocities (m/s, rad/s), v_end and ω_end those predicted at the end of the
+/// step, m the mass (kg) and r the radius (m).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+pub(crate) struct SphereMotion([Row4; 4]);
+
+impl SphereMotion {
+    #[inline(always)]
+    pub fn new(vel: DVec3, vel_end: DVec3, omega: DVec3, omega_end: DVec3, r: f64, m: f64) -> Self {
+        SphereMotion([
+            Row4::new(vel, m),
+            Row4::new(vel_end, r),
+            Row4::new(r * omega, 0.0),
+            Row4::new(r * omega_end, 0.0),
+        ])
+    }
+    /// Velocity predicted at the end of the step (m/s).
+    #[inline(always)]
+    pub fn vel_end(&self) -> DVec3 {
+        DVec3::from_slice(&self.0[1].0[..3])
+    }
+    /// r ω_end (m/s), with ω_end the angular velocity predicted at the end of the step.
+    #[inline(always)]
+    pub fn r_omega_end(&self) -> DVec3 {
+        DVec3::from_slice(&self.0[3].0[..3])
+    }
+    /// The rows as arrays.
+    #[inline(always)]
+    fn rows(&self) -> [[f64; 4]; 4] {
+        [self.0[0].0, self.0[1].0, self.0[2].0, self.0[3].0]
+    }
 }
 
 /// The motion of sphere j relative to sphere i, and their radii and masses.
@@ -52,25 +86,47 @@ struct PairInputs<S> {
     mj: S,
 }
 
+impl<S: Real> PairInputs<S> {
+    /// From the [`SphereMotion`] rows of i and j, `a[row][component]` and `b`.
+    #[inline(always)]
+    fn of(a: &[[S; 4]; 4], b: &[[S; 4]; 4]) -> Self {
+        PairInputs {
+            dv: xyz(&a[0]) - xyz(&b[0]),
+            dv_end: xyz(&a[1]) - xyz(&b[1]),
+            w_sum: xyz(&a[2]) + xyz(&b[2]),
+            w_sum_end: xyz(&a[3]) + xyz(&b[3]),
+            ri: a[1][3],
+            rj: b[1][3],
+            mi: a[0][3],
+            mj: b[0][3],
+        }
+    }
+}
+
+/// The first three of a row.
+#[inline(always)]
+fn xyz<S: Copy>(r: &[S; 4]) -> V3<S> {
+    V3 {
+        x: r[0],
+        y: r[1],
+        z: r[2],
+    }
+}
+
 impl SphereState<'_> {
     #[inline(always)]
     fn inputs(&self, i: usize, j: usize) -> PairInputs<f64> {
-        let (ri, rj) = (self.radius[i], self.radius[j]);
-        PairInputs {
-            dv: (self.vel[i] - self.vel[j]).into(),
-            dv_end: (self.vel_end[i] - self.vel_end[j]).into(),
-            w_sum: (ri * self.omega[i] + rj * self.omega[j]).into(),
-            w_sum_end: (ri * self.omega_end[i] + rj * self.omega_end[j]).into(),
-            ri,
-            rj,
-            mi: self.mass[i],
-            mj: self.mass[j],
-        }
+        PairInputs::of(&self.motion[i].rows(), &self.motion[j].rows())
+    }
+
+    #[inline(always)]
+    fn material_pair(&self, i: usize, j: usize) -> usize {
+        self.material[i] as usize * self.n_mat + self.material[j] as usize
     }
 
     #[inline(always)]
     fn constants(&self, i: usize, j: usize) -> &PairConstants {
-        &self.table[self.material[i] as usize * self.n_mat + self.material[j] as usize]
+        &self.table[self.material_pair(i, j)]
     }
 
     /// x_j − x_i, and whether spheres i and j overlap.
@@ -84,37 +140,34 @@ impl SphereState<'_> {
     }
 }
 
+/// The [`SphereMotion`] rows of spheres `idx` as lanes, `[row][component]`.
 #[cfg(target_arch = "x86_64")]
-impl PairInputs<F64x4> {
-    #[inline(always)]
-    fn gather(g: [PairInputs<f64>; 4]) -> Self {
-        let [a, b, c, d] = g;
-        PairInputs {
-            dv: V3::gather([a.dv.into(), b.dv.into(), c.dv.into(), d.dv.into()]),
-            dv_end: V3::gather([
-                a.dv_end.into(),
-                b.dv_end.into(),
-                c.dv_end.into(),
-                d.dv_end.into(),
-            ]),
-            w_sum: V3::gather([
-                a.w_sum.into(),
-                b.w_sum.into(),
-                c.w_sum.into(),
-                d.w_sum.into(),
-            ]),
-            w_sum_end: V3::gather([
-                a.w_sum_end.into(),
-                b.w_sum_end.into(),
-                c.w_sum_end.into(),
-                d.w_sum_end.into(),
-            ]),
-            ri: F64x4::from_array([a.ri, b.ri, c.ri, d.ri]),
-            rj: F64x4::from_array([a.rj, b.rj, c.rj, d.rj]),
-            mi: F64x4::from_array([a.mi, b.mi, c.mi, d.mi]),
-            mj: F64x4::from_array([a.mj, b.mj, c.mj, d.mj]),
-        }
-    }
+#[inline(always)]
+fn motion_lanes(motion: &[SphereMotion], idx: [usize; 4]) -> [[F64x4; 4]; 4] {
+    let m = [
+        &motion[idx[0]].0,
+        &motion[idx[1]].0,
+        &motion[idx[2]].0,
+        &motion[idx[3]].0,
+    ];
+    [
+        row_lanes([&m[0][0], &m[1][0], &m[2][0], &m[3][0]]),
+        row_lanes([&m[0][1], &m[1][1], &m[2][1], &m[3][1]]),
+        row_lanes([&m[0][2], &m[1][2], &m[2][2], &m[3][2]]),
+        row_lanes([&m[0][3], &m[1][3], &m[2][3], &m[3][3]]),
+    ]
+}
+
+/// Four rows as lanes: component c of row l is lane l of the c-th result.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn row_lanes(r: [&Row4; 4]) -> [F64x4; 4] {
+    F64x4::transpose([
+        F64x4::load(r[0]),
+        F64x4::load(r[1]),
+        F64x4::load(r[2]),
+        F64x4::load(r[3]),
+    ])
 }
 
 /// The contact of two touching spheres (one per lane) at separation
@@ -250,11 +303,7 @@ impl Split {
 /// of fewer than four is left to the caller).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn split_by_four(
-    centre_radius: &[CentreRadius],
-    ij: &[[u32; 2]],
-    split: &mut Split,
-) -> usize {
+unsafe fn split_by_four(centre_radius: &[Row4], ij: &[[u32; 2]], split: &mut Split) -> usize {
     let n_by_four = ij.len() / 4 * 4;
     let (mut n, mut n_apart) = (0, 0);
     let t = &mut split.touching;
@@ -285,7 +334,7 @@ unsafe fn split_by_four(
 /// x_j − x_i and r_i + r_j of pair [i, j], as lanes x, y, z, r.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn separation_and_sum(centre_radius: &[CentreRadius], [i, j]: [u32; 2]) -> F64x4 {
+fn separation_and_sum(centre_radius: &[Row4], [i, j]: [u32; 2]) -> F64x4 {
     let (a, b) = (
         F64x4::load(&centre_radius[i as usize]),
         F64x4::load(&centre_radius[j as usize]),
@@ -324,24 +373,25 @@ unsafe fn contacts_by_four<L: Law>(
             [i0 as usize, i1 as usize, i2 as usize, i3 as usize],
             [j0 as usize, j1 as usize, j2 as usize, j3 as usize],
         );
-        let g = PairInputs::gather([
-            st.inputs(i[0], j[0]),
-            st.inputs(i[1], j[1]),
-            st.inputs(i[2], j[2]),
-            st.inputs(i[3], j[3]),
-        ]);
+        let g = PairInputs::of(&motion_lanes(st.motion, i), &motion_lanes(st.motion, j));
         let [dx, dy, dz] = &touching.d;
         let d = V3 {
             x: F64x4::from_array([dx[t], dx[t + 1], dx[t + 2], dx[t + 3]]),
             y: F64x4::from_array([dy[t], dy[t + 1], dy[t + 2], dy[t + 3]]),
             z: F64x4::from_array([dz[t], dz[t + 1], dz[t + 2], dz[t + 3]]),
         };
-        let pc = LaneConstants::gather([
-            st.constants(i[0], j[0]),
-            st.constants(i[1], j[1]),
-            st.constants(i[2], j[2]),
-            st.constants(i[3], j[3]),
+        let [e_star, g_star, friction, damping] = row_lanes([
+            &st.table_rows[st.material_pair(i[0], j[0])],
+            &st.table_rows[st.material_pair(i[1], j[1])],
+            &st.table_rows[st.material_pair(i[2], j[2])],
+            &st.table_rows[st.material_pair(i[3], j[3])],
         ]);
+        let pc = LaneConstants {
+            e_star,
+            g_star,
+            friction,
+            damping,
+        };
         let mut s = V3::gather([shear[k[0]], shear[k[1]], shear[k[2]], shear[k[3]]]);
         let (cf, n, _) = contact_sphere_sphere(law, &pc, d, &g, dt, &mut s);
         let (s, force, arm) = (s.lanes(), cf.force.lanes(), n.cross(cf.tangential).lanes());
@@ -398,7 +448,7 @@ mod tests {
     /// small, and large enough to slide).
     struct Case {
         pos: Vec<DVec3>,
-        centre_radius: Vec<CentreRadius>,
+        centre_radius: Vec<Row4>,
         vel: Vec<DVec3>,
         omega: Vec<DVec3>,
         vel_end: Vec<DVec3>,
@@ -406,7 +456,9 @@ mod tests {
         radius: Vec<f64>,
         mass: Vec<f64>,
         material: Vec<u16>,
+        motion: Vec<SphereMotion>,
         table: Vec<PairConstants>,
+        table_rows: Vec<Row4>,
         ij: Vec<[u32; 2]>,
         shear: Vec<DVec3>,
     }
@@ -426,7 +478,9 @@ mod tests {
                 radius: Vec::new(),
                 mass: Vec::new(),
                 material: Vec::new(),
+                motion: Vec::new(),
                 table: Vec::new(),
+                table_rows: Vec::new(),
                 ij: (0..n_pairs as u32).map(|k| [2 * k, 2 * k + 1]).collect(),
                 shear: Vec::new(),
             };
@@ -456,7 +510,7 @@ mod tests {
                 c.shear.push(s);
             }
             c.centre_radius = (c.pos.iter().zip(&c.radius))
-                .map(|(&x, &r)| CentreRadius::new(x, r))
+                .map(|(&x, &r)| Row4::new(x, r))
                 .collect();
             let mut soft = Solid::glass();
             soft.youngs_modulus_pa = 1e7;
@@ -471,23 +525,51 @@ mod tests {
                     ));
                 }
             }
+            c.table_rows = c.table.iter().map(LaneConstants::row).collect();
+            c.motion = (0..n)
+                .map(|i| {
+                    let (v, w) = ((c.vel[i], c.vel_end[i]), (c.omega[i], c.omega_end[i]));
+                    SphereMotion::new(v.0, v.1, w.0, w.1, c.radius[i], c.mass[i])
+                })
+                .collect();
             c
         }
 
         fn state(&self) -> SphereState<'_> {
             SphereState {
                 centre_radius: &self.centre_radius,
-                vel: &self.vel,
+                motion: &self.motion,
                 omega: &self.omega,
-                vel_end: &self.vel_end,
-                omega_end: &self.omega_end,
-                radius: &self.radius,
-                mass: &self.mass,
                 material: &self.material,
                 table: &self.table,
+                table_rows: &self.table_rows,
                 n_mat: 2,
                 dt: 5e-6,
             }
+        }
+
+        /// The relative motion of pair (i, j) computed as glam does from the
+        /// unpacked fields.
+        fn inputs(&self, i: usize, j: usize) -> PairInputs<f64> {
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            PairInputs {
+                dv: (self.vel[i] - self.vel[j]).into(),
+                dv_end: (self.vel_end[i] - self.vel_end[j]).into(),
+                w_sum: (ri * self.omega[i] + rj * self.omega[j]).into(),
+                w_sum_end: (ri * self.omega_end[i] + rj * self.omega_end[j]).into(),
+                ri,
+                rj,
+                mi: self.mass[i],
+                mj: self.mass[j],
+            }
+        }
+
+        /// x_j − x_i and whether the pair touches, as glam does from the
+        /// unpacked fields.
+        fn separation(&self, i: usize, j: usize) -> (DVec3, bool) {
+            let rsum = self.radius[i] + self.radius[j];
+            let d = self.pos[j] - self.pos[i];
+            (d, d.length_squared() < rsum * rsum)
         }
 
         /// Springs and outputs of `pair_forces_chunk`, and of the scalar
@@ -503,7 +585,7 @@ mod tests {
             let mut sliding = 0;
             for (k, &[i, j]) in self.ij.iter().enumerate() {
                 let (i, j) = (i as usize, j as usize);
-                let (d, touching) = st.separation(i, j);
+                let (d, touching) = self.separation(i, j);
                 if !touching {
                     shear_1[k] = DVec3::ZERO;
                     continue;
@@ -511,7 +593,7 @@ mod tests {
                 let mut s = V3::from(shear_1[k]);
                 let pc = LaneConstants::from(st.constants(i, j));
                 let (cf, n, _) =
-                    contact_sphere_sphere(law, &pc, d.into(), &st.inputs(i, j), st.dt, &mut s);
+                    contact_sphere_sphere(law, &pc, d.into(), &self.inputs(i, j), st.dt, &mut s);
                 shear_1[k] = s.into();
                 out_1[k] = [cf.force.into(), n.cross(cf.tangential).into()];
                 let limit = pc.friction * cf.normal;
@@ -535,11 +617,10 @@ mod tests {
             "this test checks the AVX2 lanes; the CPU has none"
         );
         let case = Case::new(17, CHUNK - 3);
-        let st = case.state();
         let touching = case
             .ij
             .iter()
-            .filter(|&&[i, j]| st.separation(i as usize, j as usize).1)
+            .filter(|&&[i, j]| case.separation(i as usize, j as usize).1)
             .count();
         assert!(
             touching > CHUNK / 2 && touching < CHUNK,

@@ -22,9 +22,9 @@ use super::contact::{
     contact_force, rolling_torque, ContactKinematics, ContactModel, Hertz, LaneConstants, Law,
     Linear, PairConstants,
 };
-use super::lanes::{CentreRadius, V3};
+use super::lanes::{Row4, V3};
 use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
-use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereState};
+use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereMotion, SphereState};
 use super::particles::{permute, Particles};
 use super::timestep;
 use super::walls::{
@@ -98,6 +98,8 @@ pub struct World {
     params: WorldParams,
     skin: f64,
     pair_table: Vec<PairConstants>,
+    /// `pair_table` as rows for the lanes ([`LaneConstants::row`]).
+    pair_table_rows: Vec<Row4>,
     wall_table: Vec<PairConstants>,
     pairs: PairList,
     wall_state: Vec<[PairState; WALL_SLOTS]>,
@@ -166,6 +168,7 @@ impl World {
             dt: 0.0,
             skin: f64::INFINITY,
             params,
+            pair_table_rows: pair_table.iter().map(LaneConstants::row).collect(),
             pair_table,
             wall_table,
             pairs: PairList::default(),
@@ -443,10 +446,10 @@ pub struct Overlaps {
 #[derive(Debug, Default)]
 pub struct Stepper {
     grid: CellGrid,
-    vel_end: Vec<DVec3>,
-    omega_end: Vec<DVec3>,
+    /// The spheres' motion at mid-step and predicted at the end of the step.
+    motion: Vec<SphereMotion>,
     /// The spheres' centres and radii, packed for the contact search.
-    centre_radius: Vec<CentreRadius>,
+    centre_radius: Vec<Row4>,
     /// Per pair: force on the first sphere and n × F_t (the torques are r_i and r_j
     /// times it).
     pair_out: Vec<[DVec3; 2]>,
@@ -506,13 +509,10 @@ impl Stepper {
                 permute(&mut w.wall_state, &perm);
                 permute(&mut w.wall_touch, &perm);
                 remap_pairs(&mut w.pairs, &perm);
-                // This step's predicted end-of-step velocities follow their spheres.
-                permute(&mut self.vel_end, &perm);
-                permute(&mut self.omega_end, &perm);
-                let p = &w.particles;
-                self.centre_radius.clear();
-                self.centre_radius
-                    .extend((p.pos.iter().zip(&p.radius)).map(|(&x, &r)| CentreRadius::new(x, r)));
+                // This step's motion (with the predicted end-of-step velocities)
+                // follows the spheres.
+                permute(&mut self.motion, &perm);
+                permute(&mut self.centre_radius, &perm);
             }
             if w.rolling && w.pairs.roll.len() != w.pairs.ij.len() {
                 w.pairs.roll.resize(w.pairs.ij.len(), DVec3::ZERO);
@@ -560,42 +560,45 @@ impl Stepper {
         let dt = w.dt;
         let h = 0.5 * dt;
         let p = &mut w.particles;
-        let (force, torque, inv_mass, inv_inertia, radius) =
-            (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.radius);
+        let (force, torque, inv_mass, inv_inertia, radius, mass) = (
+            &p.force,
+            &p.torque,
+            &p.inv_mass,
+            &p.inv_inertia,
+            &p.radius,
+            &p.mass,
+        );
         let ref_pos = &w.ref_pos;
         let valid = w.list_valid && ref_pos.len() == p.pos.len();
-        self.vel_end.resize(p.len(), DVec3::ZERO);
-        self.omega_end.resize(p.len(), DVec3::ZERO);
-        self.centre_radius.resize(p.len(), CentreRadius::default());
+        self.motion.resize(p.len(), SphereMotion::default());
+        self.centre_radius.resize(p.len(), Row4::default());
         let max_disp2 = p
             .pos
             .par_chunks_mut(CHUNK)
             .zip(p.vel.par_chunks_mut(CHUNK))
             .zip(p.omega.par_chunks_mut(CHUNK))
-            .zip(self.vel_end.par_chunks_mut(CHUNK))
-            .zip(self.omega_end.par_chunks_mut(CHUNK))
+            .zip(self.motion.par_chunks_mut(CHUNK))
             .zip(self.centre_radius.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(
-                |(c, (((((pos, vel), omega), vel_end), omega_end), centre_radius))| {
-                    let mut m = 0.0f64;
-                    for k in 0..pos.len() {
-                        let i = c * CHUNK + k;
-                        let dv = h * inv_mass[i] * force[i];
-                        let dw = h * inv_inertia[i] * torque[i];
-                        vel[k] += dv;
-                        omega[k] += dw;
-                        vel_end[k] = vel[k] + dv;
-                        omega_end[k] = omega[k] + dw;
-                        pos[k] += dt * vel[k];
-                        centre_radius[k] = CentreRadius::new(pos[k], radius[i]);
-                        if valid {
-                            m = m.max(pos[k].distance_squared(ref_pos[i]));
-                        }
+            .map(|(c, ((((pos, vel), omega), motion), centre_radius))| {
+                let mut max_d2 = 0.0f64;
+                for k in 0..pos.len() {
+                    let i = c * CHUNK + k;
+                    let dv = h * inv_mass[i] * force[i];
+                    let dw = h * inv_inertia[i] * torque[i];
+                    vel[k] += dv;
+                    omega[k] += dw;
+                    let (vel_end, omega_end) = (vel[k] + dv, omega[k] + dw);
+                    let (r, m) = (radius[i], mass[i]);
+                    motion[k] = SphereMotion::new(vel[k], vel_end, omega[k], omega_end, r, m);
+                    pos[k] += dt * vel[k];
+                    centre_radius[k] = Row4::new(pos[k], radius[i]);
+                    if valid {
+                        max_d2 = max_d2.max(pos[k].distance_squared(ref_pos[i]));
                     }
-                    m
-                },
-            )
+                }
+                max_d2
+            })
             .reduce(|| 0.0, f64::max);
         if let Some(pl) = w.walls.plate.as_mut() {
             pl.vz += h * plate_acceleration(pl, w.gravity.z);
@@ -610,14 +613,11 @@ impl Stepper {
         let p = &w.particles;
         let st = SphereState {
             centre_radius: &self.centre_radius,
-            vel: &p.vel,
+            motion: &self.motion,
             omega: &p.omega,
-            vel_end: &self.vel_end,
-            omega_end: &self.omega_end,
-            radius: &p.radius,
-            mass: &p.mass,
             material: &p.material,
             table: &w.pair_table,
+            table_rows: &w.pair_table_rows,
             n_mat: w.params.solids.len(),
             dt: w.dt,
         };
@@ -653,7 +653,7 @@ impl Stepper {
         let h = 0.5 * dt;
         let g = w.gravity;
         let table = &w.wall_table;
-        let (vel_end, omega_end) = (&self.vel_end, &self.omega_end);
+        let motion = &self.motion;
         let (pair_out, roll_out) = (&self.pair_out, &self.roll_out);
         let pairs = &w.pairs;
         let p = &mut w.particles;
@@ -728,8 +728,8 @@ impl Stepper {
                                             v_rel: (vel[k] + (r * omega[k]).cross(wc.n)
                                                 - wc.wall_velocity)
                                                 .into(),
-                                            v_rel_end: (vel_end[i]
-                                                + (r * omega_end[i]).cross(wc.n)
+                                            v_rel_end: (motion[i].vel_end()
+                                                + motion[i].r_omega_end().cross(wc.n)
                                                 - wc.wall_velocity)
                                                 .into(),
                                         };
