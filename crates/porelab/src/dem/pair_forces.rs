@@ -209,22 +209,50 @@ pub(crate) fn pair_forces_chunk<L: Law>(
     out: &mut [[DVec3; 2]],
 ) {
     debug_assert!(ij.len() <= CHUNK);
+    SPLIT.with_borrow_mut(|split| {
+        let avx2 = has_avx2();
+        split.fill(st, ij, avx2);
+        for &k in &split.apart[..split.n_apart] {
+            shear[k as usize] = DVec3::ZERO;
+            out[k as usize] = [DVec3::ZERO; 2];
+        }
+        let mut first = 0;
+        if avx2 {
+            // SAFETY: the CPU has AVX2, checked by `has_avx2`.
+            #[cfg(target_arch = "x86_64")]
+            {
+                first = unsafe { contacts_by_four(law, st, ij, &split.touching, shear, out) };
+            }
+        }
+        contacts_one_by_one(law, st, ij, &split.touching, first, shear, out);
+    });
+}
+
+/// Whether the CPU evaluates four contacts at a time (x86-64 with AVX2).
+#[inline(always)]
+fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
-    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    return std::arch::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
-    let avx2 = false;
-    let split = Split::of(st, ij, avx2);
-    let touching = &split.touching;
-    for &k in &split.apart[..split.n_apart] {
-        shear[k as usize] = DVec3::ZERO;
-        out[k as usize] = [DVec3::ZERO; 2];
-    }
-    let mut first = 0;
-    #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        // SAFETY: the CPU has AVX2, checked above.
-        first = unsafe { contacts_by_four(law, st, ij, touching, shear, out) };
-    }
+    false
+}
+
+thread_local! {
+    /// Each thread's split of the chunk it works on: 14 KB, reused rather than
+    /// zeroed and moved on the stack for every chunk.
+    static SPLIT: std::cell::RefCell<Box<Split>> = std::cell::RefCell::new(Box::new(Split::new()));
+}
+
+/// The touching pairs of a chunk from the `first` on, one at a time.
+fn contacts_one_by_one<L: Law>(
+    law: L,
+    st: &SphereState,
+    ij: &[[u32; 2]],
+    touching: &Touching,
+    first: usize,
+    shear: &mut [DVec3],
+    out: &mut [[DVec3; 2]],
+) {
     for t in first..touching.n {
         let k = touching.k[t] as usize;
         let (i, j) = (ij[k][0] as usize, ij[k][1] as usize);
@@ -259,11 +287,8 @@ struct Touching {
 }
 
 impl Split {
-    /// Splits the pairs `ij` of a chunk, four at a time where `avx2` says
-    /// the CPU can.
-    #[inline(always)]
-    fn of(st: &SphereState, ij: &[[u32; 2]], avx2: bool) -> Self {
-        let mut split = Split {
+    fn new() -> Self {
+        Split {
             touching: Touching {
                 k: [0; CHUNK],
                 d: [[0.0; CHUNK]; 3],
@@ -271,17 +296,26 @@ impl Split {
             },
             apart: [0; CHUNK],
             n_apart: 0,
-        };
+        }
+    }
+
+    /// Splits the pairs `ij` of a chunk, four at a time where `avx2` says
+    /// the CPU can.
+    #[inline(always)]
+    fn fill(&mut self, st: &SphereState, ij: &[[u32; 2]], avx2: bool) {
+        (self.touching.n, self.n_apart) = (0, 0);
         let mut first = 0;
-        #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: the caller checked that the CPU has AVX2.
-            first = unsafe { split_by_four(st.centre_radius, ij, &mut split) };
+            #[cfg(target_arch = "x86_64")]
+            {
+                first = unsafe { split_by_four(st.centre_radius, ij, self) };
+            }
         }
-        let _ = avx2;
         // The counts stay in registers: stored through `self` on every pair,
         // they would be reloaded (and stall) on the next.
-        let (mut n, mut n_apart) = (split.touching.n, split.n_apart);
+        let (mut n, mut n_apart) = (self.touching.n, self.n_apart);
+        let split = self;
         let t = &mut split.touching;
         for (k, &[i, j]) in ij.iter().enumerate().skip(first) {
             let (d, touching) = st.separation(i as usize, j as usize);
@@ -294,12 +328,11 @@ impl Split {
             n_apart += !touching as usize;
         }
         (split.touching.n, split.n_apart) = (n, n_apart);
-        split
     }
 }
 
 /// Splits the first pairs of `ij` four at a time into `split` (empty), as
-/// [`Split::of`] does one at a time; returns how many it split (a remainder
+/// [`Split::fill`] does one at a time; returns how many it split (a remainder
 /// of fewer than four is left to the caller).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
