@@ -33,36 +33,43 @@ pub struct PairList {
     /// Rolling torque of each pair (N m); empty when no pair has rolling friction,
     /// so that the force loop does not stream it.
     pub roll: Vec<DVec3>,
-    /// Pairs whose first sphere is i: `first_start[i]..first_start[i + 1]`.
-    pub first_start: Vec<u32>,
-    /// Pairs whose second sphere is i: `second[second_start[i]..second_start[i + 1]]`,
-    /// in increasing pair order.
-    pub second_start: Vec<u32>,
-    /// Pair indices grouped by their second sphere.
-    pub second: Vec<u32>,
+    /// The pairs of sphere i: `adjacent[adjacent_start[i]..adjacent_start[i + 1]]`.
+    pub adjacent_start: Vec<u32>,
+    /// Pair indices grouped by sphere: for each sphere those where it is the
+    /// first, then those where it is the second, flagged with [`SECOND`],
+    /// each in increasing pair order (the order in which its forces are summed).
+    pub adjacent: Vec<u32>,
 }
 
+/// Flag of an entry of [`PairList::adjacent`] where the sphere is the second of the pair.
+pub const SECOND: u32 = 1 << 31;
+
 impl PairList {
-    /// Rebuilds the adjacency of `ij` for `n` spheres (counting sorts, O(N + pairs)).
+    /// Rebuilds the adjacency of `ij` for `n` spheres (a counting sort, O(N + pairs)).
     pub(crate) fn index(&mut self, n: usize) {
-        self.first_start.clear();
-        self.first_start.resize(n + 1, 0);
-        self.second_start.clear();
-        self.second_start.resize(n + 1, 0);
+        assert!(self.ij.len() < SECOND as usize, "too many pairs");
+        // Per sphere: where its pairs as first, then as second, are written.
+        let mut first = vec![0u32; n + 1];
+        let mut second = vec![0u32; n + 1];
         for &[i, j] in &self.ij {
-            self.first_start[i as usize + 1] += 1;
-            self.second_start[j as usize + 1] += 1;
+            first[i as usize + 1] += 1;
+            second[j as usize + 1] += 1;
         }
+        self.adjacent_start.clear();
+        self.adjacent_start.resize(n + 1, 0);
         for k in 0..n {
-            self.first_start[k + 1] += self.first_start[k];
-            self.second_start[k + 1] += self.second_start[k];
+            self.adjacent_start[k + 1] = self.adjacent_start[k] + first[k + 1] + second[k + 1];
+            second[k] = self.adjacent_start[k] + first[k + 1];
+            first[k] = self.adjacent_start[k];
         }
-        self.second.clear();
-        self.second.resize(self.ij.len(), 0);
-        let mut fill = self.second_start.clone();
-        for (k, &[_, j]) in self.ij.iter().enumerate() {
-            self.second[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
+        self.adjacent.clear();
+        self.adjacent.resize(2 * self.ij.len(), 0);
+        for (k, &[i, j]) in self.ij.iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            self.adjacent[first[i] as usize] = k as u32;
+            self.adjacent[second[j] as usize] = k as u32 | SECOND;
+            first[i] += 1;
+            second[j] += 1;
         }
     }
 }

@@ -23,7 +23,7 @@ use super::contact::{
     Linear, PairConstants,
 };
 use super::lanes::{Row4, V3};
-use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK};
+use super::neighbors::{remap_pairs, CellGrid, PairList, PairState, CHUNK, SECOND};
 use super::pair_forces::{pair_forces_chunk, pair_forces_chunk_rolling, SphereMotion, SphereState};
 use super::particles::{permute, Particles};
 use super::timestep;
@@ -681,27 +681,21 @@ impl Stepper {
                         let i = c * CHUNK + k;
                         let (x, r, m) = (pos[i], radius[i], mass[i]);
                         // Gather the pair forces in a fixed order: pairs where i is first,
-                        // then pairs where i is second (force and rolling torque reversed).
+                        // then pairs where i is second (force and rolling torque reversed:
+                        // x + (−y) is x − y, bit for bit). One loop over both keeps the
+                        // branch mispredicted at its end to one per sphere.
                         let mut f = m * g + ext_force[i];
                         let mut t = ext_torque[i];
-                        let first =
-                            pairs.first_start[i] as usize..pairs.first_start[i + 1] as usize;
-                        for q in first {
+                        let adjacent =
+                            pairs.adjacent_start[i] as usize..pairs.adjacent_start[i + 1] as usize;
+                        for &e in &pairs.adjacent[adjacent] {
+                            let q = (e & !SECOND) as usize;
+                            let sign = ((e & SECOND) as u64) << 32;
                             let o = &pair_out[q];
-                            f += o[0];
+                            f += with_sign_flipped(o[0], sign);
                             t += r * o[1];
                             if ROLLING {
-                                t += roll_out[q];
-                            }
-                        }
-                        let second =
-                            pairs.second_start[i] as usize..pairs.second_start[i + 1] as usize;
-                        for &q in &pairs.second[second] {
-                            let o = &pair_out[q as usize];
-                            f -= o[0];
-                            t += r * o[1];
-                            if ROLLING {
-                                t -= roll_out[q as usize];
+                                t += with_sign_flipped(roll_out[q], sign);
                             }
                         }
                         // Most spheres are far from every wall and have no wall history.
@@ -843,6 +837,14 @@ impl WallsNow {
                 .map(|c| (c, m)),
         ]
     }
+}
+
+/// `v` with the sign bits of its components flipped by `sign` (0, or the
+/// sign bit of an f64): `v` or exactly −v.
+#[inline(always)]
+fn with_sign_flipped(v: DVec3, sign: u64) -> DVec3 {
+    let flip = |x: f64| f64::from_bits(x.to_bits() ^ sign);
+    DVec3::new(flip(v.x), flip(v.y), flip(v.z))
 }
 
 /// Vertical acceleration of the plate (m/s²) under its weight, the applied load and
