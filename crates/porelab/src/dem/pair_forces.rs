@@ -1,9 +1,11 @@
 //! Sphere–sphere contact forces over the Verlet list, four contacts at a time.
 //!
 //! A chunk of the pair list is handled in two passes: the first finds the
-//! pairs that touch (|x_j − x_i| < r_i + r_j) and clears the others' springs
-//! and outputs; the second evaluates the contacts in groups of four lanes
-//! ([`F64x4`]) and the last few one by one. The contact law is the same
+//! pairs that touch (|x_j − x_i| < r_i + r_j, four pairs at a time from the
+//! spheres' packed (x, y, z, r) rows) and clears the others' springs and
+//! outputs; the second evaluates the contacts in groups of four lanes
+//! ([`F64x4`]), reading each sphere's motion as rows of a [`SphereMotion`]
+//! transposed into lanes, and the last few one by one. The contact law is the same
 //! generic code either way and each lane does the scalar arithmetic, so every
 //! force has the bits of a one-by-one evaluation: the grouping changes the
 //! speed, not the results. The lanes are 256-bit AVX registers, used on
@@ -315,19 +317,18 @@ impl Split {
         // The counts stay in registers: stored through `self` on every pair,
         // they would be reloaded (and stall) on the next.
         let (mut n, mut n_apart) = (self.touching.n, self.n_apart);
-        let split = self;
-        let t = &mut split.touching;
+        let (t, apart) = (&mut self.touching, &mut self.apart);
         for (k, &[i, j]) in ij.iter().enumerate().skip(first) {
             let (d, touching) = st.separation(i as usize, j as usize);
             t.k[n] = k as u16;
             t.d[0][n] = d.x;
             t.d[1][n] = d.y;
             t.d[2][n] = d.z;
-            split.apart[n_apart] = k as u16;
+            apart[n_apart] = k as u16;
             n += touching as usize;
             n_apart += !touching as usize;
         }
-        (split.touching.n, split.n_apart) = (n, n_apart);
+        (t.n, self.n_apart) = (n, n_apart);
     }
 }
 
