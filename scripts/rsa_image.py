@@ -13,7 +13,9 @@ The sphere centres are drawn as multiples of the cube edge and the test is
 scale-free, so the same seed gives the same spheres at every --cells (with
 --diameter in proportion). With --supersample s > 1 the image holds grey
 levels, round(255 × the solid fraction of s³ sub-samples), for
-`--image-walls partial-volume`.
+`--image-walls partial-volume`. With --refine f > 1 each voxel of the image is
+split into f³ (an image of f N voxels per edge, the same voxel geometry on a
+finer grid: the staircase study of docs/findings.md).
 """
 import argparse
 
@@ -25,6 +27,7 @@ p.add_argument("--diameter", type=float, default=16.0, help="sphere diameter (vo
 p.add_argument("--solid-fraction", type=float, default=0.35)
 p.add_argument("--seed", type=int, default=11)
 p.add_argument("--supersample", type=int, default=1, help="s: grey levels from s³ samples per voxel (1: binary, voxel centres)")
+p.add_argument("--refine", type=int, default=1, help="f: split each voxel of the image into f³ (the same staircase, f N voxels per edge)")
 p.add_argument("--out", required=True)
 a = p.parse_args()
 
@@ -66,6 +69,9 @@ if s == 1:
     out = (count > 0).astype(np.uint8)
 else:
     out = np.round(255 * frac).astype(np.uint8)
-out.tofile(a.out)
+f = a.refine
+out.repeat(f, 0).repeat(f, 1).repeat(f, 2).tofile(a.out)
 kind = "binary" if s == 1 else f"8-bit partial volume ({s}³ samples per voxel)"
+if f > 1:
+    kind += f", each voxel split into {f}³ ({f * n}³ voxels)"
 print(f"{len(centres)} spheres of {a.diameter} voxels in {n}³, {kind}, solid fraction {frac.mean():.4f} → {a.out}")

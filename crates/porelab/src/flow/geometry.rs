@@ -72,6 +72,18 @@ pub fn cell_velocity(dims: [usize; 3], u: &[Vec<f64>; 3], m: usize) -> [f64; 3] 
 impl FaceGeometry {
     /// Classifies the faces from their signed distances `d` (m).
     pub fn from_distances(dims: [usize; 3], h: f64, d: &[Vec<f32>; 3]) -> Self {
+        Self::with_wall_terms(dims, h, d, |_, _, _, theta| 1.0 / theta)
+    }
+
+    /// Faces from their distances `d`, the wall term of a fluid face a of
+    /// cell m summed over its solid stencil neighbours q (across axis b) as
+    /// `term(a, b, q, θ)`, θ the interpolated wall fraction.
+    pub(crate) fn with_wall_terms(
+        dims: [usize; 3],
+        h: f64,
+        d: &[Vec<f32>; 3],
+        term: impl Fn(usize, usize, usize, f64) -> f64 + Sync,
+    ) -> Self {
         let len = dims[0] * dims[1] * dims[2];
         let solid: [Vec<bool>; 3] =
             std::array::from_fn(|a| d[a].par_iter().map(|&x| x <= 0.0).collect());
@@ -90,7 +102,7 @@ impl FaceGeometry {
                             if solid[a][q] {
                                 let d2 = d[a][q] as f64;
                                 let theta = (d1 / (d1 - d2)).clamp(THETA_MIN, 1.0);
-                                w += 1.0 / theta;
+                                w += term(a, b, q, theta);
                             }
                         }
                     }

@@ -1066,6 +1066,131 @@ mod wall_tests {
         assert!(pv_mean < st_mean && pv_max < st_max, "{pv_mean} {st_mean}");
     }
 
+    /// Wall terms of a binary image from the control volume of each face (h
+    /// wide along its own axis a), the rule the staircase study compares with
+    /// [`FaceGeometry::from_image`]. Across an axis b ≠ a, a solid neighbour
+    /// face q lies over two cells: over a solid one the control volume's side
+    /// is wall at h/2 (shear 2u/h), over a fluid one it meets q's velocity,
+    /// zero, at h (shear u/h). The term is 1 + φ_face(q): 2 over a wall (as
+    /// the interpolated θ = ½ gives) and 1.5 at an edge of the staircase,
+    /// where the interpolated θ = 1 (φ_face = ½, d = 0) gives 1: half the
+    /// side is wall and the stencil does not see it.
+    fn voxel_face_walls(grid: &VoxelGrid) -> FaceGeometry {
+        use crate::flow::geometry::{down, face_distances_image};
+        let (dims, h) = (grid.dims, grid.voxel_size);
+        let phi_face = |a: usize, q: usize| {
+            let below = down(dims, coords(dims, q), a);
+            0.5 * f64::from(grid.solid[q] + grid.solid[below])
+        };
+        let d = face_distances_image(grid);
+        FaceGeometry::with_wall_terms(dims, h, &d, |a, b, q, theta| {
+            if b == a {
+                1.0 / theta
+            } else {
+                1.0 + phi_face(a, q)
+            }
+        })
+    }
+
+    /// Permeability (units of the period², μ = 1, unit force) of one period
+    /// of a simple-cubic array whose sphere (radius 4.3, centre at 6 + ⅓ of
+    /// a 12-voxel period) is the binary image at 12 voxels per period,
+    /// refined `s` times by splitting each voxel into s³ (the same staircase
+    /// on a finer grid); with `walls = None`, the exact sphere on 12 s cells.
+    fn staircase_sphere_k(s: usize, walls: Option<fn(&VoxelGrid) -> FaceGeometry>) -> f64 {
+        let (n, r, c) = (12 * s, 4.3, 6.0 + 1.0 / 3.0);
+        let h = 1.0 / n as f64;
+        let dims = [n; 3];
+        let geo = match walls {
+            None => {
+                let centre = DVec3::splat(c / 12.0);
+                let d = crate::flow::geometry::face_distances_spheres(
+                    dims,
+                    h,
+                    DVec3::ZERO,
+                    &[centre],
+                    &[r / 12.0],
+                    [true; 3],
+                    None,
+                );
+                FaceGeometry::from_distances(dims, h, &d)
+            }
+            Some(rule) => {
+                let mut g = VoxelGrid::new(dims, h, DVec3::ZERO);
+                for (m, phi) in g.solid.iter_mut().enumerate() {
+                    let q = coords(dims, m);
+                    let x = |i: usize| (i / s) as f64 + 0.5 - c;
+                    let inside = x(q[0]).powi(2) + x(q[1]).powi(2) + x(q[2]).powi(2) < r * r;
+                    *phi = f32::from(u8::from(inside));
+                }
+                rule(&g)
+            }
+        };
+        let force = vec![1.0; geo.len()];
+        let params = StokesParams {
+            tolerance: 1e-8,
+            flux_tolerance: 1e-8,
+            ..StokesParams::default()
+        };
+        let (field, info) = solve(&geo, 0, 1.0, &force, &params, &mut |_| {}).unwrap();
+        assert!(info.converged, "{info:?}");
+        field.superficial_velocity(0)
+    }
+
+    /// The staircase study of docs/findings.md: a binary image of a sphere
+    /// (8.6 voxels across) refined 1, 2, 4, 8 times, so that every grid
+    /// holds the same voxel geometry, with the image rule and with the
+    /// control-volume corner rule, against the exact sphere on the same
+    /// grids. Both rules must converge to one k of the staircase (within
+    /// 1 % when extrapolated at the observed order), well below the
+    /// sphere's: the voxels are a rougher, less permeable body than the
+    /// grain they image.
+    /// `cargo test --release -p porelab --lib staircase_study -- --ignored --nocapture`
+    #[test]
+    #[ignore = "a study: about a minute"]
+    fn staircase_study() {
+        let limit = |k: &[f64]| {
+            let (d1, d2) = (k[2] - k[1], k[3] - k[2]);
+            k[3] + d2 * d2 / (d1 - d2)
+        };
+        let refine = [1, 2, 4, 8];
+        let image: Vec<f64> = refine
+            .iter()
+            .map(|&s| staircase_sphere_k(s, Some(FaceGeometry::from_image)))
+            .collect();
+        let corner: Vec<f64> = refine
+            .iter()
+            .map(|&s| staircase_sphere_k(s, Some(voxel_face_walls)))
+            .collect();
+        let exact: Vec<f64> = refine
+            .iter()
+            .map(|&s| staircase_sphere_k(s, None))
+            .collect();
+        let (l_image, l_corner, l_exact) = (limit(&image), limit(&corner), limit(&exact));
+        eprintln!("refinement  image rule  corner rule  exact sphere (k in period²)");
+        for (i, s) in refine.iter().enumerate() {
+            eprintln!(
+                "{s:>10}  {:.5e} ({:+.1} %)  {:.5e} ({:+.1} %)  {:.5e} ({:+.2} %)",
+                image[i],
+                100.0 * (image[i] / l_image - 1.0),
+                corner[i],
+                100.0 * (corner[i] / l_corner - 1.0),
+                exact[i],
+                100.0 * (exact[i] / l_exact - 1.0)
+            );
+        }
+        eprintln!(
+            "extrapolated: image rule {l_image:.5e}, corner rule {l_corner:.5e}, sphere \
+             {l_exact:.5e}; staircase / sphere {:.3}",
+            l_image / l_exact
+        );
+        assert!(
+            (l_image / l_corner - 1.0).abs() < 0.01,
+            "{l_image} {l_corner}"
+        );
+        assert!(l_image < 0.9 * l_exact, "{l_image} {l_exact}");
+    }
+
     /// The table of docs/findings.md: error against voxels per throat for
     /// every wall rule, printed.
     /// `cargo test --release -p porelab --lib throat_study -- --ignored --nocapture`
