@@ -36,8 +36,10 @@ pub struct FaceGeometry {
     /// Solid faces of each velocity component (face a of cell c lies between
     /// c − e_a and c).
     pub solid: [Vec<bool>; 3],
-    /// Wall term Σ 1/θ of each fluid face (0 away from walls).
-    pub wall: [Vec<f32>; 3],
+    /// Diagonal of the viscous stencil of every face, in units of 1/h²: the
+    /// number of fluid neighbours plus the wall term Σ 1/θ (the solid
+    /// neighbours' share); 0 on solid faces.
+    pub diagonal: [Vec<f32>; 3],
 }
 
 pub use crate::numerics::coords;
@@ -87,7 +89,7 @@ impl FaceGeometry {
         let len = dims[0] * dims[1] * dims[2];
         let solid: [Vec<bool>; 3] =
             std::array::from_fn(|a| d[a].par_iter().map(|&x| x <= 0.0).collect());
-        let wall = std::array::from_fn(|a| {
+        let diagonal = std::array::from_fn(|a| {
             (0..len)
                 .into_par_iter()
                 .map(|m| {
@@ -96,17 +98,19 @@ impl FaceGeometry {
                     }
                     let c = coords(dims, m);
                     let d1 = d[a][m] as f64;
-                    let mut w = 0.0;
+                    let (mut w, mut fluid) = (0.0, 0u8);
                     for b in 0..3 {
                         for q in [down(dims, c, b), up(dims, c, b)] {
                             if solid[a][q] {
                                 let d2 = d[a][q] as f64;
                                 let theta = (d1 / (d1 - d2)).clamp(THETA_MIN, 1.0);
                                 w += term(a, b, q, theta);
+                            } else {
+                                fluid += 1;
                             }
                         }
                     }
-                    w as f32
+                    f32::from(fluid) + w as f32
                 })
                 .collect()
         });
@@ -114,7 +118,7 @@ impl FaceGeometry {
             dims,
             h,
             solid,
-            wall,
+            diagonal,
         }
     }
 
@@ -122,28 +126,6 @@ impl FaceGeometry {
     /// two cells beside the face.
     pub fn from_image(grid: &VoxelGrid) -> Self {
         Self::from_distances(grid.dims, grid.voxel_size, &face_distances_image(grid))
-    }
-
-    /// Diagonal of the viscous stencil of every face, in units of 1/h²: the
-    /// number of fluid neighbours plus the wall term; 0 on solid faces.
-    pub fn viscous_diagonal(&self) -> [Vec<f32>; 3] {
-        let dims = self.dims;
-        std::array::from_fn(|a| {
-            (0..self.len())
-                .into_par_iter()
-                .map(|m| {
-                    if self.solid[a][m] {
-                        return 0.0;
-                    }
-                    let c = coords(dims, m);
-                    let fluid = (0..3)
-                        .flat_map(|b| [down(dims, c, b), up(dims, c, b)])
-                        .filter(|&q| !self.solid[a][q])
-                        .count();
-                    fluid as f32 + self.wall[a][m]
-                })
-                .collect()
-        })
     }
 
     /// Number of cells.
@@ -348,8 +330,13 @@ mod tests {
         let f = FaceGeometry::from_image(&g);
         let m1 = g.index(1, 1, 1);
         assert!(!f.solid[0][m1] && f.solid[2][m1]);
-        assert!((f.wall[0][m1] - 2.0).abs() < 1e-6, "{}", f.wall[0][m1]);
-        assert_eq!(f.wall[0][g.index(1, 1, 3)], 0.0);
+        // Five fluid neighbours and the wall term 2 of the slab below.
+        assert!(
+            (f.diagonal[0][m1] - 7.0).abs() < 1e-6,
+            "{}",
+            f.diagonal[0][m1]
+        );
+        assert_eq!(f.diagonal[0][g.index(1, 1, 3)], 6.0);
     }
 
     /// A sphere's faces: solid exactly where the face centre is inside.

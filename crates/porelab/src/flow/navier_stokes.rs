@@ -108,7 +108,7 @@ pub fn solve(
     let nu = fluid.kinematic_viscosity_m2_s();
     let rho = fluid.density_kg_m3;
     // Diagonal of the viscous stencil (× 1/h²) per fluid face: fluid neighbours + wall.
-    let diag = geo.viscous_diagonal();
+    let diag = &geo.diagonal;
     let lambda = diag
         .iter()
         .flat_map(|d| d.iter())

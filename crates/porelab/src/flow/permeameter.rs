@@ -411,9 +411,8 @@ impl FlowSetup {
             Mode::Permeameter => drive / self.sample_length_m(),
         };
         let mu = fluid.viscosity_pa_s;
-        let force = self.force(f);
         let (mut field, info) =
-            stokes::solve(&self.geo, self.axis, mu, &force, params, on_iteration)?;
+            stokes::solve_uniform(&self.geo, self.axis, mu, f, params, on_iteration)?;
         if self.mode == Mode::Permeameter {
             // Stokes flow is linear in the drive: scale to the requested drop.
             let s = drive / self.sample_pressure_drop(&field, f)?;
@@ -443,11 +442,11 @@ impl FlowSetup {
             Mode::Periodic => drive,
             Mode::Permeameter => {
                 let f1 = drive / self.sample_length_m();
-                let (unit, _) = stokes::solve(
+                let (unit, _) = stokes::solve_uniform(
                     &self.geo,
                     self.axis,
                     fluid.viscosity_pa_s,
-                    &self.force(f1),
+                    f1,
                     &StokesParams::default(),
                     &mut |_| {},
                 )?;

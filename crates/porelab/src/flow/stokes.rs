@@ -72,8 +72,8 @@ pub struct StokesParams {
     pub krylov_storage: KrylovStorage,
 }
 
-/// How MINRES stores its six Lanczos and direction vectors (four unknowns per
-/// cell each). The solution and all arithmetic stay f64.
+/// How MINRES stores its solution and its five Lanczos and direction vectors
+/// (four unknowns per cell each). All arithmetic stays f64.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KrylovStorage {
@@ -81,13 +81,15 @@ pub enum KrylovStorage {
     #[default]
     F64,
     /// f32: 96 bytes per cell less, for grids that would not fit otherwise.
-    /// Each stored value is rounded to 6e-8; the recurrences stay f64, and
-    /// k agrees with the f64 solve within the steady criterion.
+    /// Each stored value is rounded to 6e-8 (a solution update smaller
+    /// than that is lost, so k is good to about 1e-6, not to a tighter
+    /// tolerance); the recurrences stay f64, and k agrees with the f64
+    /// solve within the steady criterion.
     F32,
 }
 
 impl KrylovStorage {
-    /// Bytes per cell of the six stored vectors.
+    /// Bytes per cell of the six stored vectors (the solution and five).
     pub fn bytes_per_cell(self) -> f64 {
         match self {
             KrylovStorage::F64 => 6.0 * 4.0 * 8.0,
@@ -137,9 +139,6 @@ const UNIT_FORCE_ITERATIONS: usize = 5;
 struct System<'a> {
     geo: &'a FaceGeometry,
     mu: f64,
-    /// Diagonal of the viscous stencil in units of 1/h²: fluid neighbours + wall
-    /// term; 0 on solid faces.
-    diag: [Vec<f32>; 3],
     /// The velocity components' V-cycles: one hierarchy, one σ per solved
     /// component.
     mg: Multigrid,
@@ -157,6 +156,16 @@ fn dot<T: Stored>(a: &[T], b: &[T]) -> f64 {
     chunked_sum(a.len(), |m| [a[m].get() * b[m].get()])[0]
 }
 
+/// v + keep · y, or v alone for keep = 0 (y is then not read: a first write).
+#[inline(always)]
+fn accumulate<T: Stored>(v: f64, keep: f64, y: T) -> f64 {
+    if keep == 0.0 {
+        v
+    } else {
+        v + keep * y.get()
+    }
+}
+
 /// y ← y + α x.
 fn axpy<S: Stored, T: Stored>(alpha: f64, x: &[S], y: &mut [T]) {
     y.par_iter_mut()
@@ -168,7 +177,7 @@ impl<'a> System<'a> {
     fn new(geo: &'a FaceGeometry, mu: f64, axis: usize, schur: SchurApproximation) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
-        let diag = geo.viscous_diagonal();
+        let diag = &geo.diagonal;
         // On a periodic axis one cell thick the velocity along it has no
         // gradient to feel and no divergence to make (its faces are each
         // other's neighbours): it stays zero unless driven, and is not solved.
@@ -195,7 +204,6 @@ impl<'a> System<'a> {
         let mut sys = System {
             geo,
             mu,
-            diag,
             mg,
             equation,
             stencil: Stencil::periodic(dims),
@@ -215,29 +223,32 @@ impl<'a> System<'a> {
         sys
     }
 
-    /// y = scale · A_a x + G_a p for velocity component a on the fluid faces,
-    /// 0 on the solid ones: A_a the viscous stencil with its wall terms (in
-    /// units of 1/h²), G_a the pressure gradient when `p` is given.
+    /// y ← scale · A_a x + G_a p + keep · y for velocity component a on the
+    /// fluid faces, 0 on the solid ones: A_a the viscous stencil with its wall
+    /// terms (in units of 1/h²), G_a the pressure gradient when `p` is given.
+    /// With keep = 0, y is only written.
     fn momentum_rows<T: Stored>(
         &self,
         a: usize,
         scale: f64,
         x: &[T],
         p: Option<&[T]>,
+        keep: f64,
         y: &mut [T],
     ) {
         let (dims, h) = (self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
-        let (diag, solid, st) = (&self.diag[a], &self.geo.solid[a], &self.stencil);
+        let (diag, solid, st) = (&self.geo.diagonal[a], &self.geo.solid[a], &self.stencil);
         y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
             for j in 0..dims[1] {
                 st.row(j, k, 0, 1, |i, m, nb| {
-                    out[i + dims[0] * j] = T::put(if solid[m] {
+                    let o = &mut out[i + dims[0] * j];
+                    *o = T::put(if solid[m] {
                         0.0
                     } else {
                         let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
                         let grad = p.map_or(0.0, |p| (p[m].get() - p[nb[2 * a]].get()) / h);
-                        scale * (diag[m] as f64 * x[m].get() - s) + grad
+                        accumulate(scale * (diag[m] as f64 * x[m].get() - s) + grad, keep, *o)
                     });
                 });
             }
@@ -278,7 +289,7 @@ impl<'a> System<'a> {
                     .for_each(|(d, z)| *d = z + beta * *d);
             }
             rz_old = rz;
-            self.momentum_rows(a, inv_h2, &d, None, &mut ad);
+            self.momentum_rows(a, inv_h2, &d, None, 0.0, &mut ad);
             let alpha = rz / dot(&d, &ad);
             axpy(alpha, &d, &mut x);
             axpy(-alpha, &ad, &mut r);
@@ -286,8 +297,9 @@ impl<'a> System<'a> {
         x
     }
 
-    /// y = K x with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one after another.
-    fn apply<T: Stored>(&self, x: &[T], y: &mut [T]) {
+    /// y ← K x + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one
+    /// after another.
+    fn apply<T: Stored>(&self, x: &[T], keep: f64, y: &mut [T]) {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let st = &self.stencil;
@@ -296,10 +308,11 @@ impl<'a> System<'a> {
         let scale = self.mu / (h * h);
         for (a, ya) in yu.chunks_mut(n).enumerate() {
             if self.equation[a].is_none() {
+                // Not solved: zero in x, so zero in K x and in keep · y.
                 ya.fill(T::put(0.0));
                 continue;
             }
-            self.momentum_rows(a, scale, &x[a * n..(a + 1) * n], Some(p), ya);
+            self.momentum_rows(a, scale, &x[a * n..(a + 1) * n], Some(p), keep, ya);
         }
         // Gᵀ u = −D u; solid faces hold zero.
         let (xu, xv, xw) = (&x[..n], &x[n..2 * n], &x[2 * n..3 * n]);
@@ -309,7 +322,8 @@ impl<'a> System<'a> {
                     let d = xu[nb[1]].get() - xu[m].get() + xv[nb[3]].get() - xv[m].get()
                         + xw[nb[5]].get()
                         - xw[m].get();
-                    out[i + dims[0] * j] = T::put(-d / h);
+                    let o = &mut out[i + dims[0] * j];
+                    *o = T::put(accumulate(-d / h, keep, *o));
                 });
             }
         });
@@ -376,6 +390,39 @@ pub fn solve(
             &format!("one value per face: {n}"),
         ));
     }
+    solve_driven(geo, axis, mu, &|m| force[m], params, on_iteration)
+}
+
+/// [`solve`] driven by the same force density `force_n_m3` (N/m³) on every
+/// fluid face of `axis`, without a per-face array (8 bytes per cell less).
+pub fn solve_uniform(
+    geo: &FaceGeometry,
+    axis: usize,
+    mu: f64,
+    force_n_m3: f64,
+    params: &StokesParams,
+    on_iteration: &mut dyn FnMut(&HistoryRow),
+) -> Result<(FlowField, SolveInfo)> {
+    crate::error::require_positive("viscosity_pa_s", mu)?;
+    if axis > 2 {
+        return Err(Error::invalid(
+            "axis",
+            axis,
+            "must be 0 (x), 1 (y) or 2 (z)",
+        ));
+    }
+    solve_driven(geo, axis, mu, &|_| force_n_m3, params, on_iteration)
+}
+
+/// [`solve`] with the force density of face m given by `force(m)`.
+fn solve_driven(
+    geo: &FaceGeometry,
+    axis: usize,
+    mu: f64,
+    force: &(dyn Fn(usize) -> f64 + Sync),
+    params: &StokesParams,
+    on_iteration: &mut dyn FnMut(&HistoryRow),
+) -> Result<(FlowField, SolveInfo)> {
     let sys = System::new(geo, mu, axis, params.schur);
     match params.krylov_storage {
         KrylovStorage::F64 => minres::<f64>(sys, axis, force, params, on_iteration),
@@ -388,7 +435,7 @@ pub fn solve(
 fn minres<T: Stored>(
     mut sys: System<'_>,
     axis: usize,
-    force: &[f64],
+    force: &(dyn Fn(usize) -> f64 + Sync),
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
@@ -401,10 +448,10 @@ fn minres<T: Stored>(
         .enumerate()
         .for_each(|(m, x)| {
             if !geo.solid[axis][m] {
-                *x = T::put(force[m]);
+                *x = T::put(force(m));
             }
         });
-    let mut x = vec![0.0f64; len];
+    let mut x = vec![T::default(); len];
     let mut y = vec![T::default(); len];
     sys.precondition(&r1, &mut y);
     let beta1 = dot(&r1, &y).sqrt();
@@ -421,39 +468,44 @@ fn minres<T: Stored>(
         return Ok((unpack(geo, x), info));
     }
     let mut r2 = r1.clone();
-    // Seven vectors of 4n: x, the Lanczos r₁, r₂, v, y = M⁻¹r₂, the directions w, w₂.
-    let (mut v, mut w, mut w2) = (
-        vec![T::default(); len],
-        vec![T::default(); len],
-        vec![T::default(); len],
-    );
+    // Six vectors of 4n: x, the Lanczos r₁, r₂, y = M⁻¹r₂ (scaled in place to
+    // v = y/β, then overwritten by the next M⁻¹r₂), the directions w, w₂.
+    let (mut w, mut w2) = (vec![T::default(); len], vec![T::default(); len]);
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
-    let flux = |x: &[f64]| {
+    let flux = |x: &[T]| {
         let u = &x[axis * n..(axis + 1) * n];
-        chunked_sum(n, |m| [u[m]])[0] / n as f64
+        chunked_sum(n, |m| [u[m].get()])[0] / n as f64
     };
     while info.iterations < params.max_iterations {
         crate::interrupt::check()?;
         info.iterations += 1;
         let s = 1.0 / beta;
-        v.par_iter_mut()
-            .zip(&y)
-            .for_each(|(v, y)| *v = T::put(s * y.get()));
-        sys.apply(&v, &mut y);
-        if info.iterations >= 2 {
-            axpy(-beta / oldb, &r1, &mut y);
-        }
-        let alfa = dot(&v, &y);
-        axpy(-alfa / beta, &r2, &mut y);
+        let v = &mut y;
+        v.par_iter_mut().for_each(|v| *v = T::put(s * v.get()));
+        // r₁ ← K v − (β/β_old) r₁ − (α/β) r₂, the next Lanczos vector, over
+        // the older one (on the first iteration r₁ = r₂ = b and only K v).
+        let keep = if info.iterations >= 2 {
+            -beta / oldb
+        } else {
+            0.0
+        };
+        sys.apply(v, keep, &mut r1);
+        let alfa = dot(v, &r1);
+        axpy(-alfa / beta, &r2, &mut r1);
         std::mem::swap(&mut r1, &mut r2);
-        std::mem::swap(&mut r2, &mut y);
-        sys.precondition(&r2, &mut y);
-        oldb = beta;
-        beta = dot(&r2, &y).max(0.0).sqrt();
         let oldeps = epsln;
         let delta = cs * dbar + sn * alfa;
         let gbar = sn * dbar - cs * alfa;
+        // The new direction before its scale 1/γ: w₂ ← v − ε w₂ − δ w, over
+        // the older direction, so that v's storage is free for M⁻¹r₂.
+        w2.par_iter_mut()
+            .zip(&*v)
+            .zip(&w)
+            .for_each(|((w2, v), w)| *w2 = T::put(v.get() - oldeps * w2.get() - delta * w.get()));
+        sys.precondition(&r2, &mut y);
+        oldb = beta;
+        beta = dot(&r2, &y).max(0.0).sqrt();
         epsln = sn * beta;
         dbar = -cs * beta;
         let gamma = gbar.hypot(beta).max(f64::MIN_POSITIVE);
@@ -462,13 +514,13 @@ fn minres<T: Stored>(
         let phi = cs * phibar;
         phibar *= sn;
         let denom = 1.0 / gamma;
-        // w ← (v − ε w₂ − δ w)/γ, written over the older direction w₂, which
-        // then becomes the previous one.
-        w2.par_iter_mut().zip(&v).zip(&w).for_each(|((w2, v), w)| {
-            *w2 = T::put((v.get() - oldeps * w2.get() - delta * w.get()) * denom)
+        // w₂ ← w₂/γ and x ← x + φ w₂ in one pass; w₂ becomes w.
+        w2.par_iter_mut().zip(&mut x).for_each(|(w2, x)| {
+            let d = T::put(w2.get() * denom);
+            *w2 = d;
+            *x = T::put(x.get() + phi * d.get());
         });
         std::mem::swap(&mut w, &mut w2);
-        axpy(phi, &w, &mut x);
         let row = HistoryRow {
             iteration: info.iterations,
             flux_m_s: flux(&x),
@@ -506,7 +558,7 @@ fn minres<T: Stored>(
     }
     // The work vectors and the preconditioner go before the field is built, so
     // that they and the field never coexist.
-    drop((sys, r1, r2, y, v, w, w2));
+    drop((sys, r1, r2, y, w, w2));
     Ok((unpack(geo, x), info))
 }
 
@@ -535,13 +587,17 @@ fn flux_change(history: &[HistoryRow], window: usize) -> f64 {
     d1.max(ahead) / now.abs()
 }
 
-fn unpack(geo: &FaceGeometry, x: Vec<f64>) -> FlowField {
+fn unpack<T: Stored>(geo: &FaceGeometry, x: Vec<T>) -> FlowField {
     let n = geo.len();
     let mut f = FlowField::zeros(geo.dims, geo.h);
-    for a in 0..3 {
-        f.u[a].copy_from_slice(&x[a * n..(a + 1) * n]);
+    for (a, u) in f.u.iter_mut().enumerate() {
+        u.iter_mut()
+            .zip(&x[a * n..(a + 1) * n])
+            .for_each(|(u, x)| *u = x.get());
     }
-    f.p.copy_from_slice(&x[3 * n..]);
+    f.p.iter_mut()
+        .zip(&x[3 * n..])
+        .for_each(|(p, x)| *p = x.get());
     f
 }
 
