@@ -357,10 +357,11 @@ fn flow(a: FlowArgs) -> Result<()> {
         let cycle = times.iter().sum::<f64>() / times.len() as f64;
         let best = times.iter().cloned().fold(f64::INFINITY, f64::min);
         // Streamed per fine cell in one V-cycle (model): 4 smoothing sweeps reading
-        // p and f and writing p (24 B each), the residual (p, f, r: 24 B), restriction
-        // and prolongation (r; p read and written: 24 B), the solve's copies (32 B);
-        // the coarse levels add 1/7.
-        let bytes = (4.0 * 24.0 + 24.0 + 24.0 + 32.0) * 8.0 / 7.0 * cells as f64;
+        // p and f and writing p (24 B each), the residual restricted as it is
+        // computed (p, f read: 16 B; it is never stored), the prolongation (p
+        // read and written: 16 B), the solve's copies (32 B); the coarse levels
+        // add 1/7.
+        let bytes = (4.0 * 24.0 + 16.0 + 16.0 + 32.0) * 8.0 / 7.0 * cells as f64;
         let triad = triad_bandwidth();
         println!(
             "poisson_v_cycle_s={cycle:.4} effective_bandwidth_gb_s={:.1} triad_gb_s={:.1} ({:.0} % of the triad)",

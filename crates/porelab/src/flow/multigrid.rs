@@ -86,7 +86,6 @@ struct Level {
     h2: f64,
     p: Vec<f64>,
     f: Vec<f64>,
-    r: Vec<f64>,
     stencil: Stencil,
 }
 
@@ -267,7 +266,6 @@ impl Multigrid {
                 h2: h * h,
                 p: vec![0.0; len],
                 f: vec![0.0; len],
-                r: vec![0.0; len],
                 stencil: Stencil::new(n, bc),
             });
             if coarsen {
@@ -334,7 +332,7 @@ impl Multigrid {
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual(&mut self.levels[0], &self.coefficients[0][0], Keep::Norm) / norm_f;
+        let mut prev = residual_norm(&self.levels[0], &self.coefficients[0][0]) / norm_f;
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
@@ -342,7 +340,7 @@ impl Multigrid {
         while !info.converged && info.cycles < params.max_cycles {
             self.v_cycle(0, 0);
             info.cycles += 1;
-            let r = residual(&mut self.levels[0], &self.coefficients[0][0], Keep::Norm) / norm_f;
+            let r = residual_norm(&self.levels[0], &self.coefficients[0][0]) / norm_f;
             info.last_factor = r / prev;
             info.rel_residual = r;
             prev = r;
@@ -368,13 +366,12 @@ impl Multigrid {
         for _ in 0..self.sweeps {
             smooth(&mut self.levels[l], coef, [0, 1]);
         }
-        residual(&mut self.levels[l], coef, Keep::Field);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
-            restrict_full_weighting(fine, coarse, bc);
+            restrict_full_weighting(fine, coef, coarse, bc);
         } else {
-            restrict_average(fine, coarse);
+            restrict_average(fine, coef, coarse);
         }
         coarse.p.iter_mut().for_each(|x| *x = 0.0);
         self.v_cycle(k, l + 1);
@@ -659,19 +656,12 @@ struct SharedMut(*mut f64);
 unsafe impl Sync for SharedMut {}
 unsafe impl Send for SharedMut {}
 
-/// What a residual pass keeps: the field r (for the restriction), or only ‖r‖₂
-/// (the convergence test, which needs no field and writes nothing).
-#[derive(Clone, Copy, PartialEq)]
-enum Keep {
-    Field,
-    Norm,
-}
-
-/// r = f + ∇²p − σ p into the level's r (`Keep::Field`, returns 0), or only
-/// ‖r‖₂, summed in natural order (`Keep::Norm`).
-fn residual(l: &mut Level, coef: &[f32], keep: Keep) -> f64 {
+/// r = f + ∇²p − σ p of plane k into `out` (the plane's rows in split
+/// order). No level stores r: the restrictions and the norm consume it plane
+/// by plane.
+fn residual_plane(l: &Level, coef: &[f32], k: usize, out: &mut [f64]) {
     let n = l.n;
-    let (n0, he, plane) = (n[0], n[0].div_ceil(2), n[0] * n[1]);
+    let (n0, he) = (n[0], n[0].div_ceil(2));
     let (p, f, h2) = (&l.p, &l.f, l.h2);
     let stencil = &l.stencil;
     // Row j of plane k into `out` (the row's n0 values in split order).
@@ -721,7 +711,16 @@ fn residual(l: &mut Level, coef: &[f32], keep: Keep) -> f64 {
             }
         }
     };
-    // Σ r² of a row in natural order: even cell c, then odd cell c.
+    for (j, row_out) in out.chunks_mut(n0).enumerate() {
+        row(j, k, row_out);
+    }
+}
+
+/// ‖r‖₂ of the level, r = f + ∇²p − σ p, each row's squares summed in
+/// natural order (even cell c, then odd cell c), rows then planes in order.
+fn residual_norm(l: &Level, coef: &[f32]) -> f64 {
+    let n = l.n;
+    let (n0, he) = (n[0], n[0].div_ceil(2));
     let squares = |out: &[f64]| {
         let (even, odd) = out.split_at(he);
         let mut s2 = 0.0;
@@ -733,31 +732,17 @@ fn residual(l: &mut Level, coef: &[f32], keep: Keep) -> f64 {
         }
         s2
     };
-    match keep {
-        Keep::Field => {
-            l.r.par_chunks_mut(plane).enumerate().for_each(|(k, r)| {
-                for (j, out) in r.chunks_mut(n0).enumerate() {
-                    row(j, k, out);
-                }
-            });
-            0.0
-        }
-        Keep::Norm => {
-            let sums: Vec<f64> = (0..n[2])
-                .into_par_iter()
-                .map(|k| {
-                    let mut out = vec![0.0; n0];
-                    let mut s2 = 0.0;
-                    for j in 0..n[1] {
-                        row(j, k, &mut out);
-                        s2 += squares(&out);
-                    }
-                    s2
-                })
-                .collect();
-            sums.iter().sum::<f64>().sqrt()
-        }
-    }
+    let sums: Vec<f64> = (0..n[2])
+        .into_par_iter()
+        .map_init(
+            || vec![0.0; n0 * n[1]],
+            |out, k| {
+                residual_plane(l, coef, k, out);
+                out.chunks(n0).map(squares).fold(0.0, |s2, r| s2 + r)
+            },
+        )
+        .collect();
+    sums.iter().sum::<f64>().sqrt()
 }
 
 /// Fine cells that receive coarse cell `c` in the 1D prolongation, with their
@@ -805,25 +790,33 @@ fn children(ratio: [usize; 3]) -> Vec<(usize, usize, usize)> {
 /// Coarse right-hand side = mean of the fine residuals of the children (8, or
 /// 4 with a flat axis), summed in the children's order (x fastest). A coarse
 /// row accumulates its fine rows: the x-children of coarse cell i are the
-/// fine row's even and odd cells i, two contiguous runs.
-fn restrict_average(fine: &Level, coarse: &mut Level) {
+/// fine row's even and odd cells i, two contiguous runs. The fine residual
+/// is computed plane by plane (the coarse plane's two fine planes), never
+/// stored whole.
+fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
     let (nf, nc) = (fine.n, coarse.n);
     let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
     let w = 1.0 / (ratio[0] * ratio[1] * ratio[2]) as f64;
-    let plane = nc[0] * nc[1];
+    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
     let half = nf[0].div_ceil(2);
-    coarse
-        .f
-        .par_chunks_mut(plane)
-        .enumerate()
-        .for_each(|(k, f)| {
+    coarse.f.par_chunks_mut(plane).enumerate().for_each_init(
+        || vec![0.0; 2 * plane_f],
+        |r, (k, f)| {
+            for dk in 0..ratio[2] {
+                residual_plane(
+                    fine,
+                    coef,
+                    ratio[2] * k + dk,
+                    &mut r[dk * plane_f..][..plane_f],
+                );
+            }
             let mut acc = vec![0.0; nc[0]];
             for j in 0..nc[1] {
                 acc.fill(0.0);
                 for dk in 0..ratio[2] {
                     for dj in 0..ratio[1] {
-                        let start = idx(nf, 0, ratio[1] * j + dj, ratio[2] * k + dk);
-                        let row = &fine.r[start..start + nf[0]];
+                        let start = dk * plane_f + nf[0] * (ratio[1] * j + dj);
+                        let row = &r[start..start + nf[0]];
                         if ratio[0] == 2 {
                             let (even, odd) = row.split_at(half);
                             for ((a, e), o) in acc.iter_mut().zip(even).zip(odd) {
@@ -839,7 +832,8 @@ fn restrict_average(fine: &Level, coarse: &mut Level) {
                     f[place(i, nc[0]) + nc[0] * j] = w * a;
                 }
             }
-        });
+        },
+    );
 }
 
 /// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8,
@@ -847,51 +841,75 @@ fn restrict_average(fine: &Level, coarse: &mut Level) {
 /// A coarse row accumulates its 16 fine rows; inside a row the x-terms of
 /// coarse cell i (fine cells 2i − 1 … 2i + 2) are contiguous runs of the
 /// fine row's two halves, and the end cells take the general stencil.
-fn restrict_full_weighting(fine: &Level, coarse: &mut Level, bc: [Boundary; 3]) {
+///
+/// The fine residual is computed plane by plane, never stored whole: the
+/// coarse planes go in blocks (in parallel), and each block keeps the fine
+/// planes its current coarse plane needs (four: 2k − 1 … 2k + 2, of which
+/// the next coarse plane shares two), so a fine plane is computed once per
+/// block it falls in. The values do not depend on the blocks.
+fn restrict_full_weighting(fine: &Level, coef: &[f32], coarse: &mut Level, bc: [Boundary; 3]) {
     let (nf, nc) = (fine.n, coarse.n);
-    let plane = nc[0] * nc[1];
+    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
     let half = nf[0].div_ceil(2);
     // Coarse cells whose x-stencil is 2i − 1, 2i, 2i + 1, 2i + 2 unwrapped.
     let inner = if nf[0] > 1 { 1..nc[0] - 1 } else { 0..0 };
+    let per_block = nc[2].div_ceil((2 * rayon::current_num_threads()).clamp(1, nc[2]));
     coarse
         .f
-        .par_chunks_mut(plane)
+        .par_chunks_mut(per_block * plane)
         .enumerate()
-        .for_each(|(k, f)| {
-            let sk = restriction_stencil(k, nf[2], bc[2]);
-            let mut acc = vec![0.0; nc[0]];
-            for j in 0..nc[1] {
-                let sj = restriction_stencil(j, nf[1], bc[1]);
-                acc.fill(0.0);
-                for &(kk, wk) in &sk {
-                    for &(jj, wj) in &sj {
-                        let start = idx(nf, 0, jj, kk);
-                        let row = &fine.r[start..start + nf[0]];
-                        let wkj = wk * wj;
-                        let (w0, w1) = (wkj * 0.25, wkj * 0.75);
-                        let (even, odd) = row.split_at(half);
-                        let r = inner.clone();
-                        let lanes = acc[r.clone()]
-                            .iter_mut()
-                            .zip(&odd[r.start - 1..r.end - 1])
-                            .zip(&even[r.clone()])
-                            .zip(&odd[r.clone()])
-                            .zip(&even[r.start + 1..r.end + 1]);
-                        for ((((a, xm), x0), x1), xp) in lanes {
-                            *a += w0 * xm;
-                            *a += w1 * x0;
-                            *a += w1 * x1;
-                            *a += w0 * xp;
-                        }
-                        for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
-                            for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
-                                acc[i] += wkj * wi * row[place(ii, nf[0])];
+        .for_each(|(block, planes)| {
+            // The fine residual planes in hand, by plane index.
+            let mut held: Vec<(usize, Vec<f64>)> = Vec::with_capacity(4);
+            for (dk, f) in planes.chunks_mut(plane).enumerate() {
+                let k = block * per_block + dk;
+                let sk = restriction_stencil(k, nf[2], bc[2]);
+                let (keep, free): (Vec<_>, Vec<_>) = held
+                    .drain(..)
+                    .partition(|(kk, _)| sk.iter().any(|&(q, _)| q == *kk));
+                held = keep;
+                let mut free: Vec<Vec<f64>> = free.into_iter().map(|(_, v)| v).collect();
+                for &(kk, _) in &sk {
+                    if held.iter().all(|(q, _)| *q != kk) {
+                        let mut r = free.pop().unwrap_or_else(|| vec![0.0; plane_f]);
+                        residual_plane(fine, coef, kk, &mut r);
+                        held.push((kk, r));
+                    }
+                }
+                let fine_plane = |kk: usize| &held.iter().find(|(q, _)| *q == kk).expect("held").1;
+                let mut acc = vec![0.0; nc[0]];
+                for j in 0..nc[1] {
+                    let sj = restriction_stencil(j, nf[1], bc[1]);
+                    acc.fill(0.0);
+                    for &(kk, wk) in &sk {
+                        for &(jj, wj) in &sj {
+                            let row = &fine_plane(kk)[nf[0] * jj..][..nf[0]];
+                            let wkj = wk * wj;
+                            let (w0, w1) = (wkj * 0.25, wkj * 0.75);
+                            let (even, odd) = row.split_at(half);
+                            let r = inner.clone();
+                            let lanes = acc[r.clone()]
+                                .iter_mut()
+                                .zip(&odd[r.start - 1..r.end - 1])
+                                .zip(&even[r.clone()])
+                                .zip(&odd[r.clone()])
+                                .zip(&even[r.start + 1..r.end + 1]);
+                            for ((((a, xm), x0), x1), xp) in lanes {
+                                *a += w0 * xm;
+                                *a += w1 * x0;
+                                *a += w1 * x1;
+                                *a += w0 * xp;
+                            }
+                            for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
+                                for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
+                                    acc[i] += wkj * wi * row[place(ii, nf[0])];
+                                }
                             }
                         }
                     }
-                }
-                for (i, a) in acc.iter().enumerate() {
-                    f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
+                    for (i, a) in acc.iter().enumerate() {
+                        f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
+                    }
                 }
             }
         });
@@ -1082,10 +1100,14 @@ mod tests {
             );
             let l = &mut mg.levels[0];
             smooth(l, &coef, [0, 1]);
-            residual(l, &coef, Keep::Field);
+            let mut split_res = vec![0.0; len];
+            let plane = n[0] * n[1];
+            for (k, out) in split_res.chunks_mut(plane).enumerate() {
+                residual_plane(l, &coef, k, out);
+            }
             let (mut swept, mut res) = (vec![0.0; len], vec![0.0; len]);
             permute_rows(n, &l.p, &mut swept, false, |x| x);
-            permute_rows(n, &l.r, &mut res, false, |x| x);
+            permute_rows(n, &split_res, &mut res, false, |x| x);
             for m in 0..len {
                 assert!(
                     (swept[m] - nat[m]).abs() <= 1e-13 * nat[m].abs().max(1.0),
