@@ -539,10 +539,10 @@ impl FlowSetup {
     }
 }
 
-/// Bytes per cell of a steady Stokes solve (seven MINRES vectors, the shared
+/// Bytes per cell of a steady Stokes solve (six MINRES vectors, the shared
 /// velocity hierarchy, the pore-network hierarchy, geometry; measured peak RSS
-/// / cells on `bench flow`: 350 at 128³, 363 at 64³).
-pub const STOKES_BYTES_PER_CELL: f64 = 370.0;
+/// / cells on `bench flow`: 281 at 128³ in f64, 185 in f32, 180 at 256³ in f32).
+pub const STOKES_BYTES_PER_CELL: f64 = 300.0;
 
 /// [`STOKES_BYTES_PER_CELL`] with the MINRES work vectors stored as `storage`.
 pub fn stokes_bytes_per_cell(storage: super::stokes::KrylovStorage) -> f64 {
