@@ -33,7 +33,9 @@
 //! the bytes of a stride-2 sweep over natural storage). Callers see natural
 //! order: the hierarchy converts on the way in and out. Every cell's
 //! arithmetic, and every sum's order, is that of the natural storage, bit for
-//! bit.
+//! bit. No level stores its residual: the restriction computes it plane by
+//! plane as it sums it onto the coarse grid (8 bytes per cell and one write
+//! and read of r less per level and cycle).
 
 use super::stencil::Stencil;
 use crate::numerics::Stored;

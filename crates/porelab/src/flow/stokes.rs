@@ -904,7 +904,8 @@ mod determinism_tests {
     use glam::DVec3;
 
     /// The solve is bit-identical on 1 and 2 threads (every reduction runs over
-    /// fixed chunks in a fixed order).
+    /// fixed chunks in a fixed order), and with the uniform drive of
+    /// [`solve_uniform`].
     #[test]
     fn stokes_solve_is_identical_for_any_thread_count() {
         let n = 24;
@@ -934,6 +935,11 @@ mod determinism_tests {
         let (b, ib) = run(2);
         assert_eq!(ia.iterations, ib.iterations);
         assert_eq!(a, b);
+        // A uniform drive without the per-face array is the same solve, bit for bit.
+        let (c, ic) =
+            solve_uniform(&geo, 0, 1e-3, 1.0, &StokesParams::default(), &mut |_| {}).unwrap();
+        assert_eq!(ic.iterations, ia.iterations);
+        assert_eq!(c, a);
     }
 
     /// f32 storage of the MINRES work vectors: each stored value is rounded
