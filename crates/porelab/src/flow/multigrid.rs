@@ -88,6 +88,9 @@ struct Level {
     h2: f64,
     p: Vec<f64>,
     f: Vec<f64>,
+    /// The residual planes of the finer level while it is restricted onto
+    /// this one ([`restrict_by_blocks`]); empty until the first cycle.
+    scratch: Vec<f64>,
     stencil: Stencil,
 }
 
@@ -268,6 +271,7 @@ impl Multigrid {
                 h2: h * h,
                 p: vec![0.0; len],
                 f: vec![0.0; len],
+                scratch: Vec::new(),
                 stencil: Stencil::new(n, bc),
             });
             if coarsen {
@@ -789,53 +793,117 @@ fn children(ratio: [usize; 3]) -> Vec<(usize, usize, usize)> {
     v
 }
 
+/// The fine residual planes that one block of coarse planes restricts from:
+/// at most four at a time (full weighting reads fine planes 2k − 1 … 2k + 2
+/// for coarse plane k, of which plane k + 1 shares two), each computed once
+/// while the block needs it, in scratch memory of the coarse level.
+struct ResidualPlanes<'a> {
+    held: [Option<usize>; 4],
+    store: &'a mut [f64],
+    plane: usize,
+}
+
+impl<'a> ResidualPlanes<'a> {
+    fn new(store: &'a mut [f64], plane: usize) -> Self {
+        ResidualPlanes {
+            held: [None; 4],
+            store,
+            plane,
+        }
+    }
+
+    /// Makes the fine planes `need` (at most four) available, computing those
+    /// not held over ones no longer needed.
+    fn hold(&mut self, fine: &Level, coef: &[f32], need: &[usize]) {
+        for &kk in need {
+            if self.held.contains(&Some(kk)) {
+                continue;
+            }
+            let slot = (0..4)
+                .find(|&s| self.held[s].is_none_or(|t| !need.contains(&t)))
+                .expect("at most four planes needed at once");
+            residual_plane(
+                fine,
+                coef,
+                kk,
+                &mut self.store[slot * self.plane..][..self.plane],
+            );
+            self.held[slot] = Some(kk);
+        }
+    }
+
+    /// Row j of held fine plane kk.
+    fn row(&self, kk: usize, j: usize, n0: usize) -> &[f64] {
+        let slot = self.held.iter().position(|&t| t == Some(kk)).expect("held");
+        &self.store[slot * self.plane + n0 * j..][..n0]
+    }
+}
+
+/// Runs `restrict(k, coarse plane k's f, planes)` over the coarse planes in
+/// parallel blocks, each with its [`ResidualPlanes`] in the coarse level's
+/// scratch (grown once, kept across cycles). The fine residual is never
+/// stored whole, and the values do not depend on the blocks.
+fn restrict_by_blocks(
+    fine: &Level,
+    coarse: &mut Level,
+    restrict: impl Fn(usize, &mut [f64], &mut ResidualPlanes) + Sync,
+) {
+    let (nf, nc) = (fine.n, coarse.n);
+    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
+    let blocks = (2 * rayon::current_num_threads()).clamp(1, nc[2]);
+    let per_block = nc[2].div_ceil(blocks);
+    let blocks = nc[2].div_ceil(per_block);
+    if coarse.scratch.len() < blocks * 4 * plane_f {
+        coarse.scratch.resize(blocks * 4 * plane_f, 0.0);
+    }
+    coarse
+        .f
+        .par_chunks_mut(per_block * plane)
+        .zip(coarse.scratch.par_chunks_mut(4 * plane_f))
+        .enumerate()
+        .for_each(|(block, (planes, store))| {
+            let mut residual = ResidualPlanes::new(store, plane_f);
+            for (dk, f) in planes.chunks_mut(plane).enumerate() {
+                restrict(block * per_block + dk, f, &mut residual);
+            }
+        });
+}
+
 /// Coarse right-hand side = mean of the fine residuals of the children (8, or
 /// 4 with a flat axis), summed in the children's order (x fastest). A coarse
 /// row accumulates its fine rows: the x-children of coarse cell i are the
-/// fine row's even and odd cells i, two contiguous runs. The fine residual
-/// is computed plane by plane (the coarse plane's two fine planes), never
-/// stored whole.
+/// fine row's even and odd cells i, two contiguous runs.
 fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
     let (nf, nc) = (fine.n, coarse.n);
     let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
     let w = 1.0 / (ratio[0] * ratio[1] * ratio[2]) as f64;
-    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
     let half = nf[0].div_ceil(2);
-    coarse.f.par_chunks_mut(plane).enumerate().for_each_init(
-        || vec![0.0; 2 * plane_f],
-        |r, (k, f)| {
-            for dk in 0..ratio[2] {
-                residual_plane(
-                    fine,
-                    coef,
-                    ratio[2] * k + dk,
-                    &mut r[dk * plane_f..][..plane_f],
-                );
-            }
-            let mut acc = vec![0.0; nc[0]];
-            for j in 0..nc[1] {
-                acc.fill(0.0);
-                for dk in 0..ratio[2] {
-                    for dj in 0..ratio[1] {
-                        let start = dk * plane_f + nf[0] * (ratio[1] * j + dj);
-                        let row = &r[start..start + nf[0]];
-                        if ratio[0] == 2 {
-                            let (even, odd) = row.split_at(half);
-                            for ((a, e), o) in acc.iter_mut().zip(even).zip(odd) {
-                                *a += e;
-                                *a += o;
-                            }
-                        } else {
-                            acc[0] += row[0];
+    restrict_by_blocks(fine, coarse, |k, f, residual| {
+        let planes = [ratio[2] * k, ratio[2] * k + 1];
+        let need = &planes[..ratio[2]];
+        residual.hold(fine, coef, need);
+        let mut acc = vec![0.0; nc[0]];
+        for j in 0..nc[1] {
+            acc.fill(0.0);
+            for &kk in need {
+                for dj in 0..ratio[1] {
+                    let row = residual.row(kk, ratio[1] * j + dj, nf[0]);
+                    if ratio[0] == 2 {
+                        let (even, odd) = row.split_at(half);
+                        for ((a, e), o) in acc.iter_mut().zip(even).zip(odd) {
+                            *a += e;
+                            *a += o;
                         }
+                    } else {
+                        acc[0] += row[0];
                     }
                 }
-                for (i, a) in acc.iter().enumerate() {
-                    f[place(i, nc[0]) + nc[0] * j] = w * a;
-                }
             }
-        },
-    );
+            for (i, a) in acc.iter().enumerate() {
+                f[place(i, nc[0]) + nc[0] * j] = w * a;
+            }
+        }
+    });
 }
 
 /// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8,
@@ -843,78 +911,49 @@ fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
 /// A coarse row accumulates its 16 fine rows; inside a row the x-terms of
 /// coarse cell i (fine cells 2i − 1 … 2i + 2) are contiguous runs of the
 /// fine row's two halves, and the end cells take the general stencil.
-///
-/// The fine residual is computed plane by plane, never stored whole: the
-/// coarse planes go in blocks (in parallel), and each block keeps the fine
-/// planes its current coarse plane needs (four: 2k − 1 … 2k + 2, of which
-/// the next coarse plane shares two), so a fine plane is computed once per
-/// block it falls in. The values do not depend on the blocks.
 fn restrict_full_weighting(fine: &Level, coef: &[f32], coarse: &mut Level, bc: [Boundary; 3]) {
     let (nf, nc) = (fine.n, coarse.n);
-    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
     let half = nf[0].div_ceil(2);
     // Coarse cells whose x-stencil is 2i − 1, 2i, 2i + 1, 2i + 2 unwrapped.
     let inner = if nf[0] > 1 { 1..nc[0] - 1 } else { 0..0 };
-    let per_block = nc[2].div_ceil((2 * rayon::current_num_threads()).clamp(1, nc[2]));
-    coarse
-        .f
-        .par_chunks_mut(per_block * plane)
-        .enumerate()
-        .for_each(|(block, planes)| {
-            // The fine residual planes in hand, by plane index.
-            let mut held: Vec<(usize, Vec<f64>)> = Vec::with_capacity(4);
-            for (dk, f) in planes.chunks_mut(plane).enumerate() {
-                let k = block * per_block + dk;
-                let sk = restriction_stencil(k, nf[2], bc[2]);
-                let (keep, free): (Vec<_>, Vec<_>) = held
-                    .drain(..)
-                    .partition(|(kk, _)| sk.iter().any(|&(q, _)| q == *kk));
-                held = keep;
-                let mut free: Vec<Vec<f64>> = free.into_iter().map(|(_, v)| v).collect();
-                for &(kk, _) in &sk {
-                    if held.iter().all(|(q, _)| *q != kk) {
-                        let mut r = free.pop().unwrap_or_else(|| vec![0.0; plane_f]);
-                        residual_plane(fine, coef, kk, &mut r);
-                        held.push((kk, r));
+    restrict_by_blocks(fine, coarse, |k, f, residual| {
+        let sk = restriction_stencil(k, nf[2], bc[2]);
+        residual.hold(fine, coef, &sk.map(|(kk, _)| kk));
+        let mut acc = vec![0.0; nc[0]];
+        for j in 0..nc[1] {
+            let sj = restriction_stencil(j, nf[1], bc[1]);
+            acc.fill(0.0);
+            for &(kk, wk) in &sk {
+                for &(jj, wj) in &sj {
+                    let row = residual.row(kk, jj, nf[0]);
+                    let wkj = wk * wj;
+                    let (w0, w1) = (wkj * 0.25, wkj * 0.75);
+                    let (even, odd) = row.split_at(half);
+                    let r = inner.clone();
+                    let lanes = acc[r.clone()]
+                        .iter_mut()
+                        .zip(&odd[r.start - 1..r.end - 1])
+                        .zip(&even[r.clone()])
+                        .zip(&odd[r.clone()])
+                        .zip(&even[r.start + 1..r.end + 1]);
+                    for ((((a, xm), x0), x1), xp) in lanes {
+                        *a += w0 * xm;
+                        *a += w1 * x0;
+                        *a += w1 * x1;
+                        *a += w0 * xp;
                     }
-                }
-                let fine_plane = |kk: usize| &held.iter().find(|(q, _)| *q == kk).expect("held").1;
-                let mut acc = vec![0.0; nc[0]];
-                for j in 0..nc[1] {
-                    let sj = restriction_stencil(j, nf[1], bc[1]);
-                    acc.fill(0.0);
-                    for &(kk, wk) in &sk {
-                        for &(jj, wj) in &sj {
-                            let row = &fine_plane(kk)[nf[0] * jj..][..nf[0]];
-                            let wkj = wk * wj;
-                            let (w0, w1) = (wkj * 0.25, wkj * 0.75);
-                            let (even, odd) = row.split_at(half);
-                            let r = inner.clone();
-                            let lanes = acc[r.clone()]
-                                .iter_mut()
-                                .zip(&odd[r.start - 1..r.end - 1])
-                                .zip(&even[r.clone()])
-                                .zip(&odd[r.clone()])
-                                .zip(&even[r.start + 1..r.end + 1]);
-                            for ((((a, xm), x0), x1), xp) in lanes {
-                                *a += w0 * xm;
-                                *a += w1 * x0;
-                                *a += w1 * x1;
-                                *a += w0 * xp;
-                            }
-                            for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
-                                for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
-                                    acc[i] += wkj * wi * row[place(ii, nf[0])];
-                                }
-                            }
+                    for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
+                        for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
+                            acc[i] += wkj * wi * row[place(ii, nf[0])];
                         }
-                    }
-                    for (i, a) in acc.iter().enumerate() {
-                        f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
                     }
                 }
             }
-        });
+            for (i, a) in acc.iter().enumerate() {
+                f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
+            }
+        }
+    });
 }
 
 /// Fine p += trilinear interpolation of the coarse correction (weights ¾ and ¼ per

@@ -374,14 +374,7 @@ pub fn solve(
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
-    crate::error::require_positive("viscosity_pa_s", mu)?;
-    if axis > 2 {
-        return Err(Error::invalid(
-            "axis",
-            axis,
-            "must be 0 (x), 1 (y) or 2 (z)",
-        ));
-    }
+    check_viscosity_and_axis(mu, axis)?;
     let n = geo.len();
     if force.len() != n {
         return Err(Error::invalid(
@@ -403,6 +396,12 @@ pub fn solve_uniform(
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
+    check_viscosity_and_axis(mu, axis)?;
+    solve_driven(geo, axis, mu, &|_| force_n_m3, params, on_iteration)
+}
+
+/// The inputs every solve shares: a positive viscosity and an axis 0–2.
+fn check_viscosity_and_axis(mu: f64, axis: usize) -> Result<()> {
     crate::error::require_positive("viscosity_pa_s", mu)?;
     if axis > 2 {
         return Err(Error::invalid(
@@ -411,7 +410,7 @@ pub fn solve_uniform(
             "must be 0 (x), 1 (y) or 2 (z)",
         ));
     }
-    solve_driven(geo, axis, mu, &|_| force_n_m3, params, on_iteration)
+    Ok(())
 }
 
 /// [`solve`] with the force density of face m given by `force(m)`.
