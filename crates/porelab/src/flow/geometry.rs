@@ -33,16 +33,22 @@ pub struct FaceGeometry {
     pub dims: [usize; 3],
     /// Cell edge (m).
     pub h: f64,
-    /// Solid faces of each velocity component (face a of cell c lies between
-    /// c − e_a and c).
-    pub solid: [Vec<bool>; 3],
-    /// Diagonal of the viscous stencil of every face, in units of 1/h²: the
-    /// number of fluid neighbours plus the wall term Σ 1/θ (the solid
-    /// neighbours' share); 0 on solid faces.
+    /// Diagonal of the viscous stencil of every face of each velocity
+    /// component (face a of cell c lies between c − e_a and c), in units of
+    /// 1/h²: the number of fluid neighbours plus the wall term Σ 1/θ (the
+    /// solid neighbours' share), ≥ 6 on a fluid face; 0 on a solid face,
+    /// which is how solid faces are told ([`Self::is_solid`]).
     pub diagonal: [Vec<f32>; 3],
 }
 
 pub use crate::numerics::coords;
+
+/// Whether a face with viscous diagonal `d` ([`FaceGeometry::diagonal`]) is
+/// solid.
+#[inline(always)]
+pub fn is_solid_face(d: f32) -> bool {
+    d == 0.0
+}
 use crate::numerics::linear_index;
 
 /// Lower neighbour of cell `m` (coordinates `c`) along axis `a`, periodic.
@@ -114,12 +120,7 @@ impl FaceGeometry {
                 })
                 .collect()
         });
-        FaceGeometry {
-            dims,
-            h,
-            solid,
-            diagonal,
-        }
+        FaceGeometry { dims, h, diagonal }
     }
 
     /// Faces of an image: d = (½ − φ_face) h from the mean solid fraction of the
@@ -130,12 +131,18 @@ impl FaceGeometry {
 
     /// Number of cells.
     pub fn len(&self) -> usize {
-        self.solid[0].len()
+        self.diagonal[0].len()
     }
 
     /// True for a grid without cells.
     pub fn is_empty(&self) -> bool {
-        self.solid[0].is_empty()
+        self.diagonal[0].is_empty()
+    }
+
+    /// Whether face `a` of cell `m` is solid (its velocity is zero).
+    #[inline(always)]
+    pub fn is_solid(&self, a: usize, m: usize) -> bool {
+        is_solid_face(self.diagonal[a][m])
     }
 
     /// Whether the fluid faces connect the grid to itself across the periodic seam
@@ -149,7 +156,7 @@ impl FaceGeometry {
         let mut stack = Vec::new();
         for start in 0..self.len() {
             // Start only from cells with a fluid face along the axis.
-            if winding[start] != i32::MIN || self.solid[axis][start] {
+            if winding[start] != i32::MIN || self.is_solid(axis, start) {
                 continue;
             }
             winding[start] = 0;
@@ -162,7 +169,7 @@ impl FaceGeometry {
                     let lo = down(n, c, b);
                     let hi = up(n, c, b);
                     for (q, face, step) in [(lo, m, -1), (hi, hi, 1)] {
-                        if self.solid[b][face] {
+                        if self.is_solid(b, face) {
                             continue;
                         }
                         let crosses = b == axis
@@ -329,7 +336,7 @@ mod tests {
         }
         let f = FaceGeometry::from_image(&g);
         let m1 = g.index(1, 1, 1);
-        assert!(!f.solid[0][m1] && f.solid[2][m1]);
+        assert!(!f.is_solid(0, m1) && f.is_solid(2, m1));
         // Five fluid neighbours and the wall term 2 of the slab below.
         assert!(
             (f.diagonal[0][m1] - 7.0).abs() < 1e-6,

@@ -22,7 +22,7 @@
 //! superficial velocity per step, |Δ⟨u⟩| / (|⟨u⟩| · check_every), must fall
 //! below `tolerance`.
 
-use super::geometry::{coords, down, up, FaceGeometry};
+use super::geometry::{coords, down, is_solid_face, up, FaceGeometry};
 use super::mac::MacField;
 use super::multigrid::{Boundary, MgParams, Multigrid};
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
@@ -132,17 +132,17 @@ pub fn solve(
         flux_change: f64::INFINITY,
         history: Vec::new(),
     };
-    let superficial = |u: &[f64], solid: &[bool]| {
-        chunked_sum(len, |m| [if solid[m] { 0.0 } else { u[m] }])[0] / len as f64
+    let superficial = |u: &[f64], diag: &[f32]| {
+        chunked_sum(len, |m| [if is_solid_face(diag[m]) { 0.0 } else { u[m] }])[0] / len as f64
     };
     let mut last = 0.0;
     while info.iterations < params.max_steps {
         crate::interrupt::check()?;
         for a in 0..3 {
             let u = &field.u;
-            let (solid, wall_diag) = (&geo.solid[a], &diag[a]);
+            let wall_diag = &diag[a];
             next[a].par_iter_mut().enumerate().for_each(|(m, out)| {
-                if solid[m] {
+                if is_solid_face(wall_diag[m]) {
                     *out = 0.0;
                     return;
                 }
@@ -151,7 +151,7 @@ pub fn solve(
                 let mut s = 0.0;
                 for b in 0..3 {
                     for nb in [down(n, c, b), up(n, c, b)] {
-                        if !solid[nb] {
+                        if !is_solid_face(wall_diag[nb]) {
                             s += ua[nb];
                         }
                     }
@@ -195,7 +195,7 @@ pub fn solve(
             }
         }
         if info.iterations.is_multiple_of(params.check_every) {
-            let mean = superficial(&field.u[axis], &geo.solid[axis]);
+            let mean = superficial(&field.u[axis], &geo.diagonal[axis]);
             let change = ((mean - last) / mean).abs() / params.check_every as f64;
             last = mean;
             let row = HistoryRow {
@@ -231,8 +231,8 @@ pub fn solve(
         out.u[a]
             .par_iter_mut()
             .zip(&field.u[a])
-            .zip(&geo.solid[a])
-            .for_each(|((o, &u), &s)| *o = if s { 0.0 } else { u });
+            .zip(&geo.diagonal[a])
+            .for_each(|((o, &u), &d)| *o = if is_solid_face(d) { 0.0 } else { u });
     }
     out.p = q.iter().map(|q| q * rho / dt).collect();
     Ok((out, info))

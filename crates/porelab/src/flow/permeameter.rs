@@ -24,7 +24,7 @@
 //! convention K_s = ⟨v⟩ L ρ g / Δp uses the mean pore velocity ⟨v⟩ = q / n, so
 //! K_s = K / n.
 
-use super::geometry::{coords, face_distances_spheres, Cylinder, FaceGeometry};
+use super::geometry::{coords, face_distances_spheres, is_solid_face, Cylinder, FaceGeometry};
 use super::navier_stokes::{self, TransientParams};
 use super::solution::{FlowField, HistoryRow, SolveInfo};
 use super::stokes::{self, StokesParams};
@@ -377,7 +377,14 @@ impl FlowSetup {
 
     fn check_inputs(&self, fluid: &Fluid, drive: f64) -> Result<()> {
         fluid.validate()?;
-        if self.mode == Mode::Periodic && self.geo.solid.iter().all(|s| s.iter().all(|&x| !x)) {
+        if self.mode == Mode::Periodic
+            && self
+                .geo
+                .diagonal
+                .iter()
+                .flatten()
+                .all(|&d| !is_solid_face(d))
+        {
             return Err(Error::invalid(
                 "sample",
                 "a periodic cell without solid",

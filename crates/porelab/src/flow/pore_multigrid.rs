@@ -49,9 +49,9 @@ const COARSEST_CELLS: usize = 512;
 struct Level {
     n: [usize; 3],
     /// Conductance of face a of cell m (between m and its lower neighbour).
+    /// A cell's diagonal, the sum of its six, is summed where it is needed
+    /// (from values the stencil reads anyway; 4 bytes per cell less).
     cond: [Vec<f32>; 3],
-    /// 1 / Σ of the six conductances of a cell; 0 for a cell no face joins.
-    inv_diag: Vec<f32>,
     x: Vec<f32>,
     f: Vec<f32>,
     r: Vec<f32>,
@@ -77,28 +77,9 @@ impl Level {
         }
         let stencil = Stencil::periodic(n);
         let len = n[0] * n[1] * n[2];
-        let mut inv_diag = vec![0.0f32; len];
-        let plane = n[0] * n[1];
-        inv_diag
-            .par_chunks_mut(plane)
-            .enumerate()
-            .for_each(|(k, out)| {
-                for j in 0..n[1] {
-                    stencil.row(j, k, 0, 1, |i, m, nb| {
-                        let d = cond[0][m]
-                            + cond[0][nb[1]]
-                            + cond[1][m]
-                            + cond[1][nb[3]]
-                            + cond[2][m]
-                            + cond[2][nb[5]];
-                        out[i + n[0] * j] = if d > 0.0 { 1.0 / d } else { 0.0 };
-                    });
-                }
-            });
         Level {
             n,
             cond,
-            inv_diag,
             x: vec![0.0; len],
             f: vec![0.0; len],
             r: vec![0.0; len],
@@ -111,6 +92,14 @@ impl Level {
 
     fn len(&self) -> usize {
         self.x.len()
+    }
+
+    /// D_m, the sum of the six conductances of cell m with neighbours nb; 0
+    /// for a cell no face joins.
+    #[inline(always)]
+    fn diagonal_at(&self, m: usize, nb: &[usize; 6]) -> f32 {
+        let c = &self.cond;
+        c[0][m] + c[0][nb[1]] + c[1][m] + c[1][nb[3]] + c[2][m] + c[2][nb[5]]
     }
 
     /// (L x)_m at cell m with neighbours nb, in the precision of x (f32 in the
@@ -130,21 +119,28 @@ impl Level {
             + c(2, nb[5]) * (xm - x[nb[5]])
     }
 
-    /// out = f − L x, or with `JACOBI` the damped Jacobi update
-    /// x + ω D⁻¹ (f − L x), over every cell (reads x only, so the sweep is
-    /// independent of the thread count). A row's cells between its two ends
-    /// have their x-neighbours next to them: contiguous slices, a vectorised
-    /// loop; the ends (which wrap) take the stencil's tables. Same arithmetic
-    /// in both.
-    fn residual_map<const JACOBI: bool>(&self, out: &mut [f32]) {
+    /// Per cell, by `MODE`: the residual f − L x ([`RESIDUAL`]), the damped
+    /// Jacobi update x + ω D⁻¹ (f − L x) ([`JACOBI`]), or as the cycle's
+    /// output, with 0 on the cells no face joins, that update ([`JACOBI_OUT`])
+    /// or x ([`OUT`], after a coarsest-level solve). It
+    /// reads x only, so the sweep is independent of the thread count. A row's
+    /// cells between its two ends have their x-neighbours next to them:
+    /// contiguous slices, a vectorised loop; the ends (which wrap) take the
+    /// stencil's tables. Same arithmetic in both.
+    fn residual_map<const MODE: u8, O: Stored>(&self, out: &mut [O]) {
         let n = self.n;
         let plane = n[0] * n[1];
-        let update = |m: usize, res: f32| {
-            if JACOBI {
-                self.x[m] + JACOBI_WEIGHT * self.inv_diag[m] * res
-            } else {
-                res
-            }
+        // x + ω (f − L x) / D, with D = 0 (no face) leaving x, or 0 for the output.
+        let update = |x: f32, res: f32, d: f32| -> O {
+            O::put(match MODE {
+                RESIDUAL => res,
+                JACOBI_OUT | OUT if d <= 0.0 => 0.0,
+                OUT => x,
+                _ => {
+                    let inv_d = if d > 0.0 { 1.0 / d } else { 0.0 };
+                    x + JACOBI_WEIGHT * inv_d * res
+                }
+            } as f64)
         };
         let (x, c) = (&self.x, &self.cond);
         out.par_chunks_mut(plane)
@@ -166,7 +162,7 @@ impl Level {
                         let (c0, c0p) = (r(&c[0], base), r(&c[0], base + 1));
                         let (c1, c1p) = (r(&c[1], base), r(&c[1], yp));
                         let (c2, c2p) = (r(&c[2], base), r(&c[2], zp));
-                        let (f, id) = (r(&self.f, base), r(&self.inv_diag, base));
+                        let f = r(&self.f, base);
                         let o = &mut o[j * n[0] + 1..j * n[0] + 1 + len];
                         for t in 0..len {
                             let xt = xc[t];
@@ -176,18 +172,15 @@ impl Level {
                                 + c1p[t] * (xt - xyp[t])
                                 + c2[t] * (xt - xzm[t])
                                 + c2p[t] * (xt - xzp[t]);
-                            let res = f[t] - lx;
-                            o[t] = if JACOBI {
-                                xt + JACOBI_WEIGHT * id[t] * res
-                            } else {
-                                res
-                            };
+                            let d = c0[t] + c0p[t] + c1[t] + c1p[t] + c2[t] + c2p[t];
+                            o[t] = update(xt, f[t] - lx, d);
                         }
                     }
                     // The two end cells (one on a row of one cell).
                     let step = (n[0] - 1).max(1);
                     self.stencil.row(j, k, 0, step, |i, m, nb| {
-                        o[i + n[0] * j] = update(m, self.f[m] - self.apply_at(x, m, &nb));
+                        let res = self.f[m] - self.apply_at(x, m, &nb);
+                        o[i + n[0] * j] = update(x[m], res, self.diagonal_at(m, &nb));
                     });
                 }
             });
@@ -197,17 +190,23 @@ impl Level {
     /// storage.
     fn jacobi(&mut self) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map::<true>(&mut out);
+        self.residual_map::<JACOBI, f32>(&mut out);
         self.r = std::mem::replace(&mut self.x, out);
     }
 
     /// r = f − L x.
     fn residual(&mut self) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map::<false>(&mut out);
+        self.residual_map::<RESIDUAL, f32>(&mut out);
         self.r = out;
     }
 }
+
+/// [`Level::residual_map`]'s modes.
+const RESIDUAL: u8 = 0;
+const JACOBI: u8 = 1;
+const JACOBI_OUT: u8 = 2;
+const OUT: u8 = 3;
 
 /// z-planes per parallel task: the coarse levels are too small to share out
 /// plane by plane (the split does not change what each plane computes).
@@ -293,11 +292,14 @@ impl PoreMultigrid {
         }
         let coarsest = levels.last_mut().expect("one level");
         coarsest.cg = vec![0.0; 4 * coarsest.len()];
-        let diag_sum: f64 = coarsest
-            .inv_diag
-            .iter()
-            .map(|&d| if d > 0.0 { 1.0 / d as f64 } else { 0.0 })
-            .sum();
+        let mut diag_sum = 0.0;
+        for k in 0..coarsest.n[2] {
+            for j in 0..coarsest.n[1] {
+                coarsest.stencil.row(j, k, 0, 1, |_, m, nb| {
+                    diag_sum += coarsest.diagonal_at(m, &nb) as f64;
+                });
+            }
+        }
         coarsest.eps = 1e-4 * diag_sum / coarsest.len() as f64;
         PoreMultigrid { levels, sweeps: 2 }
     }
@@ -319,11 +321,16 @@ impl PoreMultigrid {
 
     /// Whether cell m is joined to any neighbour.
     pub fn connected(&self, m: usize) -> bool {
-        self.levels[0].inv_diag[m] > 0.0
+        let top = &self.levels[0];
+        let [i, j, k] = crate::numerics::coords(top.n, m);
+        let mut d = 0.0;
+        top.stencil
+            .row(j, k, i, top.n[0], |_, m, nb| d = top.diagonal_at(m, &nb));
+        d > 0.0
     }
 
-    /// One V-cycle from a zero guess: z ≈ L⁺ r, symmetric positive semi-definite;
-    /// zero on cells no face joins.
+    /// One W-cycle from a zero guess: z ≈ L⁺ r, symmetric positive
+    /// semi-definite; zero on cells no face joins. The last sweep writes z.
     pub fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
         let top = &mut self.levels[0];
         top.f
@@ -331,18 +338,33 @@ impl PoreMultigrid {
             .zip(r)
             .for_each(|(f, &r)| *f = r.get() as f32);
         top.x.fill(0.0);
-        self.cycle(0);
-        let top = &self.levels[0];
-        z.par_iter_mut()
-            .zip(&top.x)
-            .zip(&top.inv_diag)
-            .for_each(|((z, &x), &d)| *z = T::put(if d > 0.0 { x as f64 } else { 0.0 }));
+        let post_sweeps = if self.correct(0) { self.sweeps } else { 0 };
+        let top = &mut self.levels[0];
+        for _ in 1..post_sweeps {
+            top.jacobi();
+        }
+        if post_sweeps > 0 {
+            top.residual_map::<JACOBI_OUT, T>(z);
+        } else {
+            top.residual_map::<OUT, T>(z);
+        }
     }
 
+    /// One cycle on level l for its f from its x.
     fn cycle(&mut self, l: usize) {
+        if self.correct(l) {
+            for _ in 0..self.sweeps {
+                self.levels[l].jacobi();
+            }
+        }
+    }
+
+    /// Level l's pre-sweeps and coarse-grid correction, true: its post-sweeps
+    /// are due; or on the coarsest level its solve, false.
+    fn correct(&mut self, l: usize) -> bool {
         if l + 1 == self.levels.len() {
             coarse_solve(&mut self.levels[l]);
-            return;
+            return false;
         }
         for _ in 0..self.sweeps {
             self.levels[l].jacobi();
@@ -373,9 +395,7 @@ impl PoreMultigrid {
         }
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         prolong_add(&coarse[0], &mut fine[l]);
-        for _ in 0..self.sweeps {
-            self.levels[l].jacobi();
-        }
+        true
     }
 }
 

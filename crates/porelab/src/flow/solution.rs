@@ -113,7 +113,7 @@ impl FlowField {
             if q[axis] != k {
                 continue;
             }
-            let open = (0..3).any(|a| !geo.solid[a][m] || !geo.solid[a][up(n, q, a)]);
+            let open = (0..3).any(|a| !geo.is_solid(a, m) || !geo.is_solid(a, up(n, q, a)));
             if open {
                 s += self.p[m];
                 c += 1;

@@ -46,7 +46,7 @@
 //! `window` iterations, and the change still to come, extrapolated from the
 //! last two windows, is as small.
 
-use super::geometry::FaceGeometry;
+use super::geometry::{is_solid_face, FaceGeometry};
 use super::multigrid::{Boundary, Multigrid};
 use super::pore_multigrid::PoreMultigrid;
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
@@ -191,7 +191,7 @@ impl<'a> System<'a> {
             sigmas.push(
                 (0..geo.len())
                     .map(|m| {
-                        if geo.solid[a][m] {
+                        if geo.is_solid(a, m) {
                             SOLID_PENALTY / h2
                         } else {
                             (diag[a][m] as f64 - 6.0) / h2
@@ -238,12 +238,12 @@ impl<'a> System<'a> {
     ) {
         let (dims, h) = (self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
-        let (diag, solid, st) = (&self.geo.diagonal[a], &self.geo.solid[a], &self.stencil);
+        let (diag, st) = (&self.geo.diagonal[a], &self.stencil);
         y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
             for j in 0..dims[1] {
                 st.row(j, k, 0, 1, |i, m, nb| {
                     let o = &mut out[i + dims[0] * j];
-                    *o = T::put(if solid[m] {
+                    *o = T::put(if is_solid_face(diag[m]) {
                         0.0
                     } else {
                         let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
@@ -260,17 +260,20 @@ impl<'a> System<'a> {
     /// (`iterations` of conjugate gradients preconditioned by the V-cycle).
     fn unit_force_response(&mut self, a: usize, iterations: usize) -> Vec<f64> {
         let n = self.n;
-        let solid = &self.geo.solid[a];
+        let diag = &self.geo.diagonal[a];
         let mut x = vec![0.0; n];
-        let mut r: Vec<f64> = solid.iter().map(|&s| if s { 0.0 } else { 1.0 }).collect();
+        let mut r: Vec<f64> = diag
+            .iter()
+            .map(|&d| if is_solid_face(d) { 0.0 } else { 1.0 })
+            .collect();
         let (mut z, mut d, mut ad) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let mut rz_old = 0.0;
         let inv_h2 = 1.0 / (self.geo.h * self.geo.h);
         let k = self.equation[a].expect("a solved component");
         for it in 0..iterations {
             self.mg.precondition_with(k, &r, &mut z);
-            z.par_iter_mut().zip(solid).for_each(|(z, &s)| {
-                if s {
+            z.par_iter_mut().zip(diag).for_each(|(z, &d)| {
+                if is_solid_face(d) {
                     *z = 0.0
                 }
             });
@@ -340,10 +343,14 @@ impl<'a> System<'a> {
                 continue;
             };
             self.mg.precondition_with(k, &r[a * n..(a + 1) * n], za);
-            let solid = &self.geo.solid[a];
+            let diag = &self.geo.diagonal[a];
             let inv_mu = 1.0 / self.mu;
-            za.par_iter_mut().zip(solid).for_each(|(z, &s)| {
-                *z = T::put(if s { 0.0 } else { z.get() * inv_mu });
+            za.par_iter_mut().zip(diag).for_each(|(z, &d)| {
+                *z = T::put(if is_solid_face(d) {
+                    0.0
+                } else {
+                    z.get() * inv_mu
+                });
             });
         }
         let rp = &r[3 * n..];
@@ -446,7 +453,7 @@ fn minres<T: Stored>(
         .par_iter_mut()
         .enumerate()
         .for_each(|(m, x)| {
-            if !geo.solid[axis][m] {
+            if !geo.is_solid(axis, m) {
                 *x = T::put(force(m));
             }
         });
