@@ -82,12 +82,14 @@ pub struct MgInfo {
     pub converged: bool,
 }
 
+/// One level's fields, stored as `S` (f64, or f32 under the Stokes solver's
+/// f32 storage); every sum and product is f64.
 #[derive(Clone, Debug)]
-struct Level {
+struct Level<S> {
     n: [usize; 3],
     h2: f64,
-    p: Vec<f64>,
-    f: Vec<f64>,
+    p: Vec<S>,
+    f: Vec<S>,
     /// The residual planes of the finer level while it is restricted onto
     /// this one ([`restrict_by_blocks`]); empty until the first cycle.
     scratch: Vec<f64>,
@@ -126,9 +128,9 @@ fn real_neighbours(m: usize, nb: &[usize; 6]) -> f64 {
 
 /// A multigrid hierarchy for one grid shape (scratch memory; reusable across solves).
 #[derive(Clone, Debug)]
-pub struct Multigrid {
+pub struct Multigrid<S = f64> {
     /// Scratch memory per level, shared by all the equations of the hierarchy.
-    levels: Vec<Level>,
+    levels: Vec<Level<S>>,
     /// Per equation, its coefficients per level (one empty set: Poisson).
     coefficients: Vec<Vec<Coefficients>>,
     bc: [Boundary; 3],
@@ -210,7 +212,7 @@ fn step(i: usize, n: usize, up: bool, bc: Boundary) -> Option<usize> {
     }
 }
 
-impl Multigrid {
+impl Multigrid<f64> {
     /// Builds the hierarchy for an `n` grid of spacing `h` (m) with the given boundaries.
     pub fn new(n: [usize; 3], h: f64, bc: [Boundary; 3]) -> Self {
         let mut mg = Self::with_sigmas(n, h, bc, vec![Vec::new()]);
@@ -218,98 +220,10 @@ impl Multigrid {
         mg
     }
 
-    /// One hierarchy for several equations −∇²p + σ_k p = f on the same grid,
-    /// σ_k ≥ 0 per cell (1/m²; an empty σ_k: none)
-    /// (the velocity components of the Stokes preconditioner): they share the
-    /// scratch memory, each keeps its σ_k in f32 on every level.
-    /// [`Self::precondition_with`] picks the equation.
-    pub fn with_sigmas(n: [usize; 3], h: f64, bc: [Boundary; 3], sigmas: Vec<Vec<f64>>) -> Self {
-        let mut levels = Vec::new();
-        let mut coefficients = vec![Vec::new(); sigmas.len()];
-        let (mut n, mut h, mut sigmas) = (n, h, sigmas);
-        loop {
-            let len = n[0] * n[1] * n[2];
-            // An axis of one cell (a 2D problem as a one-cell-thick grid) stays
-            // flat; the others halve.
-            let coarsen = n.iter().any(|&m| m > 1)
-                && n.iter().all(|&m| m == 1 || (m.is_multiple_of(2) && m >= 8));
-            let ratio = n.map(|m| if m == 1 { 1 } else { 2 });
-            let nc = [n[0] / ratio[0], n[1] / ratio[1], n[2] / ratio[2]];
-            let coarse_sigmas: Vec<Vec<f64>> = sigmas
-                .iter()
-                .map(|sigma| {
-                    if !coarsen || sigma.is_empty() {
-                        return Vec::new();
-                    }
-                    let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
-                    let children = children(ratio);
-                    for (m, x) in c.iter_mut().enumerate() {
-                        let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
-                        *x = children
-                            .iter()
-                            .map(|&(di, dj, dk)| {
-                                sigma[idx(
-                                    n,
-                                    ratio[0] * i + di,
-                                    ratio[1] * j + dj,
-                                    ratio[2] * k + dk,
-                                )]
-                            })
-                            .sum::<f64>()
-                            / children.len() as f64;
-                    }
-                    c
-                })
-                .collect();
-            for (coef, sigma) in coefficients.iter_mut().zip(&sigmas) {
-                let mut c = vec![0.0f32; sigma.len()];
-                permute_rows(n, sigma, &mut c, true, |s| (1.0 / (6.0 + h * h * s)) as f32);
-                coef.push(c);
-            }
-            levels.push(Level {
-                n,
-                h2: h * h,
-                p: vec![0.0; len],
-                f: vec![0.0; len],
-                scratch: Vec::new(),
-                stencil: Stencil::new(n, bc),
-            });
-            if coarsen {
-                n = nc;
-                h *= 2.0;
-                sigmas = coarse_sigmas;
-            } else {
-                break;
-            }
-        }
-        Multigrid {
-            levels,
-            coefficients,
-            bc,
-            symmetric: true,
-            sweeps: 2,
-        }
-    }
-
     /// One V-cycle from a zero guess: z ≈ A⁻¹ r, a symmetric positive-definite
     /// approximation of the inverse (the preconditioner of the Stokes solver).
     pub fn precondition(&mut self, r: &[f64], z: &mut [f64]) {
         self.precondition_with(0, r, z);
-    }
-
-    /// [`Self::precondition`] for equation `k` of [`Self::with_sigmas`].
-    pub fn precondition_with<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
-        let top = &mut self.levels[0];
-        permute_rows(top.n, r, &mut top.f, true, T::get);
-        top.p.iter_mut().for_each(|x| *x = 0.0);
-        self.v_cycle(k, 0);
-        let top = &self.levels[0];
-        permute_rows(top.n, &top.p, z, false, T::put);
-    }
-
-    /// Number of levels.
-    pub fn depth(&self) -> usize {
-        self.levels.len()
     }
 
     /// Solves −∇²p = f; `p` holds the initial guess and receives the solution.
@@ -360,6 +274,97 @@ impl Multigrid {
         }
         info
     }
+}
+
+impl<S: Stored> Multigrid<S> {
+    /// One hierarchy for several equations −∇²p + σ_k p = f on the same grid,
+    /// σ_k ≥ 0 per cell (1/m²; an empty σ_k: none)
+    /// (the velocity components of the Stokes preconditioner): they share the
+    /// scratch memory (fields stored as `S`), each keeps its σ_k in f32 on
+    /// every level.
+    /// [`Self::precondition_with`] picks the equation.
+    pub fn with_sigmas(n: [usize; 3], h: f64, bc: [Boundary; 3], sigmas: Vec<Vec<f64>>) -> Self {
+        let mut levels = Vec::new();
+        let mut coefficients = vec![Vec::new(); sigmas.len()];
+        let (mut n, mut h, mut sigmas) = (n, h, sigmas);
+        loop {
+            let len = n[0] * n[1] * n[2];
+            // An axis of one cell (a 2D problem as a one-cell-thick grid) stays
+            // flat; the others halve.
+            let coarsen = n.iter().any(|&m| m > 1)
+                && n.iter().all(|&m| m == 1 || (m.is_multiple_of(2) && m >= 8));
+            let ratio = n.map(|m| if m == 1 { 1 } else { 2 });
+            let nc = [n[0] / ratio[0], n[1] / ratio[1], n[2] / ratio[2]];
+            let coarse_sigmas: Vec<Vec<f64>> = sigmas
+                .iter()
+                .map(|sigma| {
+                    if !coarsen || sigma.is_empty() {
+                        return Vec::new();
+                    }
+                    let mut c = vec![0.0; nc[0] * nc[1] * nc[2]];
+                    let children = children(ratio);
+                    for (m, x) in c.iter_mut().enumerate() {
+                        let (i, j, k) = (m % nc[0], (m / nc[0]) % nc[1], m / (nc[0] * nc[1]));
+                        *x = children
+                            .iter()
+                            .map(|&(di, dj, dk)| {
+                                sigma[idx(
+                                    n,
+                                    ratio[0] * i + di,
+                                    ratio[1] * j + dj,
+                                    ratio[2] * k + dk,
+                                )]
+                            })
+                            .sum::<f64>()
+                            / children.len() as f64;
+                    }
+                    c
+                })
+                .collect();
+            for (coef, sigma) in coefficients.iter_mut().zip(&sigmas) {
+                let mut c = vec![0.0f32; sigma.len()];
+                permute_rows(n, sigma, &mut c, true, |s| (1.0 / (6.0 + h * h * s)) as f32);
+                coef.push(c);
+            }
+            levels.push(Level {
+                n,
+                h2: h * h,
+                p: vec![S::default(); len],
+                f: vec![S::default(); len],
+                scratch: Vec::new(),
+                stencil: Stencil::new(n, bc),
+            });
+            if coarsen {
+                n = nc;
+                h *= 2.0;
+                sigmas = coarse_sigmas;
+            } else {
+                break;
+            }
+        }
+        Multigrid {
+            levels,
+            coefficients,
+            bc,
+            symmetric: true,
+            sweeps: 2,
+        }
+    }
+
+    /// [`Multigrid::precondition`] for equation `k` of [`Self::with_sigmas`].
+    pub fn precondition_with<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
+        let top = &mut self.levels[0];
+        permute_rows(top.n, r, &mut top.f, true, |x| S::put(x.get()));
+        top.p.fill(S::default());
+        self.v_cycle(k, 0);
+        let top = &self.levels[0];
+        permute_rows(top.n, &top.p, z, false, |x| T::put(x.get()));
+    }
+
+    /// Number of levels.
+    pub fn depth(&self) -> usize {
+        self.levels.len()
+    }
 
     /// A V-cycle of equation `k` from level `l` down.
     fn v_cycle(&mut self, k: usize, l: usize) {
@@ -379,7 +384,7 @@ impl Multigrid {
         } else {
             restrict_average(fine, coef, coarse);
         }
-        coarse.p.iter_mut().for_each(|x| *x = 0.0);
+        coarse.p.fill(S::default());
         self.v_cycle(k, l + 1);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         prolong_add(&coarse[0], &mut fine[l], bc);
@@ -396,7 +401,7 @@ impl Multigrid {
 /// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
 /// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
 /// in the range of A).
-fn coarse_solve(l: &mut Level, coef: &[f32]) {
+fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
     let n = l.n;
     let len = l.p.len();
     // In natural order (the coefficients stay in split storage).
@@ -412,7 +417,7 @@ fn coarse_solve(l: &mut Level, coef: &[f32]) {
         }
     };
     let mut f = vec![0.0; len];
-    permute_rows(n, &l.f, &mut f, false, |x| x);
+    permute_rows(n, &l.f, &mut f, false, S::get);
     let mean = if coef.is_empty() {
         f.iter().sum::<f64>() / len as f64
     } else {
@@ -443,7 +448,7 @@ fn coarse_solve(l: &mut Level, coef: &[f32]) {
             d[m] = r[m] + beta * d[m];
         }
     }
-    permute_rows(n, &x, &mut l.p, true, |x| x);
+    permute_rows(n, &x, &mut l.p, true, S::put);
 }
 
 /// The cells of one x-parity of a row whose two x-neighbours are real and
@@ -476,11 +481,16 @@ const BLOCK: usize = 64;
 /// stencil order [−x, +x, −y, +y, −z, +z], left to right as the general
 /// update sums them: contiguous slices, so the loop is vectorised.
 #[inline(always)]
-fn stencil_run(out: &mut [f64], nb: [&[f64]; 6], cell: impl Fn(usize, f64) -> f64) {
+fn stencil_run<S: Stored, O: Stored>(
+    out: &mut [O],
+    nb: [&[S]; 6],
+    cell: impl Fn(usize, f64) -> f64,
+) {
     let n = out.len();
     let [xm, xp, ym, yp, zm, zp] = nb.map(|s| &s[..n]);
     for t in 0..n {
-        out[t] = cell(t, xm[t] + xp[t] + ym[t] + yp[t] + zm[t] + zp[t]);
+        let s = xm[t].get() + xp[t].get() + ym[t].get() + yp[t].get() + zm[t].get() + zp[t].get();
+        out[t] = O::put(cell(t, s));
     }
 }
 
@@ -489,17 +499,17 @@ fn stencil_run(out: &mut [f64], nb: [&[f64]; 6], cell: impl Fn(usize, f64) -> f6
 /// `None` where a flat axis makes the row its own neighbour, which then
 /// reads its values from before the update, as the cell-by-cell sweep does.
 #[inline(always)]
-fn relax_run(
-    out: &mut [f64],
-    x: [&[f64]; 2],
-    rows: [Option<&[f64]>; 4],
-    f: &[f64],
+fn relax_run<S: Stored>(
+    out: &mut [S],
+    x: [&[S]; 2],
+    rows: [Option<&[S]>; 4],
+    f: &[S],
     h2: f64,
     scale: impl Fn(usize, f64) -> f64,
 ) {
     let len = out.len();
     let flat = rows.iter().any(Option::is_none);
-    let mut copy = [0.0f64; BLOCK];
+    let mut copy = [S::default(); BLOCK];
     let mut t0 = 0;
     while t0 < len {
         let b = BLOCK.min(len - t0);
@@ -507,7 +517,7 @@ fn relax_run(
         if flat {
             copy[..b].copy_from_slice(&out[block.clone()]);
         }
-        let row: [&[f64]; 4] = std::array::from_fn(|q| match rows[q] {
+        let row: [&[S]; 4] = std::array::from_fn(|q| match rows[q] {
             Some(r) => &r[block.clone()],
             None => &copy[..b],
         });
@@ -520,7 +530,9 @@ fn relax_run(
             row[3],
         ];
         let fb = &f[block.clone()];
-        stencil_run(&mut out[block], nb, |t, s| scale(t0 + t, s + h2 * fb[t]));
+        stencil_run(&mut out[block], nb, |t, s| {
+            scale(t0 + t, s + h2 * fb[t].get())
+        });
         t0 += b;
     }
 }
@@ -536,7 +548,7 @@ fn relax_run(
 /// parallel; the first colour of each block's two end planes goes first, for
 /// all blocks, so no block waits for or races with its neighbours. The result
 /// does not depend on the blocks, hence not on the thread count.
-fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
+fn smooth<S: Stored>(l: &mut Level<S>, coef: &[f32], order: [usize; 2]) {
     let n = l.n;
     let (n0, he) = (n[0], n[0].div_ceil(2));
     {
@@ -559,9 +571,9 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
             // of the neighbouring rows, which hold the other colour) are shared
             // slices; a row that is its own neighbour (a flat axis) is not
             // sliced twice. All indices are < plane · n[2].
-            let read = |m: usize| unsafe { *p_ptr.0.add(m) };
+            let read = |m: usize| unsafe { (*p_ptr.0.add(m)).get() };
             let slice = |at: usize, len: usize| unsafe {
-                std::slice::from_raw_parts(p_ptr.0.add(at) as *const f64, len)
+                std::slice::from_raw_parts(p_ptr.0.add(at) as *const S, len)
             };
             // The six neighbours summed in stencil order, ghosts included.
             let all_six = |nb: &[usize; 6]| {
@@ -570,21 +582,22 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
             let last = n0 - 1;
             // One cell, any boundary.
             let cell = |inner: bool, i: usize, m: usize, nb: [usize; 6]| {
+                let fm = f[m].get();
                 let v = if stencil.periodic {
-                    (all_six(&nb) + h2 * f[m]) * inverse_diagonal(coef, m)
+                    (all_six(&nb) + h2 * fm) * inverse_diagonal(coef, m)
                 } else if inner && i > 0 && i < last {
                     // Away from the closed walls all six neighbours are real:
                     // the same sum and quotient as below with c = 6, without
                     // looking for ghosts (bit for bit: 0 + x = x).
-                    (all_six(&nb) + h2 * f[m]) / diagonal(coef, m)
+                    (all_six(&nb) + h2 * fm) / diagonal(coef, m)
                 } else {
                     // Ghost entries (q = m) are excluded: exact Gauss–Seidel.
                     let s: f64 = nb.iter().map(|&q| if q == m { 0.0 } else { read(q) }).sum();
                     let c = real_neighbours(m, &nb);
                     // c real neighbours + h²σ = c − 6 + (6 + h²σ).
-                    (s + h2 * f[m]) / (c - 6.0 + diagonal(coef, m))
+                    (s + h2 * fm) / (c - 6.0 + diagonal(coef, m))
                 };
-                unsafe { *p_ptr.0.add(m) = v };
+                unsafe { *p_ptr.0.add(m) = S::put(v) };
             };
             for j in 0..n[1] {
                 // The x-parity of this colour's cells in row j.
@@ -658,14 +671,14 @@ fn smooth(l: &mut Level, coef: &[f32], order: [usize; 2]) {
     }
 }
 
-struct SharedMut(*mut f64);
-unsafe impl Sync for SharedMut {}
-unsafe impl Send for SharedMut {}
+struct SharedMut<S>(*mut S);
+unsafe impl<S> Sync for SharedMut<S> {}
+unsafe impl<S> Send for SharedMut<S> {}
 
 /// r = f + ∇²p − σ p of plane k into `out` (the plane's rows in split
 /// order). No level stores r: the restrictions and the norm consume it plane
 /// by plane.
-fn residual_plane(l: &Level, coef: &[f32], k: usize, out: &mut [f64]) {
+fn residual_plane<S: Stored>(l: &Level<S>, coef: &[f32], k: usize, out: &mut [f64]) {
     let n = l.n;
     let (n0, he) = (n[0], n[0].div_ceil(2));
     let (p, f, h2) = (&l.p, &l.f, l.h2);
@@ -694,11 +707,11 @@ fn residual_plane(l: &Level, coef: &[f32], k: usize, out: &mut [f64]) {
                 ];
                 let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
                 if coef.is_empty() {
-                    stencil_run(run, nb, |t, s| fc[t] + (s - 6.0 * pc[t]) / h2);
+                    stencil_run(run, nb, |t, s| fc[t].get() + (s - 6.0 * pc[t].get()) / h2);
                 } else {
                     let c = &coef[own..own + len];
                     stencil_run(run, nb, |t, s| {
-                        fc[t] + (s - (1.0 / c[t] as f64) * pc[t]) / h2
+                        fc[t].get() + (s - (1.0 / c[t] as f64) * pc[t].get()) / h2
                     });
                 }
             }
@@ -710,8 +723,8 @@ fn residual_plane(l: &Level, coef: &[f32], k: usize, out: &mut [f64]) {
                     n0,
                     |i| place(i, n0),
                     |_, m, nb| {
-                        let s: f64 = nb.iter().map(|&q| p[q]).sum();
-                        out[m - base] = f[m] + (s - diagonal(coef, m) * p[m]) / h2;
+                        let s: f64 = nb.iter().map(|&q| p[q].get()).sum();
+                        out[m - base] = f[m].get() + (s - diagonal(coef, m) * p[m].get()) / h2;
                     },
                 );
             }
@@ -724,7 +737,7 @@ fn residual_plane(l: &Level, coef: &[f32], k: usize, out: &mut [f64]) {
 
 /// ‖r‖₂ of the level, r = f + ∇²p − σ p, each row's squares summed in
 /// natural order (even cell c, then odd cell c), rows then planes in order.
-fn residual_norm(l: &Level, coef: &[f32]) -> f64 {
+fn residual_norm<S: Stored>(l: &Level<S>, coef: &[f32]) -> f64 {
     let n = l.n;
     let (n0, he) = (n[0], n[0].div_ceil(2));
     let squares = |out: &[f64]| {
@@ -814,7 +827,7 @@ impl<'a> ResidualPlanes<'a> {
 
     /// Makes the fine planes `need` (at most four) available, computing those
     /// not held over ones no longer needed.
-    fn hold(&mut self, fine: &Level, coef: &[f32], need: &[usize]) {
+    fn hold<S: Stored>(&mut self, fine: &Level<S>, coef: &[f32], need: &[usize]) {
         for &kk in need {
             if self.held.contains(&Some(kk)) {
                 continue;
@@ -843,10 +856,10 @@ impl<'a> ResidualPlanes<'a> {
 /// parallel blocks, each with its [`ResidualPlanes`] in the coarse level's
 /// scratch (grown once, kept across cycles). The fine residual is never
 /// stored whole, and the values do not depend on the blocks.
-fn restrict_by_blocks(
-    fine: &Level,
-    coarse: &mut Level,
-    restrict: impl Fn(usize, &mut [f64], &mut ResidualPlanes) + Sync,
+fn restrict_by_blocks<S: Stored>(
+    fine: &Level<S>,
+    coarse: &mut Level<S>,
+    restrict: impl Fn(usize, &mut [S], &mut ResidualPlanes) + Sync,
 ) {
     let (nf, nc) = (fine.n, coarse.n);
     let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
@@ -873,7 +886,7 @@ fn restrict_by_blocks(
 /// 4 with a flat axis), summed in the children's order (x fastest). A coarse
 /// row accumulates its fine rows: the x-children of coarse cell i are the
 /// fine row's even and odd cells i, two contiguous runs.
-fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
+fn restrict_average<S: Stored>(fine: &Level<S>, coef: &[f32], coarse: &mut Level<S>) {
     let (nf, nc) = (fine.n, coarse.n);
     let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
     let w = 1.0 / (ratio[0] * ratio[1] * ratio[2]) as f64;
@@ -900,7 +913,7 @@ fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
                 }
             }
             for (i, a) in acc.iter().enumerate() {
-                f[place(i, nc[0]) + nc[0] * j] = w * a;
+                f[place(i, nc[0]) + nc[0] * j] = S::put(w * a);
             }
         }
     });
@@ -911,7 +924,12 @@ fn restrict_average(fine: &Level, coef: &[f32], coarse: &mut Level) {
 /// A coarse row accumulates its 16 fine rows; inside a row the x-terms of
 /// coarse cell i (fine cells 2i − 1 … 2i + 2) are contiguous runs of the
 /// fine row's two halves, and the end cells take the general stencil.
-fn restrict_full_weighting(fine: &Level, coef: &[f32], coarse: &mut Level, bc: [Boundary; 3]) {
+fn restrict_full_weighting<S: Stored>(
+    fine: &Level<S>,
+    coef: &[f32],
+    coarse: &mut Level<S>,
+    bc: [Boundary; 3],
+) {
     let (nf, nc) = (fine.n, coarse.n);
     let half = nf[0].div_ceil(2);
     // Coarse cells whose x-stencil is 2i − 1, 2i, 2i + 1, 2i + 2 unwrapped.
@@ -950,7 +968,7 @@ fn restrict_full_weighting(fine: &Level, coef: &[f32], coarse: &mut Level, bc: [
                 }
             }
             for (i, a) in acc.iter().enumerate() {
-                f[place(i, nc[0]) + nc[0] * j] = 0.125 * a;
+                f[place(i, nc[0]) + nc[0] * j] = S::put(0.125 * a);
             }
         }
     });
@@ -962,7 +980,7 @@ fn restrict_full_weighting(fine: &Level, coef: &[f32], coarse: &mut Level, bc: [
 /// four coarse rows of a fine row are copied to natural order; the fine row's
 /// even cells 2c then take coarse cells c and c − 1, its odd cells 2c + 1
 /// coarse cells c and c + 1: contiguous runs, the end cells the general rule.
-fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
+fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary; 3]) {
     let (nf, nc) = (fine.n, coarse.n);
     let plane = nf[0] * nf[1];
     let half = nf[0].div_ceil(2);
@@ -996,7 +1014,7 @@ fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
                 for (wj, jj) in [(0.75, jc), (0.25, jo)] {
                     let start = idx(nc, 0, jj, kk);
                     let coarse_row = &cp[start..start + nc[0]];
-                    permute_row(coarse_row, &mut rows[q], false, &|x| x);
+                    permute_row(coarse_row, &mut rows[q], false, &S::get);
                     w[q] = wk * wj;
                     q += 1;
                 }
@@ -1041,10 +1059,10 @@ fn prolong_add(coarse: &Level, fine: &mut Level, bc: [Boundary; 3]) {
             let out = &mut p[j * nf[0]..(j + 1) * nf[0]];
             let (even, odd) = out.split_at_mut(half);
             for (x, a) in even.iter_mut().zip(&acc_even) {
-                *x += a;
+                *x = S::put(x.get() + a);
             }
             for (x, a) in odd.iter_mut().zip(&acc_odd) {
-                *x += a;
+                *x = S::put(x.get() + a);
             }
         }
     });

@@ -135,13 +135,14 @@ const SOLID_PENALTY: f64 = 1e3;
 /// the quick dense mould pack.
 const UNIT_FORCE_ITERATIONS: usize = 5;
 
-/// The operator and preconditioner of one problem.
-struct System<'a> {
+/// The operator and preconditioner of one problem, for work vectors stored as
+/// `T` (the velocity V-cycles' fields too).
+struct System<'a, T> {
     geo: &'a FaceGeometry,
     mu: f64,
     /// The velocity components' V-cycles: one hierarchy, one σ per solved
     /// component.
-    mg: Multigrid,
+    mg: Multigrid<T>,
     /// Equation of `mg` per velocity component; none for a component that
     /// cannot move.
     equation: [Option<usize>; 3],
@@ -173,7 +174,7 @@ fn axpy<S: Stored, T: Stored>(alpha: f64, x: &[S], y: &mut [T]) {
         .for_each(|(y, x)| *y = T::put(y.get() + alpha * x.get()));
 }
 
-impl<'a> System<'a> {
+impl<'a, T: Stored> System<'a, T> {
     fn new(geo: &'a FaceGeometry, mu: f64, axis: usize, schur: SchurApproximation) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
@@ -227,14 +228,14 @@ impl<'a> System<'a> {
     /// fluid faces, 0 on the solid ones: A_a the viscous stencil with its wall
     /// terms (in units of 1/h²), G_a the pressure gradient when `p` is given.
     /// With keep = 0, y is only written.
-    fn momentum_rows<T: Stored>(
+    fn momentum_rows<V: Stored>(
         &self,
         a: usize,
         scale: f64,
-        x: &[T],
-        p: Option<&[T]>,
+        x: &[V],
+        p: Option<&[V]>,
         keep: f64,
-        y: &mut [T],
+        y: &mut [V],
     ) {
         let (dims, h) = (self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
@@ -243,7 +244,7 @@ impl<'a> System<'a> {
             for j in 0..dims[1] {
                 st.row(j, k, 0, 1, |i, m, nb| {
                     let o = &mut out[i + dims[0] * j];
-                    *o = T::put(if is_solid_face(diag[m]) {
+                    *o = V::put(if is_solid_face(diag[m]) {
                         0.0
                     } else {
                         let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
@@ -302,7 +303,7 @@ impl<'a> System<'a> {
 
     /// y ← K x + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one
     /// after another.
-    fn apply<T: Stored>(&self, x: &[T], keep: f64, y: &mut [T]) {
+    fn apply(&self, x: &[T], keep: f64, y: &mut [T]) {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let st = &self.stencil;
@@ -334,7 +335,7 @@ impl<'a> System<'a> {
 
     /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
     /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation.
-    fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
+    fn precondition(&mut self, r: &[T], z: &mut [T]) {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
@@ -429,17 +430,29 @@ fn solve_driven(
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
-    let sys = System::new(geo, mu, axis, params.schur);
+    let schur = params.schur;
     match params.krylov_storage {
-        KrylovStorage::F64 => minres::<f64>(sys, axis, force, params, on_iteration),
-        KrylovStorage::F32 => minres::<f32>(sys, axis, force, params, on_iteration),
+        KrylovStorage::F64 => minres(
+            System::<f64>::new(geo, mu, axis, schur),
+            axis,
+            force,
+            params,
+            on_iteration,
+        ),
+        KrylovStorage::F32 => minres(
+            System::<f32>::new(geo, mu, axis, schur),
+            axis,
+            force,
+            params,
+            on_iteration,
+        ),
     }
 }
 
 /// Preconditioned MINRES (Paige & Saunders 1975) on `sys`, its work vectors
 /// stored as `T`, the solution and the arithmetic in f64.
 fn minres<T: Stored>(
-    mut sys: System<'_>,
+    mut sys: System<'_, T>,
     axis: usize,
     force: &(dyn Fn(usize) -> f64 + Sync),
     params: &StokesParams,
@@ -748,7 +761,7 @@ mod tests {
         let geo = FaceGeometry::from_image(&g);
         // Every channel cell stays joined in L_ω (a NaN conductance would
         // drop it from the Darcy part without a trace).
-        let sys = System::new(&geo, 1e-3, 2, SchurApproximation::Darcy);
+        let sys = System::<f64>::new(&geo, 1e-3, 2, SchurApproximation::Darcy);
         let pm = sys.darcy.as_ref().expect("the Darcy hierarchy");
         assert!((0..geo.len())
             .filter(|m| m % 16 == 5)
