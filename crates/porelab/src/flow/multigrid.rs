@@ -37,6 +37,7 @@
 //! plane as it sums it onto the coarse grid (8 bytes per cell and one write
 //! and read of r less per level and cycle).
 
+use super::geometry::is_solid_face;
 use super::stencil::Stencil;
 use crate::numerics::Stored;
 use rayon::prelude::*;
@@ -120,6 +121,16 @@ fn inverse_diagonal(coef: &[f32], m: usize) -> f64 {
     }
 }
 
+/// 6 + h²σ of a face with viscous diagonal d: d, or `solid` for a solid face.
+#[inline(always)]
+fn face_diagonal(d: f32, solid: f64) -> f64 {
+    if is_solid_face(d) {
+        solid
+    } else {
+        d as f64
+    }
+}
+
 /// Number of real neighbours of cell m (mirror ghosts at closed walls point to m).
 #[inline(always)]
 fn real_neighbours(m: usize, nb: &[usize; 6]) -> f64 {
@@ -133,6 +144,10 @@ pub struct Multigrid<S = f64> {
     levels: Vec<Level<S>>,
     /// Per equation, its coefficients per level (one empty set: Poisson).
     coefficients: Vec<Vec<Coefficients>>,
+    /// Per equation of [`Self::with_face_diagonals`], 6 + h²σ of a solid
+    /// face: its finest level's coefficients are not kept but made from the
+    /// diagonal lent to each cycle.
+    solid: Vec<Option<f64>>,
     bc: [Boundary; 3],
     /// Full-weighting restriction (symmetric cycle) instead of averaging.
     symmetric: bool,
@@ -284,6 +299,44 @@ impl<S: Stored> Multigrid<S> {
     /// every level.
     /// [`Self::precondition_with`] picks the equation.
     pub fn with_sigmas(n: [usize; 3], h: f64, bc: [Boundary; 3], sigmas: Vec<Vec<f64>>) -> Self {
+        let solid = vec![None; sigmas.len()];
+        Self::build(n, h, bc, sigmas, solid)
+    }
+
+    /// The hierarchy of the velocity components of a periodic face grid (the
+    /// Stokes preconditioner): equation k has 6 + h²σ = `diagonals[k]` (the
+    /// viscous diagonal, [`super::geometry::FaceGeometry::diagonal`]) on its
+    /// fluid faces and 6 + `solid_penalty` on its solid ones. The finest level
+    /// makes its coefficients from the diagonal lent to
+    /// [`Self::precondition_faces`], in a buffer the caller lends as well
+    /// (one for all the equations, and for whatever else it does between
+    /// cycles), instead of keeping them per equation.
+    pub fn with_face_diagonals(
+        n: [usize; 3],
+        h: f64,
+        diagonals: &[&[f32]],
+        solid_penalty: f64,
+    ) -> Self {
+        let solid = 6.0 + solid_penalty;
+        let sigmas = diagonals
+            .iter()
+            .map(|d| {
+                d.iter()
+                    .map(|&d| (face_diagonal(d, solid) - 6.0) / (h * h))
+                    .collect()
+            })
+            .collect();
+        let solid = vec![Some(solid); diagonals.len()];
+        Self::build(n, h, [Boundary::Periodic; 3], sigmas, solid)
+    }
+
+    fn build(
+        n: [usize; 3],
+        h: f64,
+        bc: [Boundary; 3],
+        sigmas: Vec<Vec<f64>>,
+        solid: Vec<Option<f64>>,
+    ) -> Self {
         let mut levels = Vec::new();
         let mut coefficients = vec![Vec::new(); sigmas.len()];
         let (mut n, mut h, mut sigmas) = (n, h, sigmas);
@@ -321,7 +374,12 @@ impl<S: Stored> Multigrid<S> {
                     c
                 })
                 .collect();
-            for (coef, sigma) in coefficients.iter_mut().zip(&sigmas) {
+            for ((coef, sigma), solid) in coefficients.iter_mut().zip(&sigmas).zip(&solid) {
+                if levels.is_empty() && solid.is_some() {
+                    // Made from the lent diagonal.
+                    coef.push(Vec::new());
+                    continue;
+                }
                 let mut c = vec![0.0f32; sigma.len()];
                 permute_rows(n, sigma, &mut c, true, |s| (1.0 / (6.0 + h * h * s)) as f32);
                 coef.push(c);
@@ -345,6 +403,7 @@ impl<S: Stored> Multigrid<S> {
         Multigrid {
             levels,
             coefficients,
+            solid,
             bc,
             symmetric: true,
             sweeps: 2,
@@ -353,6 +412,39 @@ impl<S: Stored> Multigrid<S> {
 
     /// [`Multigrid::precondition`] for equation `k` of [`Self::with_sigmas`].
     pub fn precondition_with<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
+        assert!(
+            self.solid[k].is_none(),
+            "equation {k} is one of face diagonals: precondition_faces"
+        );
+        self.cycle_from_zero(k, r, z);
+    }
+
+    /// [`Multigrid::precondition`] for equation `k` of
+    /// [`Self::with_face_diagonals`], whose viscous diagonal is `diagonal`;
+    /// `work` holds the finest level's coefficients during the cycle (resized
+    /// to one f32 per cell; its values are overwritten).
+    pub fn precondition_faces<T: Stored>(
+        &mut self,
+        k: usize,
+        diagonal: &[f32],
+        work: &mut Vec<f32>,
+        r: &[T],
+        z: &mut [T],
+    ) {
+        let n = self.levels[0].n;
+        let solid = self.solid[k].expect("an equation of face diagonals");
+        assert_eq!(diagonal.len(), n[0] * n[1] * n[2], "one diagonal per face");
+        work.resize(diagonal.len(), 0.0);
+        permute_rows(n, diagonal, work, true, |d| {
+            (1.0 / face_diagonal(d, solid)) as f32
+        });
+        std::mem::swap(&mut self.coefficients[k][0], work);
+        self.cycle_from_zero(k, r, z);
+        std::mem::swap(&mut self.coefficients[k][0], work);
+    }
+
+    /// One V-cycle of equation `k` from a zero guess.
+    fn cycle_from_zero<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
         let top = &mut self.levels[0];
         permute_rows(top.n, r, &mut top.f, true, |x| S::put(x.get()));
         top.p.fill(S::default());
@@ -1319,5 +1411,62 @@ mod tests {
             (3.5..4.5).contains(&ratio),
             "error ratio {ratio} ({errors:?})"
         );
+    }
+
+    /// A hierarchy of face diagonals is the hierarchy of their σ = (d − 6)/h²
+    /// (σ = penalty/h² on a solid face, d = 0), whose finest level makes its
+    /// 1/(6 + h²σ) from the lent diagonal at each cycle instead of keeping
+    /// it: one V-cycle of each agrees to the f32 rounding of those values
+    /// (1e-6 relative to the largest value), on a periodic 16 × 8 × 16 grid
+    /// with a third of the faces solid, f64 and f32 storage alike.
+    #[test]
+    fn a_lent_face_diagonal_cycles_as_its_stored_sigma() {
+        use crate::rng::Rng;
+        let n = [16, 8, 16];
+        let (len, h, penalty) = (16 * 8 * 16, 1e-3, 1e3);
+        let mut rng = Rng::new(3, 1);
+        let d: Vec<f32> = (0..len)
+            .map(|_| {
+                if rng.uniform() < 0.33 {
+                    0.0
+                } else {
+                    rng.range(6.0, 9.0) as f32
+                }
+            })
+            .collect();
+        let sigma: Vec<f64> = d
+            .iter()
+            .map(|&d| {
+                if d == 0.0 {
+                    penalty / (h * h)
+                } else {
+                    (d as f64 - 6.0) / (h * h)
+                }
+            })
+            .collect();
+        let r: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+        let bc = [Boundary::Periodic; 3];
+        let mut stored = Multigrid::<f64>::with_sigmas(n, h, bc, vec![sigma]);
+        let mut lent = Multigrid::<f64>::with_face_diagonals(n, h, &[&d], penalty);
+        let mut lent32 = Multigrid::<f32>::with_face_diagonals(n, h, &[&d], penalty);
+        assert!(stored.depth() >= 2 && stored.depth() == lent.depth());
+        let (mut z0, mut z1) = (vec![0.0; len], vec![0.0; len]);
+        stored.precondition_with(0, &r, &mut z0);
+        let mut work = Vec::new();
+        lent.precondition_faces(0, &d, &mut work, &r, &mut z1);
+        let r32: Vec<f32> = r.iter().map(|&x| x as f32).collect();
+        let mut z2 = vec![0.0f32; len];
+        lent32.precondition_faces(0, &d, &mut work, &r32, &mut z2);
+        let scale = z0.iter().fold(0.0f64, |a, z| a.max(z.abs()));
+        assert!(scale > 0.0);
+        for m in 0..len {
+            for (what, z) in [("f64", z1[m]), ("f32", z2[m] as f64)] {
+                assert!(
+                    (z - z0[m]).abs() <= 1e-6 * scale,
+                    "{what}, cell {m}: {z} against {}",
+                    z0[m]
+                );
+            }
+        }
     }
 }

@@ -53,7 +53,11 @@ struct Level {
     /// (from values the stencil reads anyway; 4 bytes per cell less).
     cond: [Vec<f32>; 3],
     x: Vec<f32>,
+    /// The right-hand side; empty on the finest level, whose right-hand side
+    /// is the caller's (4 bytes per cell less).
     f: Vec<f32>,
+    /// The residual, and the buffer each Jacobi sweep writes; on the finest
+    /// level lent by the caller for the cycle.
     r: Vec<f32>,
     /// The first visit's result while the W-cycle visits a second time (empty
     /// on the finest and the coarsest level).
@@ -119,7 +123,7 @@ impl Level {
             + c(2, nb[5]) * (xm - x[nb[5]])
     }
 
-    /// Per cell, by `MODE`: the residual f − L x ([`RESIDUAL`]), the damped
+    /// Per cell, by `MODE`, for the right-hand side `f`: the residual f − L x ([`RESIDUAL`]), the damped
     /// Jacobi update x + ω D⁻¹ (f − L x) ([`JACOBI`]), or as the cycle's
     /// output, with 0 on the cells no face joins, that update ([`JACOBI_OUT`])
     /// or x ([`OUT`], after a coarsest-level solve). It
@@ -127,7 +131,7 @@ impl Level {
     /// cells between its two ends have their x-neighbours next to them:
     /// contiguous slices, a vectorised loop; the ends (which wrap) take the
     /// stencil's tables. Same arithmetic in both.
-    fn residual_map<const MODE: u8, O: Stored>(&self, out: &mut [O]) {
+    fn residual_map<const MODE: u8, F: Stored, O: Stored>(&self, f: &[F], out: &mut [O]) {
         let n = self.n;
         let plane = n[0] * n[1];
         // x + ω (f − L x) / D, with D = 0 (no face) leaving x, or 0 for the output.
@@ -162,7 +166,7 @@ impl Level {
                         let (c0, c0p) = (r(&c[0], base), r(&c[0], base + 1));
                         let (c1, c1p) = (r(&c[1], base), r(&c[1], yp));
                         let (c2, c2p) = (r(&c[2], base), r(&c[2], zp));
-                        let f = r(&self.f, base);
+                        let f = &f[base + 1..base + 1 + len];
                         let o = &mut o[j * n[0] + 1..j * n[0] + 1 + len];
                         for t in 0..len {
                             let xt = xc[t];
@@ -173,13 +177,13 @@ impl Level {
                                 + c2[t] * (xt - xzm[t])
                                 + c2p[t] * (xt - xzp[t]);
                             let d = c0[t] + c0p[t] + c1[t] + c1p[t] + c2[t] + c2p[t];
-                            o[t] = update(xt, f[t] - lx, d);
+                            o[t] = update(xt, f[t].get() as f32 - lx, d);
                         }
                     }
                     // The two end cells (one on a row of one cell).
                     let step = (n[0] - 1).max(1);
                     self.stencil.row(j, k, 0, step, |i, m, nb| {
-                        let res = self.f[m] - self.apply_at(x, m, &nb);
+                        let res = f[m].get() as f32 - self.apply_at(x, m, &nb);
                         o[i + n[0] * j] = update(x[m], res, self.diagonal_at(m, &nb));
                     });
                 }
@@ -188,17 +192,24 @@ impl Level {
 
     /// One damped Jacobi sweep, x ← x + ω D⁻¹ (f − L x), written through `r`'s
     /// storage.
-    fn jacobi(&mut self) {
+    fn jacobi<F: Stored>(&mut self, f: &[F]) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map::<JACOBI, f32>(&mut out);
+        self.residual_map::<JACOBI, F, f32>(f, &mut out);
         self.r = std::mem::replace(&mut self.x, out);
     }
 
     /// r = f − L x.
-    fn residual(&mut self) {
+    fn residual<F: Stored>(&mut self, f: &[F]) {
         let mut out = std::mem::take(&mut self.r);
-        self.residual_map::<RESIDUAL, f32>(&mut out);
+        self.residual_map::<RESIDUAL, F, f32>(f, &mut out);
         self.r = out;
+    }
+
+    /// [`Self::residual`] for the level's own right-hand side.
+    fn own_residual(&mut self) {
+        let f = std::mem::take(&mut self.f);
+        self.residual(&f);
+        self.f = f;
     }
 }
 
@@ -287,6 +298,8 @@ impl PoreMultigrid {
             levels.push(Level::new(nc, cond));
         }
         let depth = levels.len();
+        levels[0].f = Vec::new();
+        levels[0].r = Vec::new();
         for l in levels.iter_mut().take(depth.saturating_sub(1)).skip(1) {
             l.first = vec![0.0; l.len()];
         }
@@ -332,44 +345,58 @@ impl PoreMultigrid {
     /// One W-cycle from a zero guess: z ≈ L⁺ r, symmetric positive
     /// semi-definite; zero on cells no face joins. The last sweep writes z.
     pub fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
-        let top = &mut self.levels[0];
-        top.f
-            .par_iter_mut()
-            .zip(r)
-            .for_each(|(f, &r)| *f = r.get() as f32);
-        top.x.fill(0.0);
-        let post_sweeps = if self.correct(0) { self.sweeps } else { 0 };
+        self.precondition_in(r, z, &mut Vec::new());
+    }
+
+    /// [`Self::precondition`] with the finest level's work vector in `work`
+    /// (resized to one f32 per cell; its values are overwritten), which the
+    /// caller may share with other work between cycles.
+    pub fn precondition_in<T: Stored>(&mut self, r: &[T], z: &mut [T], work: &mut Vec<f32>) {
+        let len = self.len();
+        assert_eq!(r.len(), len, "one right-hand side per cell");
+        work.resize(len, 0.0);
+        std::mem::swap(&mut self.levels[0].r, work);
+        self.cycle_from_zero(r, z);
+        std::mem::swap(&mut self.levels[0].r, work);
+    }
+
+    fn cycle_from_zero<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
+        self.levels[0].x.fill(0.0);
+        let post_sweeps = if self.correct(0, r) { self.sweeps } else { 0 };
         let top = &mut self.levels[0];
         for _ in 1..post_sweeps {
-            top.jacobi();
+            top.jacobi(r);
         }
         if post_sweeps > 0 {
-            top.residual_map::<JACOBI_OUT, T>(z);
+            top.residual_map::<JACOBI_OUT, T, T>(r, z);
         } else {
-            top.residual_map::<OUT, T>(z);
+            top.residual_map::<OUT, T, T>(r, z);
         }
     }
 
-    /// One cycle on level l for its f from its x.
+    /// One cycle on coarse level l for its f from its x.
     fn cycle(&mut self, l: usize) {
-        if self.correct(l) {
+        let f = std::mem::take(&mut self.levels[l].f);
+        if self.correct(l, &f) {
             for _ in 0..self.sweeps {
-                self.levels[l].jacobi();
+                self.levels[l].jacobi(&f);
             }
         }
+        self.levels[l].f = f;
     }
 
-    /// Level l's pre-sweeps and coarse-grid correction, true: its post-sweeps
-    /// are due; or on the coarsest level its solve, false.
-    fn correct(&mut self, l: usize) -> bool {
+    /// Level l's pre-sweeps and coarse-grid correction for the right-hand side
+    /// `f`, true: its post-sweeps are due; or on the coarsest level its solve,
+    /// false.
+    fn correct<F: Stored>(&mut self, l: usize, f: &[F]) -> bool {
         if l + 1 == self.levels.len() {
-            coarse_solve(&mut self.levels[l]);
+            coarse_solve(&mut self.levels[l], f);
             return false;
         }
         for _ in 0..self.sweeps {
-            self.levels[l].jacobi();
+            self.levels[l].jacobi(f);
         }
-        self.levels[l].residual();
+        self.levels[l].residual(f);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         restrict_sum(fine, coarse);
@@ -379,7 +406,7 @@ impl PoreMultigrid {
             // The W-cycle's second visit: the coarse problem again from the first
             // visit's result.
             let coarse = &mut self.levels[l + 1];
-            coarse.residual();
+            coarse.own_residual();
             std::mem::swap(&mut coarse.f, &mut coarse.r);
             std::mem::swap(&mut coarse.x, &mut coarse.first);
             coarse.x.fill(0.0);
@@ -453,7 +480,7 @@ fn prolong_add(coarse: &Level, fine: &mut Level) {
 
 /// Conjugate gradients (in f64) on the coarsest level for (L + εD̄) x = f, with
 /// ε D̄ = 10⁻⁴ of the mean diagonal.
-fn coarse_solve(l: &mut Level) {
+fn coarse_solve<F: Stored>(l: &mut Level, f: &[F]) {
     let len = l.len();
     let n = l.n;
     let eps = l.eps;
@@ -476,8 +503,9 @@ fn coarse_solve(l: &mut Level) {
     let (r, rest) = rest.split_at_mut(len);
     let (d, ad) = rest.split_at_mut(len);
     x.fill(0.0);
-    for ((r, d), &f) in r.iter_mut().zip(d.iter_mut()).zip(&l.f) {
-        (*r, *d) = (f as f64, f as f64);
+    for ((r, d), f) in r.iter_mut().zip(d.iter_mut()).zip(f) {
+        let f = f.get() as f32 as f64;
+        (*r, *d) = (f, f);
     }
     let mut rr = dot(r, r);
     let stop = 1e-20 * rr;

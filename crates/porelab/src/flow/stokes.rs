@@ -47,7 +47,7 @@
 //! last two windows, is as small.
 
 use super::geometry::{is_solid_face, FaceGeometry};
-use super::multigrid::{Boundary, Multigrid};
+use super::multigrid::Multigrid;
 use super::pore_multigrid::PoreMultigrid;
 use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
 use super::stencil::Stencil;
@@ -150,6 +150,10 @@ struct System<'a, T> {
     n: usize,
     /// The Darcy part of the Schur-complement preconditioner; none: identity only.
     darcy: Option<PoreMultigrid>,
+    /// One f32 per cell that the two hierarchies' finest levels share, one
+    /// cycle at a time: the velocity cycle's coefficients, the pressure
+    /// cycle's Jacobi buffer (8 bytes per cell less than their own).
+    work: Vec<f32>,
 }
 
 /// Dot product in a fixed order for any thread count.
@@ -178,30 +182,19 @@ impl<'a, T: Stored> System<'a, T> {
     fn new(geo: &'a FaceGeometry, mu: f64, axis: usize, schur: SchurApproximation) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
-        let diag = &geo.diagonal;
         // On a periodic axis one cell thick the velocity along it has no
         // gradient to feel and no divergence to make (its faces are each
         // other's neighbours): it stays zero unless driven, and is not solved.
         let mut equation = [None; 3];
-        let mut sigmas = Vec::new();
+        let mut diagonals: Vec<&[f32]> = Vec::new();
         for a in 0..3 {
             if dims[a] == 1 && a != axis {
                 continue;
             }
-            equation[a] = Some(sigmas.len());
-            sigmas.push(
-                (0..geo.len())
-                    .map(|m| {
-                        if geo.is_solid(a, m) {
-                            SOLID_PENALTY / h2
-                        } else {
-                            (diag[a][m] as f64 - 6.0) / h2
-                        }
-                    })
-                    .collect(),
-            );
+            equation[a] = Some(diagonals.len());
+            diagonals.push(&geo.diagonal[a]);
         }
-        let mg = Multigrid::with_sigmas(dims, geo.h, [Boundary::Periodic; 3], sigmas);
+        let mg = Multigrid::with_face_diagonals(dims, geo.h, &diagonals, SOLID_PENALTY);
         let mut sys = System {
             geo,
             mu,
@@ -210,6 +203,7 @@ impl<'a, T: Stored> System<'a, T> {
             stencil: Stencil::periodic(dims),
             n: geo.len(),
             darcy: None,
+            work: Vec::new(),
         };
         if schur == SchurApproximation::Darcy {
             let cond: [Vec<f32>; 3] = std::array::from_fn(|a| {
@@ -272,7 +266,8 @@ impl<'a, T: Stored> System<'a, T> {
         let inv_h2 = 1.0 / (self.geo.h * self.geo.h);
         let k = self.equation[a].expect("a solved component");
         for it in 0..iterations {
-            self.mg.precondition_with(k, &r, &mut z);
+            self.mg
+                .precondition_faces(k, diag, &mut self.work, &r, &mut z);
             z.par_iter_mut().zip(diag).for_each(|(z, &d)| {
                 if is_solid_face(d) {
                     *z = 0.0
@@ -343,8 +338,9 @@ impl<'a, T: Stored> System<'a, T> {
                 za.fill(T::put(0.0));
                 continue;
             };
-            self.mg.precondition_with(k, &r[a * n..(a + 1) * n], za);
             let diag = &self.geo.diagonal[a];
+            let ra = &r[a * n..(a + 1) * n];
+            self.mg.precondition_faces(k, diag, &mut self.work, ra, za);
             let inv_mu = 1.0 / self.mu;
             za.par_iter_mut().zip(diag).for_each(|(z, &d)| {
                 *z = T::put(if is_solid_face(d) {
@@ -361,7 +357,7 @@ impl<'a, T: Stored> System<'a, T> {
                 .zip(rp)
                 .for_each(|(z, r)| *z = T::put(self.mu * r.get())),
             Some(pm) => {
-                pm.precondition(rp, zp);
+                pm.precondition_in(rp, zp, &mut self.work);
                 let mu = self.mu;
                 zp.par_iter_mut()
                     .zip(rp)
