@@ -134,7 +134,7 @@ pub struct FlowArgs {
     /// Most iterations (Stokes) or time steps (Navier–Stokes).
     #[arg(long)]
     max_iterations: Option<usize>,
-    /// Precision of the Stokes solver's stored work vectors: f64, or f32 (96
+    /// Precision of the Stokes solver's stored work vectors: f64, or f32 (105
     /// bytes per cell less, for grids that would not fit otherwise; k agrees
     /// within the steady criterion).
     #[arg(long, value_enum, default_value = "f64")]

@@ -73,14 +73,15 @@ pub struct StokesParams {
 }
 
 /// How MINRES stores its solution and its five Lanczos and direction vectors
-/// (four unknowns per cell each). All arithmetic stays f64.
+/// (four unknowns per cell each), and the velocity multigrid its fields. All
+/// arithmetic stays f64.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KrylovStorage {
-    /// f64: 192 bytes per cell, the verified default.
+    /// f64: 210 bytes per cell, the verified default.
     #[default]
     F64,
-    /// f32: 96 bytes per cell less, for grids that would not fit otherwise.
+    /// f32: 105 bytes per cell less, for grids that would not fit otherwise.
     /// Each stored value is rounded to 6e-8 (a solution update smaller
     /// than that is lost, so k is good to about 1e-6, not to a tighter
     /// tolerance); the recurrences stay f64, and k agrees with the f64
@@ -89,12 +90,15 @@ pub enum KrylovStorage {
 }
 
 impl KrylovStorage {
-    /// Bytes per cell of the six stored vectors (the solution and five).
+    /// Bytes per cell of what this storage holds: the six vectors of four
+    /// unknowns (the solution and five) and the velocity hierarchy's p and f
+    /// (× 8/7 for its coarse levels).
     pub fn bytes_per_cell(self) -> f64 {
-        match self {
-            KrylovStorage::F64 => 6.0 * 4.0 * 8.0,
-            KrylovStorage::F32 => 6.0 * 4.0 * 4.0,
-        }
+        let value = match self {
+            KrylovStorage::F64 => 8.0,
+            KrylovStorage::F32 => 4.0,
+        };
+        value * (6.0 * 4.0 + 2.0 * 8.0 / 7.0)
     }
 }
 
