@@ -344,6 +344,8 @@ impl PoreMultigrid {
 
     /// One W-cycle from a zero guess: z ≈ L⁺ r, symmetric positive
     /// semi-definite; zero on cells no face joins. The last sweep writes z.
+    /// Allocates the finest level's work vector for the call; a caller that
+    /// cycles often lends one ([`Self::precondition_in`]).
     pub fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
         self.precondition_in(r, z, &mut Vec::new());
     }
