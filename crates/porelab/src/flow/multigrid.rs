@@ -17,8 +17,8 @@
 //! order, which makes the cycle a symmetric
 //! positive-definite operator (factor ≈ 0.25 on the Poisson problem). The
 //! convergence factor per cycle is independent of the grid size (tested), so the
-//! work to a given tolerance is O(N). The coarsest level is solved by conjugate
-//! gradients to a 1e-10 relative residual; grids whose dimensions carry many
+//! work to a given tolerance is O(N). The coarsest level is solved by
+//! Jacobi-preconditioned conjugate gradients to a 1e-10 relative residual; grids whose dimensions carry many
 //! factors of two coarsen deepest and solve fastest.
 //!
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
@@ -490,7 +490,7 @@ impl<S: Stored> Multigrid<S> {
     }
 }
 
-/// Conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
+/// Jacobi-preconditioned conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
 /// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
 /// in the range of A).
 fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
@@ -516,28 +516,38 @@ fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
         0.0
     };
     let b: Vec<f64> = f.iter().map(|x| x - mean).collect();
+    // Jacobi-preconditioned: the solid penalty makes the diagonal vary a
+    // thousandfold, which plain CG pays for in iterations.
+    let inv_diag: Vec<f64> = (0..len)
+        .map(|m| {
+            let i = m % n[0];
+            l.h2 * inverse_diagonal(coef, m - i + place(i, n[0]))
+        })
+        .collect();
     let mut x = vec![0.0; len];
-    let mut r = b.clone();
-    let mut d = r.clone();
+    let mut r = b;
+    let mut z: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, w)| r * w).collect();
+    let mut d = z.clone();
     let mut ad = vec![0.0; len];
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let mut rr = dot(&r, &r);
-    let stop = 1e-20 * rr;
+    let mut rz = dot(&r, &z);
+    let stop = 1e-20 * dot(&r, &r);
     for _ in 0..(10 * (n[0] + n[1] + n[2])).max(50) {
-        if rr <= stop || rr == 0.0 {
+        if dot(&r, &r) <= stop || rz == 0.0 {
             break;
         }
         apply(&d, &mut ad);
-        let alpha = rr / dot(&d, &ad);
+        let alpha = rz / dot(&d, &ad);
         for m in 0..len {
             x[m] += alpha * d[m];
             r[m] -= alpha * ad[m];
+            z[m] = r[m] * inv_diag[m];
         }
-        let rr_new = dot(&r, &r);
-        let beta = rr_new / rr;
-        rr = rr_new;
+        let rz_new = dot(&r, &z);
+        let beta = rz_new / rz;
+        rz = rz_new;
         for m in 0..len {
-            d[m] = r[m] + beta * d[m];
+            d[m] = z[m] + beta * d[m];
         }
     }
     permute_rows(n, &x, &mut l.p, true, S::put);

@@ -28,7 +28,8 @@
 //! the same sweeps before and after the coarse correction, so that the cycle
 //! is a symmetric positive semi-definite operator, independent of the thread
 //! count (each sweep reads only the previous iterate). The coarsest level
-//! (≤ 512 cells) is solved by conjugate gradients with a regularisation of 10⁻⁴
+//! (≤ 512 cells) is solved by Jacobi-preconditioned conjugate gradients
+//! (1e-10 relative residual) with a regularisation of 10⁻⁴
 //! of its mean diagonal, which keeps the cycle finite on the constants of each
 //! connected pore cluster (the null space of L).
 //!
@@ -62,9 +63,12 @@ struct Level {
     /// The first visit's result while the W-cycle visits a second time (empty
     /// on the finest and the coarsest level).
     first: Vec<f32>,
-    /// Conjugate-gradient scratch of the coarsest level (x, r, d, A d), empty
-    /// on the others.
+    /// Conjugate-gradient scratch of the coarsest level (x, r, z, d, A d),
+    /// empty on the others.
     cg: Vec<f64>,
+    /// The coarsest level's Jacobi preconditioner 1/(D_m + ε), empty on the
+    /// others.
+    inv_diag: Vec<f64>,
     /// The coarsest level's regularisation, 10⁻⁴ of its mean diagonal.
     eps: f64,
     stencil: Stencil,
@@ -89,6 +93,7 @@ impl Level {
             r: vec![0.0; len],
             first: Vec::new(),
             cg: Vec::new(),
+            inv_diag: Vec::new(),
             eps: 0.0,
             stencil,
         }
@@ -304,16 +309,18 @@ impl PoreMultigrid {
             l.first = vec![0.0; l.len()];
         }
         let coarsest = levels.last_mut().expect("one level");
-        coarsest.cg = vec![0.0; 4 * coarsest.len()];
-        let mut diag_sum = 0.0;
+        coarsest.cg = vec![0.0; 5 * coarsest.len()];
+        let mut diagonal = vec![0.0; coarsest.len()];
         for k in 0..coarsest.n[2] {
             for j in 0..coarsest.n[1] {
                 coarsest.stencil.row(j, k, 0, 1, |_, m, nb| {
-                    diag_sum += coarsest.diagonal_at(m, &nb) as f64;
+                    diagonal[m] = coarsest.diagonal_at(m, &nb) as f64;
                 });
             }
         }
-        coarsest.eps = 1e-4 * diag_sum / coarsest.len() as f64;
+        coarsest.eps = 1e-4 * diagonal.iter().sum::<f64>() / coarsest.len() as f64;
+        let eps = coarsest.eps;
+        coarsest.inv_diag = diagonal.iter().map(|&d| 1.0 / (d + eps)).collect();
         PoreMultigrid { levels, sweeps: 2 }
     }
 
@@ -503,29 +510,33 @@ fn coarse_solve<F: Stored>(l: &mut Level, f: &[F]) {
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let (x, rest) = cg.split_at_mut(len);
     let (r, rest) = rest.split_at_mut(len);
+    let (z, rest) = rest.split_at_mut(len);
     let (d, ad) = rest.split_at_mut(len);
+    let w = &l.inv_diag;
     x.fill(0.0);
-    for ((r, d), f) in r.iter_mut().zip(d.iter_mut()).zip(f) {
-        let f = f.get() as f32 as f64;
-        (*r, *d) = (f, f);
+    for m in 0..len {
+        r[m] = f[m].get() as f32 as f64;
+        z[m] = w[m] * r[m];
+        d[m] = z[m];
     }
-    let mut rr = dot(r, r);
-    let stop = 1e-20 * rr;
+    let mut rz = dot(r, z);
+    let stop = 1e-20 * dot(r, r);
     for _ in 0..10 * len {
-        if rr <= stop || rr == 0.0 {
+        if rz == 0.0 || dot(r, r) <= stop {
             break;
         }
         apply(d, ad);
-        let alpha = rr / dot(d, ad);
+        let alpha = rz / dot(d, ad);
         for m in 0..len {
             x[m] += alpha * d[m];
             r[m] -= alpha * ad[m];
+            z[m] = w[m] * r[m];
         }
-        let rr_new = dot(r, r);
-        let beta = rr_new / rr;
-        rr = rr_new;
+        let rz_new = dot(r, z);
+        let beta = rz_new / rz;
+        rz = rz_new;
         for m in 0..len {
-            d[m] = r[m] + beta * d[m];
+            d[m] = z[m] + beta * d[m];
         }
     }
     for (o, v) in l.x.iter_mut().zip(x.iter()) {
