@@ -87,6 +87,7 @@ def main():
         ["flow", "--image", f"{t}/sc.raw", "--voxel-size-m", "1e-5", "--out", o],
         ["flow", "--image", f"{t}/sc.raw", "--dims", "8,8,16", "--out", o],
         ["flow", "--image", f"{t}/sc.raw", "--dims", "8,8,16", "--voxel-size-m=-1e-5", "--out", o],
+        ["flow", "--image", f"{t}/sc.raw", "--dims", "8,8,16", "--voxel-size-m", "1e-5", "--krylov-storage", "f32", "--tolerance", "1e-7", "--out", o],
         ["flow", "--image", f"{t}/pore.raw", "--dims", "8,8,8", "--voxel-size-m", "1e-5", "--periodic", "--out", o],
         ["flow", "--image", f"{t}/solid.raw", "--dims", "8,8,8", "--voxel-size-m", "1e-5", "--out", o],
         ["flow", "--image", f"{t}/garbage.tif", "--voxel-size-m", "1e-5", "--out", o],

@@ -249,6 +249,21 @@ fn bad_input_gets_a_clear_error() {
             vec!["--packing", missing.to_str().unwrap()],
             vec!["missing.csv"],
         ),
+        (
+            vec![
+                "--image",
+                r,
+                "--dims",
+                "8,8,8",
+                "--voxel-size-m",
+                "1e-5",
+                "--krylov-storage",
+                "f32",
+                "--tolerance",
+                "1e-7",
+            ],
+            vec!["tolerance = 1e-7", "at least 1e-6 with f32", "f64 storage"],
+        ),
     ];
     for (args, expect) in cases {
         let mut all = vec!["flow"];

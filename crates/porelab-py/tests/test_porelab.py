@@ -198,6 +198,7 @@ def test_a_nan_inside_is_located():
     (dict(voxel_size=VOXEL, on_not_converged="shout"), "on_not_converged"),
     (dict(voxel_size=VOXEL, viscosity_pa_s=0.0), "viscosity"),
     (dict(voxel_size=VOXEL, krylov_storage="f16"), "krylov_storage"),
+    (dict(voxel_size=VOXEL, krylov_storage="f32", tolerance=1e-7), "at least 1e-6 with f32"),
 ])
 def test_bad_arguments_raise_value_errors(kwargs, words):
     with pytest.raises(ValueError) as e:

@@ -308,7 +308,7 @@ impl FlowConfig {
     /// memory and time before it is allocated. Bad input is refused before any
     /// allocation of the grid.
     pub fn prepare(&self, on_estimate: &mut dyn FnMut(&GridEstimate)) -> Result<Prepared> {
-        self.check_axis()?;
+        self.check_inputs()?;
         let mut checked = self.checked_estimate(on_estimate);
         match &self.input {
             FlowInput::Packing { path } => {
@@ -420,7 +420,7 @@ impl FlowConfig {
         name: &str,
         on_estimate: &mut dyn FnMut(&GridEstimate),
     ) -> Result<Prepared> {
-        self.check_axis()?;
+        self.check_inputs()?;
         if pos.is_empty() || pos.len() != radii.len() {
             return Err(Error::Procedure(format!(
                 "{name}: {} centres and {} radii; give one radius per centre, at least one sphere",
@@ -578,12 +578,32 @@ impl FlowConfig {
     /// axis and voxel size checked: a front end calls it before it converts
     /// its array, so that a grid too large is refused before any allocation.
     pub fn image_estimate(&self, image_dims: [usize; 3], h: f64) -> Result<GridEstimate> {
-        self.check_axis()?;
+        self.check_inputs()?;
         positive("voxel_size_m", h)?;
         estimate(self.image_grid_dims(image_dims), h, self.krylov_storage)
     }
 
-    fn check_axis(&self) -> Result<()> {
+    /// The Stokes solver's parameters: its defaults with this experiment's
+    /// tolerance (residual and flux), iteration limit and storage.
+    pub fn stokes_params(&self) -> StokesParams {
+        let mut p = StokesParams::default();
+        if let Some(t) = self.tolerance {
+            p.tolerance = t;
+            p.flux_tolerance = t;
+        }
+        if let Some(n) = self.max_iterations {
+            p.max_iterations = n;
+        }
+        p.krylov_storage = self.krylov_storage;
+        p
+    }
+
+    /// The axis, and the Stokes parameters where the Stokes solver runs,
+    /// checked before anything is read or allocated.
+    fn check_inputs(&self) -> Result<()> {
+        if self.solver == Solver::Stokes {
+            self.stokes_params().check()?;
+        }
         if self.axis > 2 {
             return Err(Error::invalid(
                 "axis",
@@ -708,18 +728,7 @@ pub fn solve(
         });
     }
     let (field, info, measurement) = match cfg.solver {
-        Solver::Stokes => {
-            let mut p = StokesParams::default();
-            if let Some(t) = cfg.tolerance {
-                p.tolerance = t;
-                p.flux_tolerance = t;
-            }
-            if let Some(n) = cfg.max_iterations {
-                p.max_iterations = n;
-            }
-            p.krylov_storage = cfg.krylov_storage;
-            setup.solve_stokes(&cfg.fluid, drive, &p, on_row)?
-        }
+        Solver::Stokes => setup.solve_stokes(&cfg.fluid, drive, &cfg.stokes_params(), on_row)?,
         Solver::NavierStokes => {
             let mut p = TransientParams::default();
             if let Some(t) = cfg.tolerance {

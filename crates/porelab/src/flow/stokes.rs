@@ -116,6 +116,29 @@ pub enum SchurApproximation {
     Darcy,
 }
 
+/// The tightest tolerance an f32-stored solve honours: its stored values are
+/// rounded to 6e-8, so k is good to about 1e-6; below that the f64
+/// recurrences would report a residual the stored solution does not hold.
+pub const F32_TIGHTEST_TOLERANCE: f64 = 1e-6;
+
+impl StokesParams {
+    /// Refuses a residual or flux tolerance tighter than the storage can
+    /// honour ([`F32_TIGHTEST_TOLERANCE`] in f32).
+    pub fn check(&self) -> Result<()> {
+        let tightest = self.tolerance.min(self.flux_tolerance);
+        if self.krylov_storage == KrylovStorage::F32 && tightest < F32_TIGHTEST_TOLERANCE {
+            return Err(Error::invalid(
+                "tolerance",
+                format!("{tightest:e}"),
+                "at least 1e-6 with f32 Krylov storage (its stored solution holds k to about \
+                 1e-6; a tighter criterion would report a convergence it does not have): raise \
+                 the tolerance or use f64 storage",
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for StokesParams {
     /// Residual 1e-5, flux steady to 1e-5 over 10 iterations, at most 20 000. On
     /// the benchmark packings the flux then lies within ~1e-5 of its limit.
@@ -433,6 +456,7 @@ fn solve_driven(
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
+    params.check()?;
     let schur = params.schur;
     match params.krylov_storage {
         KrylovStorage::F64 => minres(
@@ -970,6 +994,40 @@ mod determinism_tests {
             solve_uniform(&geo, 0, 1e-3, 1.0, &StokesParams::default(), &mut |_| {}).unwrap();
         assert_eq!(ic.iterations, ia.iterations);
         assert_eq!(c, a);
+    }
+
+    /// An f32-stored solve refuses a residual or flux tolerance below
+    /// 1e-6, the precision its stored solution holds, before any work;
+    /// 1e-6 itself and any tolerance in f64 are accepted.
+    #[test]
+    fn f32_storage_refuses_a_tolerance_it_cannot_hold() {
+        let f32_with = |tolerance: f64, flux_tolerance: f64| StokesParams {
+            tolerance,
+            flux_tolerance,
+            krylov_storage: KrylovStorage::F32,
+            ..StokesParams::default()
+        };
+        for p in [f32_with(1e-7, 1e-5), f32_with(1e-5, 5e-7)] {
+            let e = p.check().unwrap_err().to_string();
+            assert!(
+                e.contains("tolerance") && e.contains("at least 1e-6"),
+                "{e}"
+            );
+        }
+        assert!(f32_with(1e-6, 1e-6).check().is_ok());
+        let f64_tight = StokesParams {
+            tolerance: 1e-12,
+            ..StokesParams::default()
+        };
+        assert!(f64_tight.check().is_ok());
+        // The solve itself checks: a slit is refused, not solved.
+        let mut g = crate::voxel::VoxelGrid::new([4, 4, 8], 1e-5, DVec3::ZERO);
+        g.solid[..16].fill(1.0);
+        let geo = FaceGeometry::from_image(&g);
+        let e = solve_uniform(&geo, 0, 1e-3, 1.0, &f32_with(1e-8, 1e-8), &mut |_| {})
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 1e-6"), "{e}");
     }
 
     /// f32 storage of the MINRES work vectors: each stored value is rounded
