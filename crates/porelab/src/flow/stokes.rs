@@ -83,9 +83,9 @@ pub enum KrylovStorage {
     F64,
     /// f32: 105 bytes per cell less, for grids that would not fit otherwise.
     /// Each stored value is rounded to 6e-8 (a solution update smaller
-    /// than that is lost, so k is good to about 1e-6, not to a tighter
-    /// tolerance); the recurrences stay f64, and k agrees with the f64
-    /// solve within the steady criterion.
+    /// than that is lost, so k is good to about 1e-6, and a tighter
+    /// tolerance is refused: [`StokesParams::check`]); the recurrences stay
+    /// f64, and k agrees with the f64 solve within the steady criterion.
     F32,
 }
 
