@@ -419,15 +419,18 @@ impl<S: Stored> Multigrid<S> {
         self.cycle_from_zero(k, r, z);
     }
 
-    /// [`Multigrid::precondition`] for equation `k` of
-    /// [`Self::with_face_diagonals`], whose viscous diagonal is `diagonal`;
-    /// `work` holds the finest level's coefficients during the cycle (resized
-    /// to one f32 per cell; its values are overwritten).
+    /// z = scale · M r for equation `k` of [`Self::with_face_diagonals`],
+    /// whose viscous diagonal is `diagonal`: one V-cycle from a zero guess
+    /// ([`Multigrid::precondition`]), zero on the solid faces, which are no
+    /// unknowns (written in the pass that takes the cycle's result out of
+    /// split storage). `work` holds the finest level's coefficients during
+    /// the cycle (resized to one f32 per cell; its values are overwritten).
     pub fn precondition_faces<T: Stored>(
         &mut self,
         k: usize,
         diagonal: &[f32],
         work: &mut Vec<f32>,
+        scale: f64,
         r: &[T],
         z: &mut [T],
     ) {
@@ -439,18 +442,39 @@ impl<S: Stored> Multigrid<S> {
             (1.0 / face_diagonal(d, solid)) as f32
         });
         std::mem::swap(&mut self.coefficients[k][0], work);
-        self.cycle_from_zero(k, r, z);
+        self.cycle(k, r);
         std::mem::swap(&mut self.coefficients[k][0], work);
+        let top = &self.levels[0];
+        let (n0, plane) = (n[0], n[0] * n[1]);
+        z.par_chunks_mut(plane)
+            .zip(top.p.par_chunks(plane))
+            .zip(diagonal.par_chunks(plane))
+            .for_each(|((z, p), d)| {
+                for ((z, p), d) in z.chunks_mut(n0).zip(p.chunks(n0)).zip(d.chunks(n0)) {
+                    permute_row(p, z, false, &|x: S| T::put(scale * x.get()));
+                    for (z, &d) in z.iter_mut().zip(d) {
+                        if is_solid_face(d) {
+                            *z = T::put(0.0);
+                        }
+                    }
+                }
+            });
     }
 
     /// One V-cycle of equation `k` from a zero guess.
     fn cycle_from_zero<T: Stored>(&mut self, k: usize, r: &[T], z: &mut [T]) {
+        self.cycle(k, r);
+        let top = &self.levels[0];
+        permute_rows(top.n, &top.p, z, false, |x| T::put(x.get()));
+    }
+
+    /// One V-cycle of equation `k` from a zero guess, its result left in the
+    /// finest level's p (split storage).
+    fn cycle<T: Stored>(&mut self, k: usize, r: &[T]) {
         let top = &mut self.levels[0];
         permute_rows(top.n, r, &mut top.f, true, |x| S::put(x.get()));
         top.p.fill(S::default());
         self.v_cycle(k, 0);
-        let top = &self.levels[0];
-        permute_rows(top.n, &top.p, z, false, |x| T::put(x.get()));
     }
 
     /// Number of levels.
@@ -1427,7 +1451,8 @@ mod tests {
     /// (σ = penalty/h² on a solid face, d = 0), whose finest level makes its
     /// 1/(6 + h²σ) from the lent diagonal at each cycle instead of keeping
     /// it: one V-cycle of each agrees to the f32 rounding of those values
-    /// (1e-6 relative to the largest value), on a periodic 16 × 8 × 16 grid
+    /// (1e-6 relative to the largest value) on the fluid faces, scaled as
+    /// asked, and is zero on the solid ones, on a periodic 16 × 8 × 16 grid
     /// with a third of the faces solid, f64 and f32 storage alike.
     #[test]
     fn a_lent_face_diagonal_cycles_as_its_stored_sigma() {
@@ -1463,18 +1488,20 @@ mod tests {
         let (mut z0, mut z1) = (vec![0.0; len], vec![0.0; len]);
         stored.precondition_with(0, &r, &mut z0);
         let mut work = Vec::new();
-        lent.precondition_faces(0, &d, &mut work, &r, &mut z1);
+        lent.precondition_faces(0, &d, &mut work, 2.0, &r, &mut z1);
         let r32: Vec<f32> = r.iter().map(|&x| x as f32).collect();
         let mut z2 = vec![0.0f32; len];
-        lent32.precondition_faces(0, &d, &mut work, &r32, &mut z2);
+        lent32.precondition_faces(0, &d, &mut work, 1.0, &r32, &mut z2);
         let scale = z0.iter().fold(0.0f64, |a, z| a.max(z.abs()));
         assert!(scale > 0.0);
         for m in 0..len {
-            for (what, z) in [("f64", z1[m]), ("f32", z2[m] as f64)] {
+            let fluid = if d[m] == 0.0 { 0.0 } else { 1.0 };
+            // Unscaled, so that the tolerance is that of the cycle itself.
+            for (what, z) in [("f64", z1[m] / 2.0), ("f32", z2[m] as f64)] {
+                let want = fluid * z0[m];
                 assert!(
-                    (z - z0[m]).abs() <= 1e-6 * scale,
-                    "{what}, cell {m}: {z} against {}",
-                    z0[m]
+                    (z - want).abs() <= 1e-6 * scale,
+                    "{what}, cell {m}: {z} against {want}"
                 );
             }
         }

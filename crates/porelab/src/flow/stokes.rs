@@ -248,16 +248,16 @@ impl<'a, T: Stored> System<'a, T> {
         sys
     }
 
-    /// y ← scale · A_a x + G_a p + keep · y for velocity component a on the
-    /// fluid faces, 0 on the solid ones: A_a the viscous stencil with its wall
-    /// terms (in units of 1/h²), G_a the pressure gradient when `p` is given.
-    /// With keep = 0, y is only written.
+    /// y ← scale · A_a x + s G_a p + keep · y for velocity component a on
+    /// the fluid faces, 0 on the solid ones: A_a the viscous stencil with its
+    /// wall terms (in units of 1/h²), G_a the pressure gradient when
+    /// `p = Some((p, s))` is given. With keep = 0, y is only written.
     fn momentum_rows<V: Stored>(
         &self,
         a: usize,
         scale: f64,
         x: &[V],
-        p: Option<&[V]>,
+        p: Option<(&[V], f64)>,
         keep: f64,
         y: &mut [V],
     ) {
@@ -272,7 +272,8 @@ impl<'a, T: Stored> System<'a, T> {
                         0.0
                     } else {
                         let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
-                        let grad = p.map_or(0.0, |p| (p[m].get() - p[nb[2 * a]].get()) / h);
+                        let grad =
+                            p.map_or(0.0, |(p, s)| s * (p[m].get() - p[nb[2 * a]].get()) / h);
                         accumulate(scale * (diag[m] as f64 * x[m].get() - s) + grad, keep, *o)
                     });
                 });
@@ -297,12 +298,7 @@ impl<'a, T: Stored> System<'a, T> {
         let k = self.equation[a].expect("a solved component");
         for it in 0..iterations {
             self.mg
-                .precondition_faces(k, diag, &mut self.work, &r, &mut z);
-            z.par_iter_mut().zip(diag).for_each(|(z, &d)| {
-                if is_solid_face(d) {
-                    *z = 0.0
-                }
-            });
+                .precondition_faces(k, diag, &mut self.work, 1.0, &r, &mut z);
             let rz = dot(&r, &z);
             if rz.is_nan() || rz <= 0.0 {
                 // Converged exactly, or a component with no fluid face: ω = 0
@@ -326,9 +322,10 @@ impl<'a, T: Stored> System<'a, T> {
         x
     }
 
-    /// y ← K x + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p one
-    /// after another.
-    fn apply(&self, x: &[T], keep: f64, y: &mut [T]) {
+    /// y ← K (s x) + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p
+    /// one after another (s: MINRES's 1/β, so that the scaled Lanczos
+    /// vector is never stored).
+    fn apply(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let st = &self.stencil;
@@ -341,7 +338,7 @@ impl<'a, T: Stored> System<'a, T> {
                 ya.fill(T::put(0.0));
                 continue;
             }
-            self.momentum_rows(a, scale, &x[a * n..(a + 1) * n], Some(p), keep, ya);
+            self.momentum_rows(a, s * scale, &x[a * n..(a + 1) * n], Some((p, s)), keep, ya);
         }
         // Gᵀ u = −D u; solid faces hold zero.
         let (xu, xv, xw) = (&x[..n], &x[n..2 * n], &x[2 * n..3 * n]);
@@ -352,7 +349,7 @@ impl<'a, T: Stored> System<'a, T> {
                         + xw[nb[5]].get()
                         - xw[m].get();
                     let o = &mut out[i + dims[0] * j];
-                    *o = T::put(accumulate(-d / h, keep, *o));
+                    *o = T::put(accumulate(-s * d / h, keep, *o));
                 });
             }
         });
@@ -370,15 +367,9 @@ impl<'a, T: Stored> System<'a, T> {
             };
             let diag = &self.geo.diagonal[a];
             let ra = &r[a * n..(a + 1) * n];
-            self.mg.precondition_faces(k, diag, &mut self.work, ra, za);
             let inv_mu = 1.0 / self.mu;
-            za.par_iter_mut().zip(diag).for_each(|(z, &d)| {
-                *z = T::put(if is_solid_face(d) {
-                    0.0
-                } else {
-                    z.get() * inv_mu
-                });
-            });
+            self.mg
+                .precondition_faces(k, diag, &mut self.work, inv_mu, ra, za);
         }
         let rp = &r[3 * n..];
         match &mut self.darcy {
@@ -514,8 +505,9 @@ fn minres<T: Stored>(
         return Ok((unpack(geo, x), info));
     }
     let mut r2 = r1.clone();
-    // Six vectors of 4n: x, the Lanczos r₁, r₂, y = M⁻¹r₂ (scaled in place to
-    // v = y/β, then overwritten by the next M⁻¹r₂), the directions w, w₂.
+    // Six vectors of 4n: x, the Lanczos r₁, r₂, y = M⁻¹r₂ (whose v = y/β is
+    // used scaled, not stored; y is then overwritten by the next M⁻¹r₂), the
+    // directions w, w₂.
     let (mut w, mut w2) = (vec![T::default(); len], vec![T::default(); len]);
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
@@ -526,9 +518,9 @@ fn minres<T: Stored>(
     while info.iterations < params.max_iterations {
         crate::interrupt::check()?;
         info.iterations += 1;
+        // The Lanczos vector v = s y, s = 1/β, is never formed: the operator,
+        // α and the new direction take y and s.
         let s = 1.0 / beta;
-        let v = &mut y;
-        v.par_iter_mut().for_each(|v| *v = T::put(s * v.get()));
         // r₁ ← K v − (β/β_old) r₁ − (α/β) r₂, the next Lanczos vector, over
         // the older one (on the first iteration r₁ = r₂ = b and only K v).
         let keep = if info.iterations >= 2 {
@@ -536,8 +528,8 @@ fn minres<T: Stored>(
         } else {
             0.0
         };
-        sys.apply(v, keep, &mut r1);
-        let alfa = dot(v, &r1);
+        sys.apply(&y, s, keep, &mut r1);
+        let alfa = s * dot(&y, &r1);
         axpy(-alfa / beta, &r2, &mut r1);
         std::mem::swap(&mut r1, &mut r2);
         let oldeps = epsln;
@@ -545,10 +537,9 @@ fn minres<T: Stored>(
         let gbar = sn * dbar - cs * alfa;
         // The new direction before its scale 1/γ: w₂ ← v − ε w₂ − δ w, over
         // the older direction, so that v's storage is free for M⁻¹r₂.
-        w2.par_iter_mut()
-            .zip(&*v)
-            .zip(&w)
-            .for_each(|((w2, v), w)| *w2 = T::put(v.get() - oldeps * w2.get() - delta * w.get()));
+        w2.par_iter_mut().zip(&y).zip(&w).for_each(|((w2, y), w)| {
+            *w2 = T::put(s * y.get() - oldeps * w2.get() - delta * w.get())
+        });
         sys.precondition(&r2, &mut y);
         oldb = beta;
         beta = dot(&r2, &y).max(0.0).sqrt();
