@@ -18,8 +18,10 @@
 //! positive-definite operator (factor ≈ 0.25 on the Poisson problem). The
 //! convergence factor per cycle is independent of the grid size (tested), so the
 //! work to a given tolerance is O(N). The coarsest level is solved by
-//! Jacobi-preconditioned conjugate gradients to a 1e-10 relative residual; grids whose dimensions carry many
-//! factors of two coarsen deepest and solve fastest.
+//! Jacobi-preconditioned conjugate gradients to a 1e-10 relative residual
+//! (the solid faces' penalty makes its diagonal vary a thousandfold); grids
+//! whose dimensions carry many factors of two coarsen deepest and solve
+//! fastest.
 //!
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
 //! the updates are independent, so the result does not depend on the thread count.
@@ -514,9 +516,10 @@ impl<S: Stored> Multigrid<S> {
     }
 }
 
-/// Jacobi-preconditioned conjugate gradients on the coarsest level for A p = f with A = −∇²_h + σ
-/// (symmetric positive semi-definite; without σ, f is given zero mean, so CG stays
-/// in the range of A).
+/// Jacobi-preconditioned conjugate gradients on the coarsest level for
+/// A p = f with A = −∇²_h + σ (symmetric positive semi-definite; without σ,
+/// f is given zero mean and the preconditioner is a constant, so CG stays in
+/// the range of A).
 fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
     let n = l.n;
     let len = l.p.len();
