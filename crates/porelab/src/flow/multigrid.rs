@@ -542,7 +542,9 @@ fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
     } else {
         0.0
     };
-    let b: Vec<f64> = f.iter().map(|x| x - mean).collect();
+    // r = f − mean, from a zero guess.
+    let mut r = f;
+    r.iter_mut().for_each(|x| *x -= mean);
     // Jacobi-preconditioned: the solid penalty makes the diagonal vary a
     // thousandfold, which plain CG pays for in iterations.
     let inv_diag: Vec<f64> = (0..len)
@@ -552,23 +554,25 @@ fn coarse_solve<S: Stored>(l: &mut Level<S>, coef: &[f32]) {
         })
         .collect();
     let mut x = vec![0.0; len];
-    let mut r = b;
     let mut z: Vec<f64> = r.iter().zip(&inv_diag).map(|(r, w)| r * w).collect();
     let mut d = z.clone();
     let mut ad = vec![0.0; len];
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let mut rz = dot(&r, &z);
-    let stop = 1e-20 * dot(&r, &r);
+    let mut rr = dot(&r, &r);
+    let stop = 1e-20 * rr;
     for _ in 0..(10 * (n[0] + n[1] + n[2])).max(50) {
-        if dot(&r, &r) <= stop || rz == 0.0 {
+        if rr <= stop || rz == 0.0 {
             break;
         }
         apply(&d, &mut ad);
         let alpha = rz / dot(&d, &ad);
+        rr = 0.0;
         for m in 0..len {
             x[m] += alpha * d[m];
             r[m] -= alpha * ad[m];
             z[m] = r[m] * inv_diag[m];
+            rr += r[m] * r[m];
         }
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;

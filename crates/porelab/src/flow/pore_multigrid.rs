@@ -128,11 +128,12 @@ impl Level {
             + c(2, nb[5]) * (xm - x[nb[5]])
     }
 
-    /// Per cell, by `MODE`, for the right-hand side `f`: the residual f − L x ([`RESIDUAL`]), the damped
-    /// Jacobi update x + ω D⁻¹ (f − L x) ([`JACOBI`]), or as the cycle's
-    /// output, with 0 on the cells no face joins, that update ([`JACOBI_OUT`])
-    /// or x ([`OUT`], after a coarsest-level solve). It
-    /// reads x only, so the sweep is independent of the thread count. A row's
+    /// Per cell, by `MODE`, for the right-hand side `f`: the residual f − L x
+    /// ([`RESIDUAL`]), the damped Jacobi update x + ω D⁻¹ (f − L x)
+    /// ([`JACOBI`]), or as the cycle's output, with 0 on the cells no face
+    /// joins, that update ([`JACOBI_OUT`]) or x ([`OUT`], after a
+    /// coarsest-level solve). It reads x only, so the sweep is independent of
+    /// the thread count. A row's
     /// cells between its two ends have their x-neighbours next to them:
     /// contiguous slices, a vectorised loop; the ends (which wrap) take the
     /// stencil's tables. Same arithmetic in both.
@@ -487,8 +488,8 @@ fn prolong_add(coarse: &Level, fine: &mut Level) {
         });
 }
 
-/// Conjugate gradients (in f64) on the coarsest level for (L + εD̄) x = f, with
-/// ε D̄ = 10⁻⁴ of the mean diagonal.
+/// Jacobi-preconditioned conjugate gradients (in f64) on the coarsest level
+/// for (L + εD̄) x = f, with ε D̄ = 10⁻⁴ of the mean diagonal.
 fn coarse_solve<F: Stored>(l: &mut Level, f: &[F]) {
     let len = l.len();
     let n = l.n;
@@ -520,17 +521,20 @@ fn coarse_solve<F: Stored>(l: &mut Level, f: &[F]) {
         d[m] = z[m];
     }
     let mut rz = dot(r, z);
-    let stop = 1e-20 * dot(r, r);
+    let mut rr = dot(r, r);
+    let stop = 1e-20 * rr;
     for _ in 0..10 * len {
-        if rz == 0.0 || dot(r, r) <= stop {
+        if rz == 0.0 || rr <= stop {
             break;
         }
         apply(d, ad);
         let alpha = rz / dot(d, ad);
+        rr = 0.0;
         for m in 0..len {
             x[m] += alpha * d[m];
             r[m] -= alpha * ad[m];
             z[m] = w[m] * r[m];
+            rr += r[m] * r[m];
         }
         let rz_new = dot(r, z);
         let beta = rz_new / rz;

@@ -448,35 +448,24 @@ fn solve_driven(
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
     params.check()?;
-    let schur = params.schur;
     match params.krylov_storage {
-        KrylovStorage::F64 => minres(
-            System::<f64>::new(geo, mu, axis, schur),
-            axis,
-            force,
-            params,
-            on_iteration,
-        ),
-        KrylovStorage::F32 => minres(
-            System::<f32>::new(geo, mu, axis, schur),
-            axis,
-            force,
-            params,
-            on_iteration,
-        ),
+        KrylovStorage::F64 => minres::<f64>(geo, axis, mu, force, params, on_iteration),
+        KrylovStorage::F32 => minres::<f32>(geo, axis, mu, force, params, on_iteration),
     }
 }
 
-/// Preconditioned MINRES (Paige & Saunders 1975) on `sys`, its work vectors
-/// stored as `T`, the solution and the arithmetic in f64.
+/// Preconditioned MINRES (Paige & Saunders 1975) for [`solve_driven`], its
+/// work vectors stored as `T`, the arithmetic in f64.
 fn minres<T: Stored>(
-    mut sys: System<'_, T>,
+    geo: &FaceGeometry,
     axis: usize,
+    mu: f64,
     force: &(dyn Fn(usize) -> f64 + Sync),
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
-    let (geo, n) = (sys.geo, sys.n);
+    let mut sys = System::<T>::new(geo, mu, axis, params.schur);
+    let n = sys.n;
     let len = 4 * n;
     // r₁ starts as the right-hand side b.
     let mut r1 = vec![T::default(); len];
@@ -869,6 +858,40 @@ mod tests {
         let ratio = e8 / e16;
         assert!((3.0..5.0).contains(&ratio), "ratio {ratio} ({e8}, {e16})");
     }
+
+    /// An f32-stored solve refuses a residual or flux tolerance below
+    /// 1e-6, the precision its stored solution holds, before any work;
+    /// 1e-6 itself and any tolerance in f64 are accepted.
+    #[test]
+    fn f32_storage_refuses_a_tolerance_it_cannot_hold() {
+        let f32_with = |tolerance: f64, flux_tolerance: f64| StokesParams {
+            tolerance,
+            flux_tolerance,
+            krylov_storage: KrylovStorage::F32,
+            ..StokesParams::default()
+        };
+        for p in [f32_with(1e-7, 1e-5), f32_with(1e-5, 5e-7)] {
+            let e = p.check().unwrap_err().to_string();
+            assert!(
+                e.contains("tolerance") && e.contains("at least 1e-6"),
+                "{e}"
+            );
+        }
+        assert!(f32_with(1e-6, 1e-6).check().is_ok());
+        let f64_tight = StokesParams {
+            tolerance: 1e-12,
+            ..StokesParams::default()
+        };
+        assert!(f64_tight.check().is_ok());
+        // The solve itself checks: a slit is refused, not solved.
+        let mut g = VoxelGrid::new([4, 4, 8], 1e-5, DVec3::ZERO);
+        g.solid[..16].fill(1.0);
+        let geo = FaceGeometry::from_image(&g);
+        let e = solve_uniform(&geo, 0, 1e-3, 1.0, &f32_with(1e-8, 1e-8), &mut |_| {})
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 1e-6"), "{e}");
+    }
 }
 
 #[cfg(test)]
@@ -985,40 +1008,6 @@ mod determinism_tests {
             solve_uniform(&geo, 0, 1e-3, 1.0, &StokesParams::default(), &mut |_| {}).unwrap();
         assert_eq!(ic.iterations, ia.iterations);
         assert_eq!(c, a);
-    }
-
-    /// An f32-stored solve refuses a residual or flux tolerance below
-    /// 1e-6, the precision its stored solution holds, before any work;
-    /// 1e-6 itself and any tolerance in f64 are accepted.
-    #[test]
-    fn f32_storage_refuses_a_tolerance_it_cannot_hold() {
-        let f32_with = |tolerance: f64, flux_tolerance: f64| StokesParams {
-            tolerance,
-            flux_tolerance,
-            krylov_storage: KrylovStorage::F32,
-            ..StokesParams::default()
-        };
-        for p in [f32_with(1e-7, 1e-5), f32_with(1e-5, 5e-7)] {
-            let e = p.check().unwrap_err().to_string();
-            assert!(
-                e.contains("tolerance") && e.contains("at least 1e-6"),
-                "{e}"
-            );
-        }
-        assert!(f32_with(1e-6, 1e-6).check().is_ok());
-        let f64_tight = StokesParams {
-            tolerance: 1e-12,
-            ..StokesParams::default()
-        };
-        assert!(f64_tight.check().is_ok());
-        // The solve itself checks: a slit is refused, not solved.
-        let mut g = crate::voxel::VoxelGrid::new([4, 4, 8], 1e-5, DVec3::ZERO);
-        g.solid[..16].fill(1.0);
-        let geo = FaceGeometry::from_image(&g);
-        let e = solve_uniform(&geo, 0, 1e-3, 1.0, &f32_with(1e-8, 1e-8), &mut |_| {})
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("at least 1e-6"), "{e}");
     }
 
     /// f32 storage of the MINRES work vectors: each stored value is rounded
