@@ -335,42 +335,51 @@ fn flow(a: FlowArgs) -> Result<()> {
         println!("cell_updates_per_s={:.3e}", cells as f64 / per_it);
         let peak = porelab::machine::peak_memory_bytes().unwrap_or(0);
         println!("peak_memory_bytes={peak} bytes_per_cell={:.0}", peak as f64 / cells as f64);
-        // The pressure solver alone: one Poisson V-cycle on this grid, against a triad.
+        // The pressure solver alone: Poisson solves to 1e-10 from a zero guess
+        // on this grid, against a triad.
         let n = setup.geo.dims;
         let mut mg = Multigrid::new(n, h, [Boundary::Periodic; 3]);
         let mut rhs: Vec<f64> = (0..cells).map(|m| ((m * 7919) % 1000) as f64 - 499.5).collect();
         let mean = rhs.iter().sum::<f64>() / cells as f64;
         rhs.iter_mut().for_each(|x| *x -= mean);
         let mut p = vec![0.0; cells];
-        let one = MgParams { rel_tolerance: 0.0, max_cycles: 1 };
-        mg.solve(&rhs, &mut p, &one);
-        // Five cycles, timed one by one: the mean, and the best, which is the
-        // statistic of the triad (best of five) and so the fair ratio on a
-        // shared machine.
+        let tight = MgParams { rel_tolerance: 1e-10, max_cycles: 100 };
+        let cycles = mg.solve(&rhs, &mut p, &tight).cycles;
+        // Five solves, timed one by one: the best is the statistic of the
+        // triad (best of five) and so the fair ratio on a shared machine.
         let times: Vec<f64> = (0..5)
             .map(|_| {
+                p.fill(0.0);
                 let t = Instant::now();
-                mg.solve(&rhs, &mut p, &one);
+                mg.solve(&rhs, &mut p, &tight);
                 t.elapsed().as_secs_f64()
             })
             .collect();
-        let cycle = times.iter().sum::<f64>() / times.len() as f64;
+        let mean_s = times.iter().sum::<f64>() / times.len() as f64;
         let best = times.iter().cloned().fold(f64::INFINITY, f64::min);
-        // Streamed per fine cell in one V-cycle (model): 4 smoothing sweeps reading
-        // p and f and writing p (24 B each), the residual restricted as it is
-        // computed (p, f read: 16 B; it is never stored), the prolongation (p
-        // read and written: 16 B), the solve's copies (32 B); the coarse levels
-        // add 1/7.
-        let bytes = (4.0 * 24.0 + 16.0 + 16.0 + 32.0) * 8.0 / 7.0 * cells as f64;
+        // Streamed per fine cell (model, each pass counted as if it streamed
+        // the level alone). Per V-cycle: 4 smoothing sweeps reading p and f
+        // and writing p (24 B each; the smoother does two sweeps in one pass,
+        // so it moves less than this), the residual restricted as it is
+        // computed (p, f read: 16 B; never stored), the prolongation (p read
+        // and written: 16 B), the coarse levels 1/7 more; and the residual
+        // norm that decides whether to go on (16 B). Per solve: the mean and
+        // the norm of f, the zero test of the guess and the mean of p (8 B
+        // each), f and p into the hierarchy, p out and centred (16 B each).
+        let per_cycle = (4.0 * 24.0 + 16.0 + 16.0) * 8.0 / 7.0 + 16.0;
+        let per_solve = 4.0 * 8.0 + 4.0 * 16.0;
+        let bytes = (cycles as f64 * per_cycle + per_solve) * cells as f64;
         let triad = triad_bandwidth();
         println!(
-            "poisson_v_cycle_s={cycle:.4} effective_bandwidth_gb_s={:.1} triad_gb_s={:.1} ({:.0} % of the triad)",
-            bytes / cycle / 1e9,
+            "poisson_solve_s={mean_s:.4} cycles={cycles} poisson_v_cycle_s={:.4} effective_bandwidth_gb_s={:.1} triad_gb_s={:.1} ({:.0} % of the triad)",
+            mean_s / cycles as f64,
+            bytes / mean_s / 1e9,
             triad / 1e9,
-            100.0 * bytes / cycle / triad
+            100.0 * bytes / mean_s / triad
         );
         println!(
-            "poisson_v_cycle_best_s={best:.4} effective_bandwidth_gb_s={:.1} ({:.0} % of the triad, both best of five)",
+            "poisson_solve_best_s={best:.4} poisson_v_cycle_best_s={:.4} effective_bandwidth_gb_s={:.1} ({:.0} % of the triad, both best of five)",
+            best / cycles as f64,
             bytes / best / 1e9,
             100.0 * bytes / best / triad
         );

@@ -25,6 +25,10 @@
 //!
 //! Red–black sweeps update one colour in parallel over z-planes; within a colour
 //! the updates are independent, so the result does not depend on the thread count.
+//! The two sweeps of each side of the cycle go in one pass over the planes
+//! (a wavefront, [`wavefront`]), the post-sweeps with the prolongation of
+//! the coarse correction in front: one stream of the level for what were
+//! three, with every cell's arithmetic that of the passes one after another.
 //!
 //! Storage: every level keeps its z-planes and y-rows in natural order but
 //! splits each x-row into its even-x cells followed by its odd-x cells
@@ -41,7 +45,7 @@
 
 use super::geometry::is_solid_face;
 use super::stencil::Stencil;
-use crate::numerics::Stored;
+use crate::numerics::{chunked_sum, Stored};
 use rayon::prelude::*;
 
 /// Boundary condition of one axis.
@@ -249,27 +253,31 @@ impl Multigrid<f64> {
         // zero mean (its mean is the part no p can produce).
         let singular = self.coefficients[0][0].is_empty();
         let top = &mut self.levels[0];
-        let mean = if singular {
-            f.iter().sum::<f64>() / f.len() as f64
-        } else {
-            0.0
-        };
+        // Sums in parallel, in a fixed order for any thread count.
+        let mean_of = |x: &[f64]| chunked_sum(x.len(), |m| [x[m]])[0] / x.len() as f64;
+        let mean = if singular { mean_of(f) } else { 0.0 };
         let centred = |x: f64| if singular { x - mean } else { x };
         permute_rows(top.n, f, &mut top.f, true, centred);
         permute_rows(top.n, p, &mut top.p, true, |x| x);
-        let norm_f = f
-            .iter()
-            .map(|&x| centred(x) * centred(x))
-            .sum::<f64>()
-            .sqrt()
-            .max(f64::MIN_POSITIVE);
+        let norm_f = chunked_sum(f.len(), |m| [centred(f[m]) * centred(f[m])])[0].sqrt();
+        // From a zero guess the residual is f itself (no residual pass).
+        let zero_guess = p.par_iter().all(|&x| x == 0.0);
+        let norm_f = norm_f.max(f64::MIN_POSITIVE);
         let mut info = MgInfo {
             cycles: 0,
             rel_residual: f64::INFINITY,
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = residual_norm(&self.levels[0], &self.coefficients[0][0]) / norm_f;
+        let mut prev = if zero_guess {
+            if norm_f > f64::MIN_POSITIVE {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            residual_norm(&self.levels[0], &self.coefficients[0][0]) / norm_f
+        };
         info.rel_residual = prev;
         if prev <= params.rel_tolerance {
             info.converged = true;
@@ -286,8 +294,8 @@ impl Multigrid<f64> {
         let top = &self.levels[0];
         permute_rows(top.n, &top.p, p, false, |x| x);
         if singular {
-            let mean = p.iter().sum::<f64>() / p.len() as f64;
-            p.iter_mut().for_each(|x| *x -= mean);
+            let mean = mean_of(p);
+            p.par_iter_mut().for_each(|x| *x -= mean);
         }
         info
     }
@@ -492,9 +500,7 @@ impl<S: Stored> Multigrid<S> {
             coarse_solve(&mut self.levels[l], coef);
             return;
         }
-        for _ in 0..self.sweeps {
-            smooth(&mut self.levels[l], coef, [0, 1]);
-        }
+        smooth(&mut self.levels[l], coef, [0, 1], self.sweeps, None);
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let (fine, coarse) = (&fine[l], &mut coarse[0]);
         if self.symmetric {
@@ -504,15 +510,16 @@ impl<S: Stored> Multigrid<S> {
         }
         coarse.p.fill(S::default());
         self.v_cycle(k, l + 1);
+        // The coarse correction, prolonged plane by plane in the pass of the
+        // post-smoothing; the symmetric cycle sweeps the colours in reverse
+        // order after it (the adjoint of the pre-smoother).
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
-        prolong_add(&coarse[0], &mut fine[l], bc);
-        // The symmetric cycle sweeps the colours in reverse order after the
-        // coarse correction (the adjoint of the pre-smoother).
+        let (fine, coarse) = (&mut fine[l], &coarse[0]);
+        let nf = fine.n;
+        let prolong = |k: usize, p: &mut [S]| prolong_plane(coarse, nf, bc, k, p);
         let post = if self.symmetric { [1, 0] } else { [0, 1] };
         let coef = &self.coefficients[k][l];
-        for _ in 0..self.sweeps {
-            smooth(&mut self.levels[l], coef, post);
-        }
+        smooth(fine, coef, post, self.sweeps, Some(&prolong));
     }
 }
 
@@ -670,18 +677,24 @@ fn relax_run<S: Stored>(
     }
 }
 
-/// One red–black Gauss–Seidel sweep, colours in the given order.
-///
-/// Both colours go in one pass over the planes (a wavefront: the second
-/// colour of plane k − 1 right after the first colour of plane k, while both
-/// are in cache), which is the two-pass sweep exactly: the first colour of
-/// plane k reads the second colour of planes k − 1 … k + 1 before it is
-/// updated, the second colour of plane k − 1 reads the first colour of planes
-/// k − 2 … k after. The planes are cut into blocks, one wavefront each, in
-/// parallel; the first colour of each block's two end planes goes first, for
-/// all blocks, so no block waits for or races with its neighbours. The result
-/// does not depend on the blocks, hence not on the thread count.
-fn smooth<S: Stored>(l: &mut Level<S>, coef: &[f32], order: [usize; 2]) {
+/// A stage of a [`wavefront`] pass that works on one plane, given its index
+/// and its values.
+type PlaneStage<'a, S> = dyn Fn(usize, &mut [S]) + Sync + 'a;
+
+/// `sweeps` red–black Gauss–Seidel sweeps, colours in the given order, in
+/// one [`wavefront`] pass over the planes: stage q of plane k is one colour
+/// of one sweep, which reads the other colour of planes k − 1 … k + 1. With
+/// `first`, `first(k, plane k)` runs on each plane before its sweeps (the
+/// coarse-grid correction: the prolongation, in the same pass), and the
+/// result is that of `first` on every plane and then the sweeps one after
+/// another, bit for bit, for any thread count.
+fn smooth<S: Stored>(
+    l: &mut Level<S>,
+    coef: &[f32],
+    order: [usize; 2],
+    sweeps: usize,
+    first: Option<&PlaneStage<'_, S>>,
+) {
     let n = l.n;
     let (n0, he) = (n[0], n[0].div_ceil(2));
     {
@@ -693,12 +706,15 @@ fn smooth<S: Stored>(l: &mut Level<S>, coef: &[f32], order: [usize; 2]) {
             // SAFETY: element-wise raw access and slices over disjoint memory only.
             // Every write touches a cell of the colour being updated in plane k;
             // every read a cell of the other colour in planes k − 1 … k + 1
-            // (or the cell itself across a flat axis), which, by the order of
-            // the wavefront above, no thread writes at the same time: a block
-            // writes the first colour of its inner planes and the second
-            // colour of all its planes, and reads across its ends only the
-            // first colour, written before any block starts. An odd periodic
-            // z-axis, whose end planes are same-colour neighbours, is one block.
+            // (or the cell itself across a flat axis), which no thread writes
+            // at the same time: in the first phase below a block writes
+            // planes k0 … k1 − 1 and reads k0 − 1 … k1, but at its ends only
+            // stage 0 runs, which writes one colour and reads the other,
+            // which no stage of the first phase writes there; in the second
+            // a boundary's stages write planes s − Q + 1 … s + Q − 2 and read
+            // one plane more each way, and blocks of 2Q − 1 planes or more
+            // keep two boundaries that far apart. An odd periodic z-axis,
+            // whose end planes are same-colour neighbours, runs serially.
             // A run's own cells are the one mutable slice; its x-neighbours (the
             // other half of its row) and its y- and z-neighbours (the same half
             // of the neighbouring rows, which hold the other colour) are shared
@@ -774,34 +790,90 @@ fn smooth<S: Stored>(l: &mut Level<S>, coef: &[f32], order: [usize; 2]) {
                 }
             }
         };
-        // An odd periodic z-axis is not two-coloured: its first and last
-        // planes are neighbours of the same colour, and they must be updated
-        // in a fixed order (a race between threads otherwise): one block.
-        let blocks = if stencil.wraps_z() && n[2] % 2 == 1 {
-            1
-        } else {
-            (2 * rayon::current_num_threads()).clamp(1, n[2])
+        let plane = n0 * n[1];
+        let op = |q: usize, k: usize| match (first, q) {
+            (Some(first), 0) => {
+                let p_ptr = &p_ptr;
+                // SAFETY: plane k alone, which no other stage touches now (the
+                // wavefront runs a stage that writes plane k apart from every
+                // stage that reads or writes it).
+                let p = unsafe { std::slice::from_raw_parts_mut(p_ptr.0.add(k * plane), plane) };
+                first(k, p)
+            }
+            (Some(_), q) => update(k, order[(q - 1) % 2]),
+            (None, q) => update(k, order[q % 2]),
         };
-        let block = |b: usize| (b * n[2] / blocks, (b + 1) * n[2] / blocks);
-        let [first, second] = order;
-        (0..blocks).into_par_iter().for_each(|b| {
-            let (k0, k1) = block(b);
-            update(k0, first);
-            if k1 - 1 > k0 {
-                update(k1 - 1, first);
-            }
-        });
-        (0..blocks).into_par_iter().for_each(|b| {
-            let (k0, k1) = block(b);
-            for k in k0 + 1..k1 {
-                if k < k1 - 1 {
-                    update(k, first);
-                }
-                update(k - 1, second);
-            }
-            update(k1 - 1, second);
-        });
+        wavefront(
+            n[2],
+            stencil.wraps_z(),
+            2 * sweeps + first.is_some() as usize,
+            op,
+        );
     }
+}
+
+/// Runs `op(q, k)` for the stages q = 0 … Q − 1 of every plane k of a level
+/// with `n2` planes: stage q of plane k may read and write planes k − 1 …
+/// k + 1 as stage q − 1 left them, and must run before stage q + 1 touches
+/// them; stage 0 writes plane k alone, or writes one colour and reads the
+/// other (red–black); stages of the same q on different planes must not
+/// depend on each other (true of one colour, which reads only the other).
+///
+/// The pass is a wavefront: at step t, stage q of plane t − q for q = 0, 1,
+/// …, all stages of a few neighbouring planes while they are in cache (two
+/// sweeps stream the level once instead of twice). The planes are cut into
+/// blocks of at least 2Q − 1 planes, in parallel: each block first runs the
+/// trapezoid that needs nothing from its neighbours (stage q on its planes
+/// k0 + q … k1 − 1 − q; at its ends only stage 0 runs), then, in parallel
+/// over the block boundaries s, the stages left around each (stage q on
+/// planes s − q … s + q − 1, stage by stage), which write planes s − Q + 1 …
+/// s + Q − 2 and read one more each way: blocks of 2Q − 1 planes keep two
+/// boundaries apart. Every stage of every plane then sees what the stages
+/// one after another over all planes would, whatever the blocks, hence the
+/// thread count. A periodic z-axis (`wraps`) too short for one block, or odd
+/// (its end planes are neighbours of the same colour, which need a fixed
+/// order), runs the stages one after another, serially.
+fn wavefront(n2: usize, wraps: bool, stages: usize, op: impl Fn(usize, usize) + Sync) {
+    let span = 2 * stages - 1;
+    if wraps && (n2 % 2 == 1 || n2 < span) {
+        for q in 0..stages {
+            for k in 0..n2 {
+                op(q, k);
+            }
+        }
+        return;
+    }
+    let blocks = (2 * rayon::current_num_threads()).min(n2 / span).max(1);
+    let start = |b: usize| b * n2 / blocks;
+    (0..blocks).into_par_iter().for_each(|b| {
+        let (k0, k1) = (start(b), start(b + 1));
+        // A closed end of the z-axis is no block boundary.
+        let lo = |q: usize| if b == 0 && !wraps { 0 } else { k0 + q };
+        let hi = |q: usize| {
+            if b + 1 == blocks && !wraps {
+                k1 - 1
+            } else {
+                k1 - 1 - q
+            }
+        };
+        for t in k0..k1 + stages - 1 {
+            for q in 0..stages.min(t + 1) {
+                let k = t - q;
+                if (lo(q)..=hi(q)).contains(&k) {
+                    op(q, k);
+                }
+            }
+        }
+    });
+    let first = if wraps { 0 } else { 1 };
+    (first..blocks).into_par_iter().for_each(|b| {
+        let s = start(b);
+        for q in 1..stages {
+            for d in 0..2 * q {
+                op(q, (s + n2 + d - q) % n2);
+            }
+        }
+    });
 }
 
 struct SharedMut<S>(*mut S);
@@ -898,7 +970,7 @@ fn residual_norm<S: Stored>(l: &Level<S>, coef: &[f32]) -> f64 {
 }
 
 /// Fine cells that receive coarse cell `c` in the 1D prolongation, with their
-/// weights: the transpose of [`prolong_add`]'s (¾, ¼) rule; each set sums to 2.
+/// weights: the transpose of [`prolong_plane`]'s (¾, ¼) rule; each set sums to 2.
 fn restriction_stencil(c: usize, nf: usize, b: Boundary) -> [(usize, f64); 4] {
     if nf == 1 {
         // A flat axis: the one cell, with the same total weight 2.
@@ -1107,15 +1179,23 @@ fn restrict_full_weighting<S: Stored>(
     });
 }
 
-/// Fine p += trilinear interpolation of the coarse correction (weights ¾ and ¼ per
+/// Plane `k` of fine p (`p`) += trilinear interpolation of the coarse
+/// correction (weights ¾ and ¼ per
 /// axis from the two nearest coarse cells; at a closed wall the nearer one is used),
 /// each fine cell's 8 terms summed z, then y, then x slowest to fastest. The
 /// four coarse rows of a fine row are copied to natural order; the fine row's
 /// even cells 2c then take coarse cells c and c − 1, its odd cells 2c + 1
 /// coarse cells c and c + 1: contiguous runs, the end cells the general rule.
-fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary; 3]) {
-    let (nf, nc) = (fine.n, coarse.n);
-    let plane = nf[0] * nf[1];
+/// [`smooth`] runs it plane by plane as the first stage of the
+/// post-smoothing pass.
+fn prolong_plane<S: Stored>(
+    coarse: &Level<S>,
+    nf: [usize; 3],
+    bc: [Boundary; 3],
+    k: usize,
+    p: &mut [S],
+) {
+    let nc = coarse.n;
     let half = nf[0].div_ceil(2);
     let cp = &coarse.p;
     // The two coarse cells of fine cell x along an axis: its parent, and the
@@ -1135,7 +1215,7 @@ fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary;
     } else {
         (0..0, 0..0)
     };
-    fine.p.par_chunks_mut(plane).enumerate().for_each(|(k, p)| {
+    {
         let (kc, ko) = pair(k, nc[2], bc[2]);
         let mut rows = vec![vec![0.0; nc[0]]; 4];
         let (mut acc_even, mut acc_odd) = (vec![0.0; half], vec![0.0; nf[0] / 2]);
@@ -1198,7 +1278,18 @@ fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary;
                 *x = S::put(x.get() + a);
             }
         }
-    });
+    }
+}
+
+/// Fine p += the prolonged coarse correction, all planes ([`prolong_plane`];
+/// the V-cycle runs it inside its post-smoothing pass instead).
+#[cfg(test)]
+fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary; 3]) {
+    let nf = fine.n;
+    fine.p
+        .par_chunks_mut(nf[0] * nf[1])
+        .enumerate()
+        .for_each(|(k, p)| prolong_plane(coarse, nf, bc, k, p));
 }
 
 #[cfg(test)]
@@ -1283,7 +1374,7 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap()
-                    .install(|| smooth(&mut l, &coef, [0, 1]));
+                    .install(|| smooth(&mut l, &coef, [0, 1], 1, None));
                 by_threads.push(l.p);
             }
             assert!(
@@ -1291,7 +1382,7 @@ mod tests {
                 "case {case}: the sweep depends on the thread count"
             );
             let l = &mut mg.levels[0];
-            smooth(l, &coef, [0, 1]);
+            smooth(l, &coef, [0, 1], 1, None);
             let mut split_res = vec![0.0; len];
             let plane = n[0] * n[1];
             for (k, out) in split_res.chunks_mut(plane).enumerate() {
@@ -1321,6 +1412,123 @@ mod tests {
                             res[m]
                         );
                     });
+                }
+            }
+        }
+    }
+
+    /// Sweeps in one pass are the sweeps one after another, bit for bit:
+    /// 1, 2 and 3 sweeps in both colour orders, on z-axes that give the pass
+    /// many blocks, one block, one wrapping block and none (the serial
+    /// fallback: too short, or odd and periodic), periodic and closed, with
+    /// σ and without, a flat y-axis; 1, 2, 3 and 8 threads.
+    #[test]
+    fn sweeps_in_one_pass_equal_sweeps_one_after_another() {
+        use crate::rng::Rng;
+        let (p_, c_) = (Boundary::Periodic, Boundary::Closed);
+        let cases = [
+            ([8, 6, 40], [p_, p_, p_], true),
+            ([6, 4, 30], [p_, c_, c_], true),
+            ([8, 6, 14], [c_, p_, p_], false),
+            ([8, 4, 7], [p_, p_, c_], true),
+            ([8, 6, 6], [p_, p_, p_], true),
+            ([8, 6, 21], [p_, p_, p_], true),
+            ([8, 1, 24], [p_, p_, c_], true),
+            ([7, 5, 16], [p_, p_, p_], true),
+        ];
+        for (case, (n, bc, with_sigma)) in cases.into_iter().enumerate() {
+            let len = n[0] * n[1] * n[2];
+            let mut rng = Rng::new(11, case as u64);
+            let sigma: Vec<f64> = if with_sigma {
+                (0..len).map(|_| rng.range(0.0, 3.0)).collect()
+            } else {
+                Vec::new()
+            };
+            let p0: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let f: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let mut mg = Multigrid::with_sigmas(n, 0.5, bc, vec![sigma]);
+            let coef = mg.coefficients[0][0].clone();
+            let l = &mut mg.levels[0];
+            permute_rows(n, &p0, &mut l.p, true, |x| x);
+            permute_rows(n, &f, &mut l.f, true, |x| x);
+            let pool = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+            };
+            for order in [[0, 1], [1, 0]] {
+                for sweeps in 1..=3 {
+                    let mut one_by_one = mg.levels[0].clone();
+                    pool(1).install(|| {
+                        for _ in 0..sweeps {
+                            smooth(&mut one_by_one, &coef, order, 1, None);
+                        }
+                    });
+                    for threads in [1, 2, 3, 8] {
+                        let mut fused = mg.levels[0].clone();
+                        pool(threads).install(|| smooth(&mut fused, &coef, order, sweeps, None));
+                        assert!(
+                            fused.p == one_by_one.p,
+                            "case {case} ({n:?}), order {order:?}, {sweeps} sweeps, \
+                             {threads} threads: not the sweeps one after another"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The coarse-grid correction prolonged inside the post-smoothing pass is
+    /// the prolongation over the whole level and then the sweeps, bit for
+    /// bit: many blocks, one wrapping block, the serial fallback, closed and
+    /// periodic axes, a flat y-axis; 1, 2 and 3 sweeps; 1, 2, 3 and 8 threads.
+    #[test]
+    fn prolongation_in_the_smoothing_pass_equals_prolongation_then_sweeps() {
+        use crate::rng::Rng;
+        let (p_, c_) = (Boundary::Periodic, Boundary::Closed);
+        let cases = [
+            ([8, 8, 40], [p_, p_, p_]),
+            ([16, 8, 30], [p_, c_, c_]),
+            ([8, 8, 18], [c_, p_, p_]),
+            ([8, 8, 8], [p_, p_, p_]),
+            ([8, 1, 24], [p_, p_, c_]),
+        ];
+        for (case, (n, bc)) in cases.into_iter().enumerate() {
+            let len = n[0] * n[1] * n[2];
+            let mut rng = Rng::new(13, case as u64);
+            let sigma: Vec<f64> = (0..len).map(|_| rng.range(0.0, 3.0)).collect();
+            let mut mg = Multigrid::with_sigmas(n, 0.5, bc, vec![sigma]);
+            assert!(mg.depth() >= 2, "case {case}: {n:?} must coarsen");
+            let coef = mg.coefficients[0][0].clone();
+            for l in &mut mg.levels[..2] {
+                let m = l.p.len();
+                l.p = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
+                l.f = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
+            }
+            let coarse = mg.levels[1].clone();
+            let pool = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+            };
+            for sweeps in 1..=3 {
+                let mut apart = mg.levels[0].clone();
+                pool(1).install(|| {
+                    prolong_add(&coarse, &mut apart, bc);
+                    smooth(&mut apart, &coef, [1, 0], sweeps, None);
+                });
+                for threads in [1, 2, 3, 8] {
+                    let mut fused = mg.levels[0].clone();
+                    let prolong = |k: usize, p: &mut [f64]| prolong_plane(&coarse, n, bc, k, p);
+                    pool(threads)
+                        .install(|| smooth(&mut fused, &coef, [1, 0], sweeps, Some(&prolong)));
+                    assert!(
+                        fused.p == apart.p,
+                        "case {case} ({n:?}), {sweeps} sweeps, {threads} threads: \
+                         not the prolongation and then the sweeps"
+                    );
                 }
             }
         }
