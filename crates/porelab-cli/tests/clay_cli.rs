@@ -1,18 +1,15 @@
 //! `porelab clay ddl` end to end: the issue's example, its JSON, bad input.
 
+mod common;
+use common::{porelab, scratch};
 use std::process::Command;
-
-fn porelab() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_porelab"))
-}
 
 /// The issue's command writes {"points": [...], "debye_length_m": ...}; at
 /// 1000 kPa (u ≈ 6, the issue's 995 kPa point) the half-spacing is 1.21 nm and
 /// the Debye length 9.62 nm (within 1 %).
 #[test]
 fn ddl_writes_the_issue_json() {
-    let dir = std::env::temp_dir().join(format!("porelab-clay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("clay-ddl");
     let json = dir.join("out.json");
     let out = porelab()
         .args([
@@ -146,13 +143,6 @@ voxel_nm = 1.0
 reservoir_cells = 8
 "#;
 
-fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("porelab-clay-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 /// `clay consolidate` end to end: every output of the issue exists; steps.csv
 /// has one row per load step with the named columns; summary.json holds the
 /// records (void ratio falls on loading and rises on unloading), the ddl curve
@@ -160,7 +150,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 /// platelet.
 #[test]
 fn consolidate_writes_every_output() {
-    let dir = scratch("run");
+    let dir = scratch("clay-run");
     let cfg = dir.join("small.toml");
     std::fs::write(&cfg, SMALL).unwrap();
     let out = dir.join("out");
@@ -237,7 +227,7 @@ fn consolidate_writes_every_output() {
 /// Bad experiments are refused before any work, naming the file and key.
 #[test]
 fn consolidate_rejects_bad_experiments() {
-    let dir = scratch("bad");
+    let dir = scratch("clay-bad");
     let cases = [
         (
             SMALL.replace("seed = 3", "seed = 3\nspeed_nm = 4"),

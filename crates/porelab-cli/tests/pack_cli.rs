@@ -1,19 +1,11 @@
 //! The `porelab` binary end to end: the built-in quick experiment, its files
 //! (read back, VTK files through the VTK library), and clear errors for bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn porelab() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_porelab"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("porelab-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{porelab, scratch};
 
 /// Runs `porelab pack` on a config text and returns (exit code, stderr).
 fn pack_with(config: &str, name: &str) -> (i32, String) {

@@ -8,11 +8,37 @@ pub fn porelab() -> Command {
     Command::new(env!("CARGO_BIN_EXE_porelab"))
 }
 
-pub fn scratch(name: &str) -> PathBuf {
+/// A test's scratch folder in the system's temporary folder, empty when
+/// made; removed when the test passes, kept (for a look) when it fails.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// [`Scratch`] named after the process and `name`.
+pub fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("porelab-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 /// Runs porelab with `args`; returns (exit code, stdout, stderr).

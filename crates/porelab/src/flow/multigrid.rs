@@ -45,7 +45,7 @@
 
 use super::geometry::is_solid_face;
 use super::stencil::Stencil;
-use crate::numerics::{chunked_sum, Stored};
+use crate::numerics::Stored;
 use rayon::prelude::*;
 
 /// Boundary condition of one axis.
@@ -253,13 +253,18 @@ impl Multigrid<f64> {
         // zero mean (its mean is the part no p can produce).
         let singular = self.coefficients[0][0].is_empty();
         let top = &mut self.levels[0];
-        // Sums in parallel, in a fixed order for any thread count.
-        let mean_of = |x: &[f64]| chunked_sum(x.len(), |m| [x[m]])[0] / x.len() as f64;
+        // Sums in order, one term after another (serial: the transient
+        // solvers' results are those of this order, bit for bit).
+        let mean_of = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
         let mean = if singular { mean_of(f) } else { 0.0 };
         let centred = |x: f64| if singular { x - mean } else { x };
         permute_rows(top.n, f, &mut top.f, true, centred);
         permute_rows(top.n, p, &mut top.p, true, |x| x);
-        let norm_f = chunked_sum(f.len(), |m| [centred(f[m]) * centred(f[m])])[0].sqrt();
+        let norm_f = f
+            .iter()
+            .map(|&x| centred(x) * centred(x))
+            .sum::<f64>()
+            .sqrt();
         // From a zero guess the residual is f itself (no residual pass).
         let zero_guess = p.par_iter().all(|&x| x == 0.0);
         let norm_f = norm_f.max(f64::MIN_POSITIVE);
