@@ -256,7 +256,7 @@ fn flow_config(args: &FlowArgs, input: FlowInput) -> PyResult<FlowConfig> {
         other => {
             return Err(PyValueError::new_err(format!(
                 "krylov_storage = {other:?}: must be \"f64\" (the default) or \"f32\" (the \
-                 solver's work vectors in single precision: 105 bytes per cell less)"
+                 solver's work vectors in single precision: 96 bytes per cell less)"
             )))
         }
     };

@@ -115,7 +115,7 @@ pub struct FlowConfig {
     pub tolerance: Option<f64>,
     /// Most iterations or time steps (the solver's default when absent).
     pub max_iterations: Option<usize>,
-    /// Precision of the Stokes solver's stored work vectors (f32: 105 bytes
+    /// Precision of the Stokes solver's stored work vectors (f32: 96 bytes
     /// per cell less, for grids that would not fit otherwise).
     #[serde(default)]
     pub krylov_storage: KrylovStorage,

@@ -550,10 +550,10 @@ impl FlowSetup {
 /// shared velocity hierarchy, the pore-network hierarchy, geometry, image).
 /// Measured peak RSS / cells on `bench flow` with a fixed mmap threshold
 /// (`MALLOC_MMAP_THRESHOLD_=1048576`, so that freed vectors leave the
-/// process): 257 at 128³ in f64, 151 in f32; 148 at 256³ in f32 (its vectors
-/// are mmapped anyway); the live heap of the 64³ image permeameter in f32
-/// (valgrind massif): 152.
-pub const STOKES_BYTES_PER_CELL: f64 = 265.0;
+/// process): 248 at 128³ in f64 (257 before its velocity hierarchy went to
+/// f32), 151 in f32; 148 at 256³ in f32 (its vectors are mmapped anyway);
+/// the live heap of the 64³ image permeameter in f32 (valgrind massif): 152.
+pub const STOKES_BYTES_PER_CELL: f64 = 256.0;
 
 /// [`STOKES_BYTES_PER_CELL`] with the MINRES work vectors stored as `storage`.
 pub fn stokes_bytes_per_cell(storage: super::stokes::KrylovStorage) -> f64 {
