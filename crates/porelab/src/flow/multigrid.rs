@@ -260,26 +260,21 @@ impl Multigrid<f64> {
         let centred = |x: f64| if singular { x - mean } else { x };
         permute_rows(top.n, f, &mut top.f, true, centred);
         permute_rows(top.n, p, &mut top.p, true, |x| x);
-        let norm_f = f
+        let norm = f
             .iter()
             .map(|&x| centred(x) * centred(x))
             .sum::<f64>()
             .sqrt();
-        // From a zero guess the residual is f itself (no residual pass).
-        let zero_guess = p.par_iter().all(|&x| x == 0.0);
-        let norm_f = norm_f.max(f64::MIN_POSITIVE);
+        let norm_f = norm.max(f64::MIN_POSITIVE);
         let mut info = MgInfo {
             cycles: 0,
             rel_residual: f64::INFINITY,
             last_factor: f64::NAN,
             converged: false,
         };
-        let mut prev = if zero_guess {
-            if norm_f > f64::MIN_POSITIVE {
-                1.0
-            } else {
-                0.0
-            }
+        // From a zero guess the residual is f itself (no residual pass).
+        let mut prev = if p.par_iter().all(|&x| x == 0.0) {
+            norm / norm_f
         } else {
             residual_norm(&self.levels[0], &self.coefficients[0][0]) / norm_f
         };
@@ -1220,68 +1215,66 @@ fn prolong_plane<S: Stored>(
     } else {
         (0..0, 0..0)
     };
-    {
-        let (kc, ko) = pair(k, nc[2], bc[2]);
-        let mut rows = vec![vec![0.0; nc[0]]; 4];
-        let (mut acc_even, mut acc_odd) = (vec![0.0; half], vec![0.0; nf[0] / 2]);
-        for j in 0..nf[1] {
-            let (jc, jo) = pair(j, nc[1], bc[1]);
-            let mut w = [0.0; 4];
-            let mut q = 0;
-            for (wk, kk) in [(0.75, kc), (0.25, ko)] {
-                for (wj, jj) in [(0.75, jc), (0.25, jo)] {
-                    let start = idx(nc, 0, jj, kk);
-                    let coarse_row = &cp[start..start + nc[0]];
-                    permute_row(coarse_row, &mut rows[q], false, &S::get);
-                    w[q] = wk * wj;
-                    q += 1;
-                }
+    let (kc, ko) = pair(k, nc[2], bc[2]);
+    let mut rows = vec![vec![0.0; nc[0]]; 4];
+    let (mut acc_even, mut acc_odd) = (vec![0.0; half], vec![0.0; nf[0] / 2]);
+    for j in 0..nf[1] {
+        let (jc, jo) = pair(j, nc[1], bc[1]);
+        let mut w = [0.0; 4];
+        let mut q = 0;
+        for (wk, kk) in [(0.75, kc), (0.25, ko)] {
+            for (wj, jj) in [(0.75, jc), (0.25, jo)] {
+                let start = idx(nc, 0, jj, kk);
+                let coarse_row = &cp[start..start + nc[0]];
+                permute_row(coarse_row, &mut rows[q], false, &S::get);
+                w[q] = wk * wj;
+                q += 1;
             }
-            acc_even.fill(0.0);
-            acc_odd.fill(0.0);
+        }
+        acc_even.fill(0.0);
+        acc_odd.fill(0.0);
+        for (row, &wkj) in rows.iter().zip(&w) {
+            let (w1, w0) = (wkj * 0.75, wkj * 0.25);
+            let r = even_inner.clone();
+            for ((a, c), cm) in acc_even[r.clone()]
+                .iter_mut()
+                .zip(&row[r.clone()])
+                .zip(&row[r.start - 1..r.end - 1])
+            {
+                *a += w1 * c;
+                *a += w0 * cm;
+            }
+            let r = odd_inner.clone();
+            for ((a, c), cp) in acc_odd[r.clone()]
+                .iter_mut()
+                .zip(&row[r.clone()])
+                .zip(&row[r.start + 1..r.end + 1])
+            {
+                *a += w1 * c;
+                *a += w0 * cp;
+            }
+        }
+        // The end cells: the first even one and the last odd one.
+        let ends = [0, 2 * acc_odd.len().max(1) - 1];
+        for i in ends.into_iter().filter(|&i| i < nf[0]) {
+            let (c, acc) = if i.is_multiple_of(2) {
+                (i / 2, &mut acc_even)
+            } else {
+                (i / 2, &mut acc_odd)
+            };
+            let (ic, io) = pair(i, nc[0], bc[0]);
             for (row, &wkj) in rows.iter().zip(&w) {
-                let (w1, w0) = (wkj * 0.75, wkj * 0.25);
-                let r = even_inner.clone();
-                for ((a, c), cm) in acc_even[r.clone()]
-                    .iter_mut()
-                    .zip(&row[r.clone()])
-                    .zip(&row[r.start - 1..r.end - 1])
-                {
-                    *a += w1 * c;
-                    *a += w0 * cm;
-                }
-                let r = odd_inner.clone();
-                for ((a, c), cp) in acc_odd[r.clone()]
-                    .iter_mut()
-                    .zip(&row[r.clone()])
-                    .zip(&row[r.start + 1..r.end + 1])
-                {
-                    *a += w1 * c;
-                    *a += w0 * cp;
-                }
+                acc[c] += wkj * 0.75 * row[ic];
+                acc[c] += wkj * 0.25 * row[io];
             }
-            // The end cells: the first even one and the last odd one.
-            let ends = [0, 2 * acc_odd.len().max(1) - 1];
-            for i in ends.into_iter().filter(|&i| i < nf[0]) {
-                let (c, acc) = if i.is_multiple_of(2) {
-                    (i / 2, &mut acc_even)
-                } else {
-                    (i / 2, &mut acc_odd)
-                };
-                let (ic, io) = pair(i, nc[0], bc[0]);
-                for (row, &wkj) in rows.iter().zip(&w) {
-                    acc[c] += wkj * 0.75 * row[ic];
-                    acc[c] += wkj * 0.25 * row[io];
-                }
-            }
-            let out = &mut p[j * nf[0]..(j + 1) * nf[0]];
-            let (even, odd) = out.split_at_mut(half);
-            for (x, a) in even.iter_mut().zip(&acc_even) {
-                *x = S::put(x.get() + a);
-            }
-            for (x, a) in odd.iter_mut().zip(&acc_odd) {
-                *x = S::put(x.get() + a);
-            }
+        }
+        let out = &mut p[j * nf[0]..(j + 1) * nf[0]];
+        let (even, odd) = out.split_at_mut(half);
+        for (x, a) in even.iter_mut().zip(&acc_even) {
+            *x = S::put(x.get() + a);
+        }
+        for (x, a) in odd.iter_mut().zip(&acc_odd) {
+            *x = S::put(x.get() + a);
         }
     }
 }
@@ -1301,6 +1294,32 @@ fn prolong_add<S: Stored>(coarse: &Level<S>, fine: &mut Level<S>, bc: [Boundary;
 mod tests {
     use super::*;
     use std::f64::consts::TAU;
+
+    /// A pool of `threads` threads.
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
+    /// σ uniform in [0, 3) (empty without σ), then p and f uniform in
+    /// [−1, 1), for an `n` grid.
+    fn random_fields(
+        n: [usize; 3],
+        with_sigma: bool,
+        rng: &mut crate::rng::Rng,
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let len = n[0] * n[1] * n[2];
+        let sigma = if with_sigma {
+            (0..len).map(|_| rng.range(0.0, 3.0)).collect()
+        } else {
+            Vec::new()
+        };
+        let p = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+        let f = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+        (sigma, p, f)
+    }
 
     /// The split storage is only a storage: one red–black sweep and one
     /// residual on it equal, to rounding (1e-13 relative), the textbook
@@ -1326,14 +1345,7 @@ mod tests {
         for (case, (n, bc, with_sigma)) in cases.into_iter().enumerate() {
             let len = n[0] * n[1] * n[2];
             let h = 0.5;
-            let mut rng = Rng::new(7, case as u64);
-            let sigma: Vec<f64> = if with_sigma {
-                (0..len).map(|_| rng.range(0.0, 3.0)).collect()
-            } else {
-                Vec::new()
-            };
-            let p0: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
-            let f: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let (sigma, p0, f) = random_fields(n, with_sigma, &mut Rng::new(7, case as u64));
             let mut mg = Multigrid::with_sigmas(n, h, bc, vec![sigma.clone()]);
             let l = &mut mg.levels[0];
             permute_rows(n, &p0, &mut l.p, true, |x| x);
@@ -1375,11 +1387,7 @@ mod tests {
             let mut by_threads = Vec::new();
             for threads in [1, 2, 5] {
                 let mut l = mg.levels[0].clone();
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap()
-                    .install(|| smooth(&mut l, &coef, [0, 1], 1, None));
+                pool(threads).install(|| smooth(&mut l, &coef, [0, 1], 1, None));
                 by_threads.push(l.p);
             }
             assert!(
@@ -1442,26 +1450,12 @@ mod tests {
             ([7, 5, 16], [p_, p_, p_], true),
         ];
         for (case, (n, bc, with_sigma)) in cases.into_iter().enumerate() {
-            let len = n[0] * n[1] * n[2];
-            let mut rng = Rng::new(11, case as u64);
-            let sigma: Vec<f64> = if with_sigma {
-                (0..len).map(|_| rng.range(0.0, 3.0)).collect()
-            } else {
-                Vec::new()
-            };
-            let p0: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
-            let f: Vec<f64> = (0..len).map(|_| rng.range(-1.0, 1.0)).collect();
+            let (sigma, p0, f) = random_fields(n, with_sigma, &mut Rng::new(11, case as u64));
             let mut mg = Multigrid::with_sigmas(n, 0.5, bc, vec![sigma]);
             let coef = mg.coefficients[0][0].clone();
             let l = &mut mg.levels[0];
             permute_rows(n, &p0, &mut l.p, true, |x| x);
             permute_rows(n, &f, &mut l.f, true, |x| x);
-            let pool = |threads: usize| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap()
-            };
             for order in [[0, 1], [1, 0]] {
                 for sweeps in 1..=3 {
                     let mut one_by_one = mg.levels[0].clone();
@@ -1512,12 +1506,6 @@ mod tests {
                 l.f = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
             }
             let coarse = mg.levels[1].clone();
-            let pool = |threads: usize| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap()
-            };
             for sweeps in 1..=3 {
                 let mut apart = mg.levels[0].clone();
                 pool(1).install(|| {

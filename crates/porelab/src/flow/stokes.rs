@@ -168,9 +168,9 @@ const SOLID_PENALTY: f64 = 1e3;
 /// converged k from iteration 17 with both).
 const UNIT_FORCE_ITERATIONS: usize = 3;
 
-/// The operator and preconditioner of one problem, for work vectors stored as
-/// `T`.
-struct System<'a, T> {
+/// The operator and preconditioner of one problem ([`Self::apply`] and
+/// [`Self::precondition`] take work vectors of either storage).
+struct System<'a> {
     geo: &'a FaceGeometry,
     mu: f64,
     /// The velocity components' V-cycles: one hierarchy, one σ per solved
@@ -187,8 +187,6 @@ struct System<'a, T> {
     /// cycle at a time: the velocity cycle's coefficients, the pressure
     /// cycle's Jacobi buffer (8 bytes per cell less than their own).
     work: Vec<f32>,
-    /// The work vectors' storage.
-    storage: std::marker::PhantomData<T>,
 }
 
 /// Dot product in a fixed order for any thread count.
@@ -213,7 +211,7 @@ fn axpy<S: Stored, T: Stored>(alpha: f64, x: &[S], y: &mut [T]) {
         .for_each(|(y, x)| *y = T::put(y.get() + alpha * x.get()));
 }
 
-impl<'a, T: Stored> System<'a, T> {
+impl<'a> System<'a> {
     fn new(geo: &'a FaceGeometry, mu: f64, axis: usize, schur: SchurApproximation) -> Self {
         let dims = geo.dims;
         let h2 = geo.h * geo.h;
@@ -239,7 +237,6 @@ impl<'a, T: Stored> System<'a, T> {
             n: geo.len(),
             darcy: None,
             work: Vec::new(),
-            storage: std::marker::PhantomData,
         };
         if schur == SchurApproximation::Darcy {
             let cond: [Vec<f32>; 3] = std::array::from_fn(|a| {
@@ -331,7 +328,7 @@ impl<'a, T: Stored> System<'a, T> {
     /// y ← K (s x) + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p
     /// one after another (s: MINRES's 1/β, so that the scaled Lanczos
     /// vector is never stored).
-    fn apply(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) {
+    fn apply<T: Stored>(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
         let plane = dims[0] * dims[1];
         let st = &self.stencil;
@@ -363,7 +360,7 @@ impl<'a, T: Stored> System<'a, T> {
 
     /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
     /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation.
-    fn precondition(&mut self, r: &[T], z: &mut [T]) {
+    fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
         for (a, za) in zu.chunks_mut(n).enumerate() {
@@ -470,7 +467,7 @@ fn minres<T: Stored>(
     params: &StokesParams,
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
-    let mut sys = System::<T>::new(geo, mu, axis, params.schur);
+    let mut sys = System::new(geo, mu, axis, params.schur);
     let n = sys.n;
     let len = 4 * n;
     // r₁ starts as the right-hand side b.
@@ -782,7 +779,7 @@ mod tests {
         let geo = FaceGeometry::from_image(&g);
         // Every channel cell stays joined in L_ω (a NaN conductance would
         // drop it from the Darcy part without a trace).
-        let sys = System::<f64>::new(&geo, 1e-3, 2, SchurApproximation::Darcy);
+        let sys = System::new(&geo, 1e-3, 2, SchurApproximation::Darcy);
         let pm = sys.darcy.as_ref().expect("the Darcy hierarchy");
         assert!((0..geo.len())
             .filter(|m| m % 16 == 5)
