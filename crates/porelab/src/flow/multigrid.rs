@@ -884,59 +884,61 @@ unsafe impl<S> Send for SharedMut<S> {}
 /// order). No level stores r: the restrictions and the norm consume it plane
 /// by plane.
 fn residual_plane<S: Stored>(l: &Level<S>, coef: &[f32], k: usize, out: &mut [f64]) {
-    let n = l.n;
-    let (n0, he) = (n[0], n[0].div_ceil(2));
+    for (j, row_out) in out.chunks_mut(l.n[0]).enumerate() {
+        residual_row(l, coef, j, k, row_out);
+    }
+}
+
+/// Row j of plane k of [`residual_plane`] into `out` (the row's n0 values in
+/// split order).
+fn residual_row<S: Stored>(l: &Level<S>, coef: &[f32], j: usize, k: usize, out: &mut [f64]) {
+    let n0 = l.n[0];
+    let he = n0.div_ceil(2);
     let (p, f, h2) = (&l.p, &l.f, l.h2);
     let stencil = &l.stencil;
-    // Row j of plane k into `out` (the row's n0 values in split order).
-    let row = |j: usize, k: usize, out: &mut [f64]| {
-        let inner = stencil.periodic || stencil.row_inside(j, k);
-        let (base, rows) = stencil.row_starts(j, k);
-        for parity in 0..2 {
-            let (start, len) = if inner {
-                interior_run(parity, n0)
+    let inner = stencil.periodic || stencil.row_inside(j, k);
+    let (base, rows) = stencil.row_starts(j, k);
+    for parity in 0..2 {
+        let (start, len) = if inner {
+            interior_run(parity, n0)
+        } else {
+            (0, 0)
+        };
+        if len > 0 {
+            let own = base + parity * he + start;
+            let other = base + (1 - parity) * he;
+            let run = &mut out[own - base..][..len];
+            let nb = [
+                &p[other..other + len],
+                &p[other + 1..other + 1 + len],
+                &p[rows[0] - base + own..][..len],
+                &p[rows[1] - base + own..][..len],
+                &p[rows[2] - base + own..][..len],
+                &p[rows[3] - base + own..][..len],
+            ];
+            let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
+            if coef.is_empty() {
+                stencil_run(run, nb, |t, s| fc[t].get() + (s - 6.0 * pc[t].get()) / h2);
             } else {
-                (0, 0)
-            };
-            if len > 0 {
-                let own = base + parity * he + start;
-                let other = base + (1 - parity) * he;
-                let run = &mut out[own - base..][..len];
-                let nb = [
-                    &p[other..other + len],
-                    &p[other + 1..other + 1 + len],
-                    &p[rows[0] - base + own..][..len],
-                    &p[rows[1] - base + own..][..len],
-                    &p[rows[2] - base + own..][..len],
-                    &p[rows[3] - base + own..][..len],
-                ];
-                let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
-                if coef.is_empty() {
-                    stencil_run(run, nb, |t, s| fc[t].get() + (s - 6.0 * pc[t].get()) / h2);
-                } else {
-                    let c = &coef[own..own + len];
-                    stencil_run(run, nb, |t, s| {
-                        fc[t].get() + (s - (1.0 / c[t] as f64) * pc[t].get()) / h2
-                    });
-                }
-            }
-            for q in (0..half_len(parity, n0)).filter(|q| !(start..start + len).contains(q)) {
-                stencil.row_mapped(
-                    j,
-                    k,
-                    2 * q + parity,
-                    n0,
-                    |i| place(i, n0),
-                    |_, m, nb| {
-                        let s: f64 = nb.iter().map(|&q| p[q].get()).sum();
-                        out[m - base] = f[m].get() + (s - diagonal(coef, m) * p[m].get()) / h2;
-                    },
-                );
+                let c = &coef[own..own + len];
+                stencil_run(run, nb, |t, s| {
+                    fc[t].get() + (s - (1.0 / c[t] as f64) * pc[t].get()) / h2
+                });
             }
         }
-    };
-    for (j, row_out) in out.chunks_mut(n0).enumerate() {
-        row(j, k, row_out);
+        for q in (0..half_len(parity, n0)).filter(|q| !(start..start + len).contains(q)) {
+            stencil.row_mapped(
+                j,
+                k,
+                2 * q + parity,
+                n0,
+                |i| place(i, n0),
+                |_, m, nb| {
+                    let s: f64 = nb.iter().map(|&q| p[q].get()).sum();
+                    out[m - base] = f[m].get() + (s - diagonal(coef, m) * p[m].get()) / h2;
+                },
+            );
+        }
     }
 }
 
@@ -1011,10 +1013,12 @@ fn children(ratio: [usize; 3]) -> Vec<(usize, usize, usize)> {
     v
 }
 
-/// The fine residual planes that one block of coarse planes restricts from:
-/// at most four at a time (full weighting reads fine planes 2k − 1 … 2k + 2
-/// for coarse plane k, of which plane k + 1 shares two), each computed once
-/// while the block needs it, in scratch memory of the coarse level.
+/// The planes that one block of coarse planes restricts from, each computed
+/// once from one fine residual plane while the block needs it and held in
+/// scratch memory of the coarse level: at most four at a time (full
+/// weighting reads fine planes 2k − 1 … 2k + 2 for coarse plane k, of which
+/// plane k + 1 shares two), each `plane` values, with `temp` beside them for
+/// the computation of one.
 struct ResidualPlanes<'a> {
     held: [Option<usize>; 4],
     store: &'a mut [f64],
@@ -1022,6 +1026,7 @@ struct ResidualPlanes<'a> {
 }
 
 impl<'a> ResidualPlanes<'a> {
+    /// Four held planes of `plane` values, then the temporary space, in `store`.
     fn new(store: &'a mut [f64], plane: usize) -> Self {
         ResidualPlanes {
             held: [None; 4],
@@ -1030,9 +1035,10 @@ impl<'a> ResidualPlanes<'a> {
         }
     }
 
-    /// Makes the fine planes `need` (at most four) available, computing those
-    /// not held over ones no longer needed.
-    fn hold<S: Stored>(&mut self, fine: &Level<S>, coef: &[f32], need: &[usize]) {
+    /// Makes the planes of fine planes `need` (at most four) available,
+    /// computing those not held, `fill(kk, plane of kk, temp)`, over ones no
+    /// longer needed.
+    fn hold(&mut self, need: &[usize], mut fill: impl FnMut(usize, &mut [f64], &mut [f64])) {
         for &kk in need {
             if self.held.contains(&Some(kk)) {
                 continue;
@@ -1040,17 +1046,13 @@ impl<'a> ResidualPlanes<'a> {
             let slot = (0..4)
                 .find(|&s| self.held[s].is_none_or(|t| !need.contains(&t)))
                 .expect("at most four planes needed at once");
-            residual_plane(
-                fine,
-                coef,
-                kk,
-                &mut self.store[slot * self.plane..][..self.plane],
-            );
+            let (planes, temp) = self.store.split_at_mut(4 * self.plane);
+            fill(kk, &mut planes[slot * self.plane..][..self.plane], temp);
             self.held[slot] = Some(kk);
         }
     }
 
-    /// Row j of held fine plane kk.
+    /// Row j (of `n0` values) of the held plane of fine plane kk.
     fn row(&self, kk: usize, j: usize, n0: usize) -> &[f64] {
         let slot = self.held.iter().position(|&t| t == Some(kk)).expect("held");
         &self.store[slot * self.plane + n0 * j..][..n0]
@@ -1058,30 +1060,33 @@ impl<'a> ResidualPlanes<'a> {
 }
 
 /// Runs `restrict(k, coarse plane k's f, planes)` over the coarse planes in
-/// parallel blocks, each with its [`ResidualPlanes`] in the coarse level's
-/// scratch (grown once, kept across cycles). The fine residual is never
-/// stored whole, and the values do not depend on the blocks.
+/// parallel blocks, each with its [`ResidualPlanes`] of `plane` values and
+/// `temp` more in the coarse level's scratch (grown once, kept across
+/// cycles). The fine residual is never stored whole, and the values do not
+/// depend on the blocks.
 fn restrict_by_blocks<S: Stored>(
-    fine: &Level<S>,
     coarse: &mut Level<S>,
+    plane: usize,
+    temp: usize,
     restrict: impl Fn(usize, &mut [S], &mut ResidualPlanes) + Sync,
 ) {
-    let (nf, nc) = (fine.n, coarse.n);
-    let (plane, plane_f) = (nc[0] * nc[1], nf[0] * nf[1]);
+    let nc = coarse.n;
+    let plane_c = nc[0] * nc[1];
+    let per_block_store = 4 * plane + temp;
     let blocks = (2 * rayon::current_num_threads()).clamp(1, nc[2]);
     let per_block = nc[2].div_ceil(blocks);
     let blocks = nc[2].div_ceil(per_block);
-    if coarse.scratch.len() < blocks * 4 * plane_f {
-        coarse.scratch.resize(blocks * 4 * plane_f, 0.0);
+    if coarse.scratch.len() < blocks * per_block_store {
+        coarse.scratch.resize(blocks * per_block_store, 0.0);
     }
     coarse
         .f
-        .par_chunks_mut(per_block * plane)
-        .zip(coarse.scratch.par_chunks_mut(4 * plane_f))
+        .par_chunks_mut(per_block * plane_c)
+        .zip(coarse.scratch.par_chunks_mut(per_block_store))
         .enumerate()
         .for_each(|(block, (planes, store))| {
-            let mut residual = ResidualPlanes::new(store, plane_f);
-            for (dk, f) in planes.chunks_mut(plane).enumerate() {
+            let mut residual = ResidualPlanes::new(store, plane);
+            for (dk, f) in planes.chunks_mut(plane_c).enumerate() {
                 restrict(block * per_block + dk, f, &mut residual);
             }
         });
@@ -1096,10 +1101,10 @@ fn restrict_average<S: Stored>(fine: &Level<S>, coef: &[f32], coarse: &mut Level
     let ratio = [0, 1, 2].map(|a| nf[a] / nc[a]);
     let w = 1.0 / (ratio[0] * ratio[1] * ratio[2]) as f64;
     let half = nf[0].div_ceil(2);
-    restrict_by_blocks(fine, coarse, |k, f, residual| {
+    restrict_by_blocks(coarse, nf[0] * nf[1], 0, |k, f, residual| {
         let planes = [ratio[2] * k, ratio[2] * k + 1];
         let need = &planes[..ratio[2]];
-        residual.hold(fine, coef, need);
+        residual.hold(need, |kk, out, _| residual_plane(fine, coef, kk, out));
         let mut acc = vec![0.0; nc[0]];
         for j in 0..nc[1] {
             acc.fill(0.0);
@@ -1125,10 +1130,14 @@ fn restrict_average<S: Stored>(fine: &Level<S>, coef: &[f32], coarse: &mut Level
 }
 
 /// Coarse right-hand side = full weighting of the fine residual, Pᵀ r / 8,
-/// each coarse cell's 64 terms summed z, then y, then x slowest to fastest.
-/// A coarse row accumulates its 16 fine rows; inside a row the x-terms of
-/// coarse cell i (fine cells 2i − 1 … 2i + 2) are contiguous runs of the
-/// fine row's two halves, and the end cells take the general stencil.
+/// one axis at a time (the 1D weights of [`restriction_stencil`], ¼ ¾ ¾ ¼):
+/// each fine residual row is restricted along x as it is computed, each
+/// fine plane's x-restricted rows along y into a coarse-sized plane (held
+/// while two coarse planes need it), and four such planes along z: 3.5
+/// multiply–adds per fine cell where the 64-term stencil takes 8. Inside a
+/// row the x-terms of coarse cell i (fine cells 2i − 1 … 2i + 2) are
+/// contiguous runs of the fine row's two halves; the end cells take the
+/// general stencil.
 fn restrict_full_weighting<S: Stored>(
     fine: &Level<S>,
     coef: &[f32],
@@ -1139,41 +1148,55 @@ fn restrict_full_weighting<S: Stored>(
     let half = nf[0].div_ceil(2);
     // Coarse cells whose x-stencil is 2i − 1, 2i, 2i + 1, 2i + 2 unwrapped.
     let inner = if nf[0] > 1 { 1..nc[0] - 1 } else { 0..0 };
-    restrict_by_blocks(fine, coarse, |k, f, residual| {
-        let sk = restriction_stencil(k, nf[2], bc[2]);
-        residual.hold(fine, coef, &sk.map(|(kk, _)| kk));
-        let mut acc = vec![0.0; nc[0]];
-        for j in 0..nc[1] {
-            let sj = restriction_stencil(j, nf[1], bc[1]);
-            acc.fill(0.0);
-            for &(kk, wk) in &sk {
-                for &(jj, wj) in &sj {
-                    let row = residual.row(kk, jj, nf[0]);
-                    let wkj = wk * wj;
-                    let (w0, w1) = (wkj * 0.25, wkj * 0.75);
-                    let (even, odd) = row.split_at(half);
-                    let r = inner.clone();
-                    let lanes = acc[r.clone()]
-                        .iter_mut()
-                        .zip(&odd[r.start - 1..r.end - 1])
-                        .zip(&even[r.clone()])
-                        .zip(&odd[r.clone()])
-                        .zip(&even[r.start + 1..r.end + 1]);
-                    for ((((a, xm), x0), x1), xp) in lanes {
-                        *a += w0 * xm;
-                        *a += w1 * x0;
-                        *a += w1 * x1;
-                        *a += w0 * xp;
-                    }
-                    for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
-                        for &(ii, wi) in &restriction_stencil(i, nf[0], bc[0]) {
-                            acc[i] += wkj * wi * row[place(ii, nf[0])];
-                        }
-                    }
-                }
+    let restrict_row = |row: &[f64], out: &mut [f64]| {
+        let r = inner.clone();
+        // A flat x-axis has no inner cells (and no run to offset).
+        if !r.is_empty() {
+            let (even, odd) = row.split_at(half);
+            let lanes = out[r.clone()]
+                .iter_mut()
+                .zip(&odd[r.start - 1..r.end - 1])
+                .zip(&even[r.clone()])
+                .zip(&odd[r.clone()])
+                .zip(&even[r.start + 1..r.end + 1]);
+            for ((((a, xm), x0), x1), xp) in lanes {
+                *a = 0.25 * xm + 0.75 * x0 + 0.75 * x1 + 0.25 * xp;
             }
-            for (i, a) in acc.iter().enumerate() {
-                f[place(i, nc[0]) + nc[0] * j] = S::put(0.125 * a);
+        }
+        for i in (0..nc[0]).filter(|i| !inner.contains(i)) {
+            out[i] = restriction_stencil(i, nf[0], bc[0])
+                .iter()
+                .map(|&(ii, wi)| wi * row[place(ii, nf[0])])
+                .sum();
+        }
+    };
+    // The x- and y-restriction of fine plane kk into `out` (nc0 × nc1, natural x).
+    let restrict_plane = |kk: usize, out: &mut [f64], temp: &mut [f64]| {
+        let (x_rows, row) = temp.split_at_mut(nc[0] * nf[1]);
+        for (jj, x_row) in x_rows.chunks_mut(nc[0]).enumerate() {
+            residual_row(fine, coef, jj, kk, &mut row[..nf[0]]);
+            restrict_row(&row[..nf[0]], x_row);
+        }
+        for (j, out) in out.chunks_mut(nc[0]).enumerate() {
+            out.fill(0.0);
+            for (jj, wj) in restriction_stencil(j, nf[1], bc[1]) {
+                let x_row = &x_rows[nc[0] * jj..][..nc[0]];
+                out.iter_mut().zip(x_row).for_each(|(o, x)| *o += wj * x);
+            }
+        }
+    };
+    let plane = nc[0] * nc[1];
+    restrict_by_blocks(coarse, plane, nc[0] * nf[1] + nf[0], |k, f, planes| {
+        let sk = restriction_stencil(k, nf[2], bc[2]);
+        planes.hold(&sk.map(|(kk, _)| kk), restrict_plane);
+        for j in 0..nc[1] {
+            let f_row = &mut f[nc[0] * j..][..nc[0]];
+            let [(r0, w0), (r1, w1), (r2, w2), (r3, w3)] =
+                sk.map(|(kk, wk)| (planes.row(kk, j, nc[0]), 0.125 * wk));
+            for i in 0..nc[0] {
+                // Natural x in the coarse row's split storage.
+                let a = w0 * r0[i] + w1 * r1[i] + w2 * r2[i] + w3 * r3[i];
+                f_row[place(i, nc[0])] = S::put(a);
             }
         }
     });
@@ -1233,7 +1256,8 @@ fn prolong_plane<S: Stored>(
         }
         acc_even.fill(0.0);
         acc_odd.fill(0.0);
-        for (row, &wkj) in rows.iter().zip(&w) {
+        // A flat x-axis has no inner cells (and no run to offset).
+        for (row, &wkj) in rows.iter().zip(&w).filter(|_| nf[0] > 1) {
             let (w1, w0) = (wkj * 0.75, wkj * 0.25);
             let r = even_inner.clone();
             for ((a, c), cm) in acc_even[r.clone()]
@@ -1482,6 +1506,57 @@ mod tests {
     /// the prolongation over the whole level and then the sweeps, bit for
     /// bit: many blocks, one wrapping block, the serial fallback, closed and
     /// periodic axes, a flat y-axis; 1, 2 and 3 sweeps; 1, 2, 3 and 8 threads.
+    /// The preconditioner's cycle is symmetric only if its restriction is the
+    /// transpose of its prolongation over 8 (over 4 with a flat axis, which
+    /// neither halves nor interpolates): ⟨R r, c⟩ = ⟨r, P c⟩ / 8 for random
+    /// fine r and coarse c (to rounding), on periodic, closed, mixed and flat
+    /// grids, with the same bits for any thread count (the separable
+    /// restriction's blocks follow the threads).
+    #[test]
+    fn full_weighting_is_the_transpose_of_the_prolongation_over_8() {
+        use crate::rng::Rng;
+        let (p_, c_) = (Boundary::Periodic, Boundary::Closed);
+        let cases = [
+            ([16, 8, 8], [p_, p_, p_]),
+            ([8, 16, 8], [c_, c_, c_]),
+            ([16, 8, 16], [c_, p_, c_]),
+            ([8, 1, 16], [p_, p_, c_]),
+            ([1, 8, 8], [p_, c_, p_]),
+        ];
+        for (case, (n, bc)) in cases.into_iter().enumerate() {
+            let (sigma, r, _) = random_fields(n, true, &mut Rng::new(5, case as u64));
+            let mut mg = Multigrid::with_sigmas(n, 0.5, bc, vec![sigma]);
+            assert!(mg.symmetric, "case {case}: the preconditioner's hierarchy");
+            let coef = mg.coefficients[0][0].clone();
+            let (fine, coarse) = mg.levels.split_at_mut(1);
+            let (fine, coarse) = (&mut fine[0], &mut coarse[0]);
+            // p = 0: the residual is f = r.
+            fine.p.fill(0.0);
+            fine.f.copy_from_slice(&r);
+            let mut by_threads = Vec::new();
+            for threads in [1, 2, 3, 8] {
+                pool(threads).install(|| restrict_full_weighting(fine, &coef, coarse, bc));
+                by_threads.push(coarse.f.clone());
+            }
+            assert!(
+                by_threads.iter().all(|f| f == &by_threads[0]),
+                "case {case}: the restriction depends on the thread count"
+            );
+            let rr = by_threads.swap_remove(0);
+            let mut rng = Rng::new(6, case as u64);
+            coarse.p.iter_mut().for_each(|c| *c = rng.range(-1.0, 1.0));
+            prolong_add(coarse, fine, bc);
+            let lhs: f64 = rr.iter().zip(&coarse.p).map(|(a, b)| a * b).sum();
+            let halved = n.iter().filter(|&&n| n > 1).count() as i32;
+            let rhs: f64 =
+                r.iter().zip(&fine.p).map(|(a, b)| a * b).sum::<f64>() / 2f64.powi(halved);
+            assert!(
+                (lhs - rhs).abs() <= 1e-12 * rhs.abs().max(1.0),
+                "case {case}: <R r, c> = {lhs} against <r, P c>/8 = {rhs}"
+            );
+        }
+    }
+
     #[test]
     fn prolongation_in_the_smoothing_pass_equals_prolongation_then_sweeps() {
         use crate::rng::Rng;

@@ -161,12 +161,15 @@ impl Default for StokesParams {
 const SOLID_PENALTY: f64 = 1e3;
 
 /// Conjugate-gradient iterations for ω = A⁻¹ 1. The preconditioner only needs
-/// ω to a few per cent; 3, 5 and 20 iterations give the same MINRES count on
-/// the quick dense mould pack, 3 and 5 the same on the dense random packing
-/// at 6, 12 and 24 cells per diameter (`darcy_schur_at_three_grids`) and on
-/// the 64³ permeameter image (52 and 53 to 1e-7, k within 1e-4 of the
-/// converged k from iteration 17 with both).
-const UNIT_FORCE_ITERATIONS: usize = 3;
+/// ω's shape: one iteration (ω = α M⁻¹ 1, one V-cycle scaled by CG's step)
+/// gives fewer MINRES iterations than three on the dense random packing at
+/// 6, 12 and 24 cells per diameter (`darcy_schur_at_three_grids`: 37, 47, 57
+/// against 39, 50, 63), the same on the 64³ permeameter image (k within
+/// 1e-4 of the converged k from iteration 17 with both; 50 against 52 to
+/// 1e-7) and on the issue's 128³ image (35), for a third of the setup's
+/// V-cycles (the 128³ setup 0.62 → 0.35 s). Three, five and twenty gave the
+/// same count on the quick dense mould pack.
+const UNIT_FORCE_ITERATIONS: usize = 1;
 
 /// The operator and preconditioner of one problem ([`Self::apply`] and
 /// [`Self::precondition`] take work vectors of either storage).
@@ -725,11 +728,11 @@ mod tests {
     /// Issue #13, the Darcy approximation of the Schur complement: on a dense
     /// random packing (periodic RSA, solid fraction 0.33, four diameters
     /// across) at 6 and 12 cells per diameter, MINRES with μI + μL_ω⁻¹ needs at
-    /// most half the iterations of the identity (measured 39 against 86, 50
+    /// most half the iterations of the identity (measured 37 against 86, 47
     /// against 100), adds no growth with the grid of its own: its count grows
     /// by no more iterations than the identity's when the cells are halved
-    /// (+11 against +14; `darcy_schur_at_three_grids` adds 24 cells per
-    /// diameter: 63 against 118, +13 against +18 — what grows is the
+    /// (+10 against +14; `darcy_schur_at_three_grids` adds 24 cells per
+    /// diameter: 57 against 118, +10 against +18 — what grows is the
     /// resolution of the near-contacts, for both), and both give the same k.
     #[test]
     fn darcy_schur_complement_cuts_iterations_independently_of_the_grid() {
@@ -759,6 +762,48 @@ mod tests {
         for pair in counts.windows(2) {
             let (a, b) = (pair[0], pair[1]);
             assert!(b.1 - a.1 <= b.0 - a.0, "{counts:?}");
+        }
+    }
+
+    /// A two-dimensional image may lie flat along any axis: the same binary
+    /// disc in a periodic square (a cylinder array, c = 0.11) as a one-cell-
+    /// thick x-, y- or z-layer, flowing along the layer's first axis, gives
+    /// one k (to 1e-7: each solve to 1e-9; the sweeps meet the cells in
+    /// another order). A flat x-axis used to panic in the velocity
+    /// hierarchy's transfers, which sliced the x-run of the inner cells.
+    #[test]
+    fn a_flat_axis_may_be_any_of_the_three() {
+        let n = 32;
+        let image: Vec<u8> = (0..n * n)
+            .map(|m| {
+                let (i, j) = ((m % n) as f64 - 15.5, (m / n) as f64 - 15.5);
+                u8::from(i * i + j * j < 36.0)
+            })
+            .collect();
+        let params = StokesParams {
+            tolerance: 1e-9,
+            flux_tolerance: 1e-9,
+            ..StokesParams::default()
+        };
+        // (dims, flow axis): the byte order, x fastest, is the same in all three.
+        let cases = [([n, n, 1], 0), ([1, n, n], 1), ([n, 1, n], 0)];
+        let q: Vec<f64> = cases
+            .iter()
+            .map(|&(dims, axis)| {
+                let grid = VoxelGrid::from_raw_u8(&image, dims, 1e-5, "").unwrap();
+                let geo = FaceGeometry::from_image(&grid);
+                let force = vec![1.0; geo.len()];
+                let (field, info) = solve(&geo, axis, 1e-3, &force, &params, &mut |_| {}).unwrap();
+                assert!(info.converged, "{dims:?}: {info:?}");
+                field.superficial_velocity(axis)
+            })
+            .collect();
+        for (c, qc) in cases.iter().zip(&q) {
+            assert!(
+                (qc / q[0] - 1.0).abs() < 1e-7,
+                "{c:?}: {qc:e} against {:e}",
+                q[0]
+            );
         }
     }
 
