@@ -448,8 +448,13 @@ impl<S: Stored> Multigrid<S> {
         let solid = self.solid[k].expect("an equation of face diagonals");
         assert_eq!(diagonal.len(), n[0] * n[1] * n[2], "one diagonal per face");
         work.resize(diagonal.len(), 0.0);
+        // 1/d in f32 is the f64 quotient rounded to f32, bit for bit (double
+        // rounding is exact for a quotient of f32 values: 53 ≥ 2·24 + 2
+        // bits), at the f32 divider's rate.
+        let solid32 = solid as f32;
+        debug_assert_eq!(solid32 as f64, solid);
         permute_rows(n, diagonal, work, true, |d| {
-            (1.0 / face_diagonal(d, solid)) as f32
+            1.0 / if is_solid_face(d) { solid32 } else { d }
         });
         std::mem::swap(&mut self.coefficients[k][0], work);
         self.cycle(k, r);
@@ -461,11 +466,21 @@ impl<S: Stored> Multigrid<S> {
             .zip(diagonal.par_chunks(plane))
             .for_each(|((z, p), d)| {
                 for ((z, p), d) in z.chunks_mut(n0).zip(p.chunks(n0)).zip(d.chunks(n0)) {
-                    permute_row(p, z, false, &|x: S| T::put(scale * x.get()));
-                    for (z, &d) in z.iter_mut().zip(d) {
-                        if is_solid_face(d) {
-                            *z = T::put(0.0);
-                        }
+                    // Natural cell i of the row is split cell place(i).
+                    let (even, odd) = p.split_at(n0.div_ceil(2));
+                    let value = |x: S, d: f32| {
+                        T::put(if is_solid_face(d) {
+                            0.0
+                        } else {
+                            scale * x.get()
+                        })
+                    };
+                    let mut pairs = z.chunks_exact_mut(2).zip(d.chunks_exact(2));
+                    for ((e, o), (z, d)) in even.iter().zip(odd).zip(&mut pairs) {
+                        (z[0], z[1]) = (value(*e, d[0]), value(*o, d[1]));
+                    }
+                    if n0 % 2 == 1 {
+                        z[n0 - 1] = value(even[n0 / 2], d[n0 - 1]);
                     }
                 }
             });
@@ -1203,12 +1218,13 @@ fn restrict_full_weighting<S: Stored>(
 }
 
 /// Plane `k` of fine p (`p`) += trilinear interpolation of the coarse
-/// correction (weights ¾ and ¼ per
-/// axis from the two nearest coarse cells; at a closed wall the nearer one is used),
-/// each fine cell's 8 terms summed z, then y, then x slowest to fastest. The
-/// four coarse rows of a fine row are copied to natural order; the fine row's
-/// even cells 2c then take coarse cells c and c − 1, its odd cells 2c + 1
-/// coarse cells c and c + 1: contiguous runs, the end cells the general rule.
+/// correction (weights ¾ and ¼ per axis from the two nearest coarse cells; at
+/// a closed wall the nearer one is used), one axis at a time: the two coarse
+/// planes of fine plane k into one, then per fine row its two rows of that
+/// plane into one coarse row (copied to natural order), then along x, the
+/// fine row's even cells 2c from coarse cells c and c − 1, its odd cells
+/// 2c + 1 from c and c + 1 (contiguous runs, the end cells the general
+/// rule): 3.5 multiply–adds per fine cell where the 8-term stencil takes 8.
 /// [`smooth`] runs it plane by plane as the first stage of the
 /// post-smoothing pass.
 fn prolong_plane<S: Stored>(
@@ -1219,8 +1235,7 @@ fn prolong_plane<S: Stored>(
     p: &mut [S],
 ) {
     let nc = coarse.n;
-    let half = nf[0].div_ceil(2);
-    let cp = &coarse.p;
+    let (half, plane_c) = (nf[0].div_ceil(2), nc[0] * nc[1]);
     // The two coarse cells of fine cell x along an axis: its parent, and the
     // neighbour on the side of x (the parent again at a closed wall).
     let pair = |x: usize, n: usize, b: Boundary| -> (usize, usize) {
@@ -1232,73 +1247,54 @@ fn prolong_plane<S: Stored>(
         };
         (c, other.unwrap_or(c))
     };
-    // Even and odd fine cells whose two coarse cells are c ∓ 1 unwrapped.
-    let (even_inner, odd_inner) = if nf[0] > 1 {
-        (1..half, 0..nc[0] - 1)
-    } else {
-        (0..0, 0..0)
-    };
+    // z: the coarse plane at fine plane k (split storage, as the coarse level).
     let (kc, ko) = pair(k, nc[2], bc[2]);
-    let mut rows = vec![vec![0.0; nc[0]]; 4];
-    let (mut acc_even, mut acc_odd) = (vec![0.0; half], vec![0.0; nf[0] / 2]);
-    for j in 0..nf[1] {
+    let near = &coarse.p[kc * plane_c..][..plane_c];
+    let far = &coarse.p[ko * plane_c..][..plane_c];
+    let z: Vec<f64> = near
+        .iter()
+        .zip(far)
+        .map(|(a, b)| 0.75 * a.get() + 0.25 * b.get())
+        .collect();
+    let (mut y_split, mut y) = (vec![0.0; nc[0]], vec![0.0; nc[0]]);
+    for (j, out) in p.chunks_mut(nf[0]).enumerate() {
+        // y: the coarse row at fine row j, in natural order.
         let (jc, jo) = pair(j, nc[1], bc[1]);
-        let mut w = [0.0; 4];
-        let mut q = 0;
-        for (wk, kk) in [(0.75, kc), (0.25, ko)] {
-            for (wj, jj) in [(0.75, jc), (0.25, jo)] {
-                let start = idx(nc, 0, jj, kk);
-                let coarse_row = &cp[start..start + nc[0]];
-                permute_row(coarse_row, &mut rows[q], false, &S::get);
-                w[q] = wk * wj;
-                q += 1;
-            }
+        let (near, far) = (&z[jc * nc[0]..][..nc[0]], &z[jo * nc[0]..][..nc[0]]);
+        for ((y, a), b) in y_split.iter_mut().zip(near).zip(far) {
+            *y = 0.75 * a + 0.25 * b;
         }
-        acc_even.fill(0.0);
-        acc_odd.fill(0.0);
-        // A flat x-axis has no inner cells (and no run to offset).
-        for (row, &wkj) in rows.iter().zip(&w).filter(|_| nf[0] > 1) {
-            let (w1, w0) = (wkj * 0.75, wkj * 0.25);
-            let r = even_inner.clone();
-            for ((a, c), cm) in acc_even[r.clone()]
+        permute_row(&y_split, &mut y, false, &|x| x);
+        // x: into the fine row's halves.
+        let (even, odd) = out.split_at_mut(half);
+        if nf[0] > 1 {
+            let r = 1..half;
+            let lanes = even[r.clone()]
                 .iter_mut()
-                .zip(&row[r.clone()])
-                .zip(&row[r.start - 1..r.end - 1])
-            {
-                *a += w1 * c;
-                *a += w0 * cm;
+                .zip(&y[r.clone()])
+                .zip(&y[r.start - 1..r.end - 1]);
+            for ((x, c), cm) in lanes {
+                *x = S::put(x.get() + (0.75 * c + 0.25 * cm));
             }
-            let r = odd_inner.clone();
-            for ((a, c), cp) in acc_odd[r.clone()]
+            let r = 0..nc[0] - 1;
+            let lanes = odd[r.clone()]
                 .iter_mut()
-                .zip(&row[r.clone()])
-                .zip(&row[r.start + 1..r.end + 1])
-            {
-                *a += w1 * c;
-                *a += w0 * cp;
+                .zip(&y[r.clone()])
+                .zip(&y[r.start + 1..r.end + 1]);
+            for ((x, c), cp) in lanes {
+                *x = S::put(x.get() + (0.75 * c + 0.25 * cp));
             }
         }
         // The end cells: the first even one and the last odd one.
-        let ends = [0, 2 * acc_odd.len().max(1) - 1];
+        let ends = [0, 2 * (nf[0] / 2).max(1) - 1];
         for i in ends.into_iter().filter(|&i| i < nf[0]) {
-            let (c, acc) = if i.is_multiple_of(2) {
-                (i / 2, &mut acc_even)
-            } else {
-                (i / 2, &mut acc_odd)
-            };
             let (ic, io) = pair(i, nc[0], bc[0]);
-            for (row, &wkj) in rows.iter().zip(&w) {
-                acc[c] += wkj * 0.75 * row[ic];
-                acc[c] += wkj * 0.25 * row[io];
-            }
-        }
-        let out = &mut p[j * nf[0]..(j + 1) * nf[0]];
-        let (even, odd) = out.split_at_mut(half);
-        for (x, a) in even.iter_mut().zip(&acc_even) {
-            *x = S::put(x.get() + a);
-        }
-        for (x, a) in odd.iter_mut().zip(&acc_odd) {
-            *x = S::put(x.get() + a);
+            let x = if i.is_multiple_of(2) {
+                &mut even[i / 2]
+            } else {
+                &mut odd[i / 2]
+            };
+            *x = S::put(x.get() + (0.75 * y[ic] + 0.25 * y[io]));
         }
     }
 }
