@@ -450,11 +450,11 @@ impl<S: Stored> Multigrid<S> {
         work.resize(diagonal.len(), 0.0);
         // 1/d in f32 is the f64 quotient rounded to f32, bit for bit (double
         // rounding is exact for a quotient of f32 values: 53 ≥ 2·24 + 2
-        // bits), at the f32 divider's rate.
-        let solid32 = solid as f32;
-        debug_assert_eq!(solid32 as f64, solid);
+        // bits), at the f32 divider's rate; d and the solid diagonal are f32
+        // values.
+        debug_assert_eq!(solid as f32 as f64, solid);
         permute_rows(n, diagonal, work, true, |d| {
-            1.0 / if is_solid_face(d) { solid32 } else { d }
+            1.0 / face_diagonal(d, solid) as f32
         });
         std::mem::swap(&mut self.coefficients[k][0], work);
         self.cycle(k, r);
@@ -466,21 +466,11 @@ impl<S: Stored> Multigrid<S> {
             .zip(diagonal.par_chunks(plane))
             .for_each(|((z, p), d)| {
                 for ((z, p), d) in z.chunks_mut(n0).zip(p.chunks(n0)).zip(d.chunks(n0)) {
-                    // Natural cell i of the row is split cell place(i).
-                    let (even, odd) = p.split_at(n0.div_ceil(2));
-                    let value = |x: S, d: f32| {
-                        T::put(if is_solid_face(d) {
-                            0.0
-                        } else {
-                            scale * x.get()
-                        })
-                    };
-                    let mut pairs = z.chunks_exact_mut(2).zip(d.chunks_exact(2));
-                    for ((e, o), (z, d)) in even.iter().zip(odd).zip(&mut pairs) {
-                        (z[0], z[1]) = (value(*e, d[0]), value(*o, d[1]));
-                    }
-                    if n0 % 2 == 1 {
-                        z[n0 - 1] = value(even[n0 / 2], d[n0 - 1]);
+                    permute_row(p, z, false, &|x: S| T::put(scale * x.get()));
+                    for (z, &d) in z.iter_mut().zip(d) {
+                        if is_solid_face(d) {
+                            *z = T::put(0.0);
+                        }
                     }
                 }
             });
@@ -1219,12 +1209,12 @@ fn restrict_full_weighting<S: Stored>(
 
 /// Plane `k` of fine p (`p`) += trilinear interpolation of the coarse
 /// correction (weights ¾ and ¼ per axis from the two nearest coarse cells; at
-/// a closed wall the nearer one is used), one axis at a time: the two coarse
-/// planes of fine plane k into one, then per fine row its two rows of that
-/// plane into one coarse row (copied to natural order), then along x, the
+/// a closed wall the nearer one is used), one axis at a time: per fine row,
+/// the two coarse planes of fine plane k along z in its two coarse rows,
+/// those along y into one coarse row (copied to natural order), then along x, the
 /// fine row's even cells 2c from coarse cells c and c − 1, its odd cells
 /// 2c + 1 from c and c + 1 (contiguous runs, the end cells the general
-/// rule): 3.5 multiply–adds per fine cell where the 8-term stencil takes 8.
+/// rule): 5 multiply–adds per fine cell where the 8-term stencil takes 8.
 /// [`smooth`] runs it plane by plane as the first stage of the
 /// post-smoothing pass.
 fn prolong_plane<S: Stored>(
@@ -1247,22 +1237,27 @@ fn prolong_plane<S: Stored>(
         };
         (c, other.unwrap_or(c))
     };
-    // z: the coarse plane at fine plane k (split storage, as the coarse level).
+    // The two coarse planes of fine plane k (split storage, as the coarse level).
     let (kc, ko) = pair(k, nc[2], bc[2]);
     let near = &coarse.p[kc * plane_c..][..plane_c];
     let far = &coarse.p[ko * plane_c..][..plane_c];
-    let z: Vec<f64> = near
-        .iter()
-        .zip(far)
-        .map(|(a, b)| 0.75 * a.get() + 0.25 * b.get())
-        .collect();
     let (mut y_split, mut y) = (vec![0.0; nc[0]], vec![0.0; nc[0]]);
     for (j, out) in p.chunks_mut(nf[0]).enumerate() {
-        // y: the coarse row at fine row j, in natural order.
+        // z, then y: the coarse row at fine row j, in natural order (each
+        // row's z-interpolation is redone for the two fine rows that use
+        // it, instead of holding a coarse plane per call).
         let (jc, jo) = pair(j, nc[1], bc[1]);
-        let (near, far) = (&z[jc * nc[0]..][..nc[0]], &z[jo * nc[0]..][..nc[0]]);
-        for ((y, a), b) in y_split.iter_mut().zip(near).zip(far) {
-            *y = 0.75 * a + 0.25 * b;
+        let rows = |c: usize| {
+            let at = c * nc[0]..(c + 1) * nc[0];
+            near[at.clone()].iter().zip(&far[at])
+        };
+        let (zc, zo) = (rows(jc), rows(jo));
+        for ((y, (ac, bc)), (ao, bo)) in y_split.iter_mut().zip(zc).zip(zo) {
+            let (zc, zo) = (
+                0.75 * ac.get() + 0.25 * bc.get(),
+                0.75 * ao.get() + 0.25 * bo.get(),
+            );
+            *y = 0.75 * zc + 0.25 * zo;
         }
         permute_row(&y_split, &mut y, false, &|x| x);
         // x: into the fine row's halves.
@@ -1498,10 +1493,6 @@ mod tests {
         }
     }
 
-    /// The coarse-grid correction prolonged inside the post-smoothing pass is
-    /// the prolongation over the whole level and then the sweeps, bit for
-    /// bit: many blocks, one wrapping block, the serial fallback, closed and
-    /// periodic axes, a flat y-axis; 1, 2 and 3 sweeps; 1, 2, 3 and 8 threads.
     /// The preconditioner's cycle is symmetric only if its restriction is the
     /// transpose of its prolongation over 8 (over 4 with a flat axis, which
     /// neither halves nor interpolates): ⟨R r, c⟩ = ⟨r, P c⟩ / 8 for random
@@ -1553,6 +1544,10 @@ mod tests {
         }
     }
 
+    /// The coarse-grid correction prolonged inside the post-smoothing pass is
+    /// the prolongation over the whole level and then the sweeps, bit for
+    /// bit: many blocks, one wrapping block, the serial fallback, closed and
+    /// periodic axes, a flat y-axis; 1, 2 and 3 sweeps; 1, 2, 3 and 8 threads.
     #[test]
     fn prolongation_in_the_smoothing_pass_equals_prolongation_then_sweeps() {
         use crate::rng::Rng;
