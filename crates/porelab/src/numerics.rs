@@ -58,6 +58,39 @@ pub fn chunked_sum_by<const K: usize>(
     s
 }
 
+/// Σ_m term(m) for m < len in eight interleaved partial sums (two AVX2
+/// vectors: the adds need not wait on each other), combined in a fixed
+/// order: the same bits wherever the run is summed.
+#[inline(always)]
+fn lane_sum(len: usize, term: impl Fn(usize) -> f64) -> f64 {
+    const LANES: usize = 8;
+    let full = len - len % LANES;
+    let mut acc = [0.0f64; LANES];
+    for c in (0..full).step_by(LANES) {
+        for (l, acc) in acc.iter_mut().enumerate() {
+            *acc += term(c + l);
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for m in full..len {
+        s += term(m);
+    }
+    s
+}
+
+/// Σ a_m b_m over a run ([`lane_sum`]'s order).
+#[inline]
+pub fn dot_run<T: Stored>(a: &[T], b: &[T]) -> f64 {
+    let b = &b[..a.len()];
+    lane_sum(a.len(), |m| a[m].get() * b[m].get())
+}
+
+/// Σ a_m over a run ([`lane_sum`]'s order).
+#[inline]
+pub fn sum_run<T: Stored>(a: &[T]) -> f64 {
+    lane_sum(a.len(), |m| a[m].get())
+}
+
 /// `x` for a message: at most 10 significant digits, no trailing zeros, so
 /// that a unit conversion does not show its rounding (0.3 m in mm is 300, not
 /// 300.00000000000006).

@@ -45,7 +45,7 @@
 
 use super::geometry::is_solid_face;
 use super::stencil::Stencil;
-use crate::numerics::Stored;
+use crate::numerics::{dot_run, Stored};
 use rayon::prelude::*;
 
 /// Boundary condition of one axis.
@@ -435,6 +435,7 @@ impl<S: Stored> Multigrid<S> {
     /// unknowns (written in the pass that takes the cycle's result out of
     /// split storage). `work` holds the finest level's coefficients during
     /// the cycle (resized to one f32 per cell; its values are overwritten).
+    /// Returns ⟨r, z⟩, summed in that pass in a fixed order.
     pub fn precondition_faces<T: Stored>(
         &mut self,
         k: usize,
@@ -443,7 +444,7 @@ impl<S: Stored> Multigrid<S> {
         scale: f64,
         r: &[T],
         z: &mut [T],
-    ) {
+    ) -> f64 {
         let n = self.levels[0].n;
         let solid = self.solid[k].expect("an equation of face diagonals");
         assert_eq!(diagonal.len(), n[0] * n[1] * n[2], "one diagonal per face");
@@ -461,19 +462,27 @@ impl<S: Stored> Multigrid<S> {
         std::mem::swap(&mut self.coefficients[k][0], work);
         let top = &self.levels[0];
         let (n0, plane) = (n[0], n[0] * n[1]);
-        z.par_chunks_mut(plane)
+        let sums: Vec<f64> = z
+            .par_chunks_mut(plane)
             .zip(top.p.par_chunks(plane))
             .zip(diagonal.par_chunks(plane))
-            .for_each(|((z, p), d)| {
-                for ((z, p), d) in z.chunks_mut(n0).zip(p.chunks(n0)).zip(d.chunks(n0)) {
+            .zip(r.par_chunks(plane))
+            .map(|(((z, p), d), r)| {
+                let rows = z.chunks_mut(n0).zip(p.chunks(n0)).zip(d.chunks(n0));
+                let mut sum = 0.0;
+                for (((z, p), d), r) in rows.zip(r.chunks(n0)) {
                     permute_row(p, z, false, &|x: S| T::put(scale * x.get()));
                     for (z, &d) in z.iter_mut().zip(d) {
                         if is_solid_face(d) {
                             *z = T::put(0.0);
                         }
                     }
+                    sum += dot_run(r, z);
                 }
-            });
+                sum
+            })
+            .collect();
+        sums.iter().sum()
     }
 
     /// One V-cycle of equation `k` from a zero guess.

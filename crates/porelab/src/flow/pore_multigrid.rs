@@ -246,38 +246,33 @@ fn coarse_dims(n: [usize; 3]) -> [usize; 3] {
 }
 
 /// The coarse conductances: half the sum of the fine faces between different
-/// aggregates.
+/// aggregates, each coarse z-plane from its own fine planes in parallel (in
+/// index order, the same sums for any thread count).
 fn coarsen(fine: &Level) -> [Vec<f32>; 3] {
     let (nf, nc) = (fine.n, coarse_dims(fine.n));
-    let len = nc[0] * nc[1] * nc[2];
+    let plane = nc[0] * nc[1];
     std::array::from_fn(|a| {
-        let mut c = vec![0.0f32; len];
-        for k in 0..nf[2] {
-            for j in 0..nf[1] {
-                for i in 0..nf[0] {
-                    let f = [i, j, k];
-                    let m = f[0] + nf[0] * (f[1] + nf[1] * f[2]);
-                    let v = fine.cond[a][m];
-                    if v == 0.0 {
-                        continue;
+        let mut c = vec![0.0f32; plane * nc[2]];
+        c.par_chunks_mut(plane).enumerate().for_each(|(kc, c)| {
+            for k in children(kc, nf[2]) {
+                for j in 0..nf[1] {
+                    let row = nf[0] * (j + nf[1] * k);
+                    let jc = aggregate(j, nf[1]);
+                    for i in 0..nf[0] {
+                        let v = fine.cond[a][row + i];
+                        let f = [i, j, k];
+                        // The face joins two aggregates when its cell is the
+                        // first of an aggregate along a: its lower neighbour
+                        // (wrapped) is in another one, unless the axis has
+                        // only one aggregate (two cells or one).
+                        let crosses = nf[a] > 2 && f[a] % 2 == 0;
+                        if v != 0.0 && crosses {
+                            c[aggregate(i, nf[0]) + nc[0] * jc] += 0.5 * v;
+                        }
                     }
-                    let mut lower = f;
-                    lower[a] = (f[a] + nf[a] - 1) % nf[a];
-                    let agg = |g: [usize; 3]| {
-                        [
-                            aggregate(g[0], nf[0]),
-                            aggregate(g[1], nf[1]),
-                            aggregate(g[2], nf[2]),
-                        ]
-                    };
-                    let (cm, cn) = (agg(f), agg(lower));
-                    if cm == cn {
-                        continue;
-                    }
-                    c[cm[0] + nc[0] * (cm[1] + nc[1] * cm[2])] += 0.5 * v;
                 }
             }
-        }
+        });
         c
     })
 }

@@ -2,7 +2,7 @@
 
 use super::geometry::{up, FaceGeometry};
 pub use crate::numerics::chunked_sum;
-use crate::numerics::coords;
+use crate::numerics::{coords, linear_index};
 use rayon::prelude::*;
 
 /// Face velocities (m/s) and cell pressures (Pa) on a periodic MAC grid.
@@ -107,22 +107,30 @@ impl FlowField {
     /// normal to `axis` (Pa).
     pub fn plane_pressure(&self, geo: &FaceGeometry, axis: usize, k: usize) -> f64 {
         let n = self.dims;
-        let (mut s, mut c) = (0.0, 0usize);
-        for m in 0..self.len() {
-            let q = coords(n, m);
-            if q[axis] != k {
-                continue;
-            }
-            let open = (0..3).any(|a| !geo.is_solid(a, m) || !geo.is_solid(a, up(n, q, a)));
-            if open {
-                s += self.p[m];
-                c += 1;
+        // The other two axes, the faster one inner: the plane's cells in
+        // index order.
+        let [b, c] = match axis {
+            0 => [1, 2],
+            1 => [0, 2],
+            _ => [0, 1],
+        };
+        let (mut s, mut count) = (0.0, 0usize);
+        for qc in 0..n[c] {
+            for qb in 0..n[b] {
+                let mut q = [0; 3];
+                (q[axis], q[b], q[c]) = (k, qb, qc);
+                let m = linear_index(n, q);
+                let open = (0..3).any(|a| !geo.is_solid(a, m) || !geo.is_solid(a, up(n, q, a)));
+                if open {
+                    s += self.p[m];
+                    count += 1;
+                }
             }
         }
-        if c == 0 {
+        if count == 0 {
             0.0
         } else {
-            s / c as f64
+            s / count as f64
         }
     }
 }

@@ -123,3 +123,22 @@ impl Stencil {
         )
     }
 }
+
+/// Calls `cell(i, il, ir)` for the cells i of a periodic row of `n` cells,
+/// il and ir its lower and upper neighbours: the two end cells by themselves
+/// and the interior as one run without wrapping, which the compiler can
+/// vectorise once `cell` is inlined.
+#[inline(always)]
+pub fn periodic_row(n: usize, mut cell: impl FnMut(usize, usize, usize)) {
+    match n {
+        0 => {}
+        1 => cell(0, 0, 0),
+        _ => {
+            cell(0, n - 1, 1);
+            for i in 1..n - 1 {
+                cell(i, i - 1, i + 1);
+            }
+            cell(n - 1, n - 2, 0);
+        }
+    }
+}

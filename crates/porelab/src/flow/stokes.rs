@@ -49,10 +49,10 @@
 use super::geometry::{is_solid_face, FaceGeometry};
 use super::multigrid::Multigrid;
 use super::pore_multigrid::PoreMultigrid;
-use super::solution::{chunked_sum, FlowField, HistoryRow, SolveInfo};
-use super::stencil::Stencil;
+use super::solution::{FlowField, HistoryRow, SolveInfo};
+use super::stencil::{periodic_row, Stencil};
 use crate::error::{Error, Result};
-use crate::numerics::Stored;
+use crate::numerics::{dot_run, sum_run, Stored, SUM_CHUNK};
 use rayon::prelude::*;
 
 /// Parameters of the MINRES solve.
@@ -160,17 +160,6 @@ impl Default for StokesParams {
 /// Penalty of solid faces in the preconditioner's coarse levels (× 1/h²).
 const SOLID_PENALTY: f64 = 1e3;
 
-/// Conjugate-gradient iterations for ω = A⁻¹ 1. The preconditioner only needs
-/// ω's shape: one iteration (ω = α M⁻¹ 1, one V-cycle scaled by CG's step)
-/// gives fewer MINRES iterations than three on the dense random packing at
-/// 6, 12 and 24 cells per diameter (`darcy_schur_at_three_grids`: 37, 47, 57
-/// against 39, 50, 63), the same on the 64³ permeameter image (k within
-/// 1e-4 of the converged k from iteration 17 with both; 50 against 52 to
-/// 1e-7) and on the 128³ image (35), for a third of the setup's
-/// V-cycles (the 128³ setup 0.62 → 0.35 s). Three, five and twenty gave the
-/// same count on the quick dense mould pack.
-const UNIT_FORCE_ITERATIONS: usize = 1;
-
 /// The operator and preconditioner of one problem ([`Self::apply`] and
 /// [`Self::precondition`] take work vectors of either storage).
 struct System<'a> {
@@ -192,19 +181,10 @@ struct System<'a> {
     work: Vec<f32>,
 }
 
-/// Dot product in a fixed order for any thread count.
-fn dot<T: Stored>(a: &[T], b: &[T]) -> f64 {
-    chunked_sum(a.len(), |m| [a[m].get() * b[m].get()])[0]
-}
-
-/// v + keep · y, or v alone for keep = 0 (y is then not read: a first write).
+/// The `len` values of `v` from `start`: a row of the grid.
 #[inline(always)]
-fn accumulate<T: Stored>(v: f64, keep: f64, y: T) -> f64 {
-    if keep == 0.0 {
-        v
-    } else {
-        v + keep * y.get()
-    }
+fn run<T>(v: &[T], start: usize, len: usize) -> &[T] {
+    &v[start..start + len]
 }
 
 /// y ← y + α x.
@@ -246,8 +226,7 @@ impl<'a> System<'a> {
                 if sys.equation[a].is_none() {
                     return vec![0.0f32; sys.n];
                 }
-                let omega = sys.unit_force_response(a, UNIT_FORCE_ITERATIONS);
-                omega.iter().map(|&w| (w / h2) as f32).collect()
+                sys.unit_force_conductance(a, 1.0 / h2)
             });
             sys.darcy = Some(PoreMultigrid::new(dims, cond));
         }
@@ -258,6 +237,7 @@ impl<'a> System<'a> {
     /// the fluid faces, 0 on the solid ones: A_a the viscous stencil with its
     /// wall terms (in units of 1/h²), G_a the pressure gradient when
     /// `p = Some((p, s))` is given. With keep = 0, y is only written.
+    /// Returns ⟨x, y⟩ of the new y, summed in a fixed order.
     fn momentum_rows<V: Stored>(
         &self,
         a: usize,
@@ -266,106 +246,174 @@ impl<'a> System<'a> {
         p: Option<(&[V], f64)>,
         keep: f64,
         y: &mut [V],
-    ) {
-        let (dims, h) = (self.geo.dims, self.geo.h);
-        let plane = dims[0] * dims[1];
-        let (diag, st) = (&self.geo.diagonal[a], &self.stencil);
-        y.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
-            for j in 0..dims[1] {
-                st.row(j, k, 0, 1, |i, m, nb| {
-                    let o = &mut out[i + dims[0] * j];
-                    *o = V::put(if is_solid_face(diag[m]) {
-                        0.0
-                    } else {
-                        let s: f64 = nb.iter().map(|&q| x[q].get()).sum();
-                        let grad =
-                            p.map_or(0.0, |(p, s)| s * (p[m].get() - p[nb[2 * a]].get()) / h);
-                        accumulate(scale * (diag[m] as f64 * x[m].get() - s) + grad, keep, *o)
-                    });
-                });
-            }
-        });
+    ) -> f64 {
+        match (a, keep == 0.0) {
+            (0, true) => self.momentum_rows_of::<V, 0, false>(scale, x, p, keep, y),
+            (0, false) => self.momentum_rows_of::<V, 0, true>(scale, x, p, keep, y),
+            (1, true) => self.momentum_rows_of::<V, 1, false>(scale, x, p, keep, y),
+            (1, false) => self.momentum_rows_of::<V, 1, true>(scale, x, p, keep, y),
+            (_, true) => self.momentum_rows_of::<V, 2, false>(scale, x, p, keep, y),
+            (_, false) => self.momentum_rows_of::<V, 2, true>(scale, x, p, keep, y),
+        }
     }
 
-    /// ω_a = A_a⁻¹ 1 (m²), the velocity under a unit force per viscosity with
-    /// the walls but without the pressure: the local conductance of the pores
-    /// (`iterations` of conjugate gradients preconditioned by the V-cycle).
-    fn unit_force_response(&mut self, a: usize, iterations: usize) -> Vec<f64> {
-        let n = self.n;
+    /// [`Self::momentum_rows`] for component `A`, reading y when `KEEP`: one
+    /// loop per row without branches, which the compiler vectorises.
+    fn momentum_rows_of<V: Stored, const A: usize, const KEEP: bool>(
+        &self,
+        scale: f64,
+        x: &[V],
+        p: Option<(&[V], f64)>,
+        keep: f64,
+        y: &mut [V],
+    ) -> f64 {
+        let (dims, h) = (self.geo.dims, self.geo.h);
+        let (n0, plane) = (dims[0], dims[0] * dims[1]);
+        let (diag, st) = (&self.geo.diagonal[A], &self.stencil);
+        // Without a pressure the gradient reads x with a zero weight.
+        let (p, sp) = p.map_or((x, 0.0), |(p, s)| (p, s / h));
+        let sums: Vec<f64> = y
+            .par_chunks_mut(plane)
+            .enumerate()
+            .map(|(k, out)| {
+                let mut sum = 0.0;
+                for (j, o) in out.chunks_mut(n0).enumerate() {
+                    let (base, [ym, yp, zm, zp]) = st.row_starts(j, k);
+                    let row = |v, s| run(v, s, n0);
+                    let (xc, xym, xyp, xzm, xzp) =
+                        (row(x, base), row(x, ym), row(x, yp), row(x, zm), row(x, zp));
+                    let (d, pc) = (&diag[base..base + n0], row(p, base));
+                    // The pressure's lower neighbour along A: the row's own
+                    // cell il along x, the row below along y or z.
+                    let pl = row(p, [base, ym, zm][A]);
+                    periodic_row(
+                        n0,
+                        #[inline(always)]
+                        |i, il, ir| {
+                            let s = xc[il].get()
+                                + xc[ir].get()
+                                + xym[i].get()
+                                + xyp[i].get()
+                                + xzm[i].get()
+                                + xzp[i].get();
+                            let lower = if A == 0 { pc[il] } else { pl[i] };
+                            let grad = sp * (pc[i].get() - lower.get());
+                            let mut v = scale * (d[i] as f64 * xc[i].get() - s) + grad;
+                            if KEEP {
+                                v += keep * o[i].get();
+                            }
+                            let v = V::put(if is_solid_face(d[i]) { 0.0 } else { v });
+                            o[i] = v;
+                        },
+                    );
+                    sum += dot_run(xc, o);
+                }
+                sum
+            })
+            .collect();
+        sums.iter().sum()
+    }
+
+    /// ω_a ≈ A_a⁻¹ 1 (m²), the velocity under a unit force per viscosity
+    /// with the walls but without the pressure, the local conductance of the
+    /// pores, times `scale`, in f32 (zero on solid faces). The preconditioner
+    /// needs only ω's shape: one conjugate-gradient step from zero, ω = α z
+    /// with z = M⁻¹ 1 (one V-cycle) and α = ⟨1, z⟩ / ⟨z, A z⟩. It gives
+    /// fewer MINRES iterations than three steps on the dense random packing
+    /// at 6, 12 and 24 cells per diameter (`darcy_schur_at_three_grids`: 37,
+    /// 47, 57 against 39, 50, 63), the same on the 64³ permeameter image (k
+    /// within 1e-4 of the converged k from iteration 17 with both; 50
+    /// against 52 to 1e-7) and on the 128³ image (35), for a third
+    /// of the setup's V-cycles (the 128³ setup 0.62 → 0.35 s); three, five
+    /// and twenty steps gave the same count on the quick dense mould pack.
+    fn unit_force_conductance(&mut self, a: usize, scale: f64) -> Vec<f32> {
         let diag = &self.geo.diagonal[a];
-        let mut x = vec![0.0; n];
-        let mut r: Vec<f64> = diag
-            .iter()
+        let ones: Vec<f32> = diag
+            .par_iter()
             .map(|&d| if is_solid_face(d) { 0.0 } else { 1.0 })
             .collect();
-        let (mut z, mut d, mut ad) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut rz_old = 0.0;
-        let inv_h2 = 1.0 / (self.geo.h * self.geo.h);
+        let (mut z, mut az) = (vec![0.0f32; self.n], vec![0.0f32; self.n]);
         let k = self.equation[a].expect("a solved component");
-        for it in 0..iterations {
-            self.mg
-                .precondition_faces(k, diag, &mut self.work, 1.0, &r, &mut z);
-            let rz = dot(&r, &z);
-            if rz.is_nan() || rz <= 0.0 {
-                // Converged exactly, or a component with no fluid face: ω = 0
-                // there (0/0 would poison the preconditioner with NaN).
-                break;
-            }
-            if it == 0 {
-                d.copy_from_slice(&z);
-            } else {
-                let beta = rz / rz_old;
-                d.par_iter_mut()
-                    .zip(&z)
-                    .for_each(|(d, z)| *d = z + beta * *d);
-            }
-            rz_old = rz;
-            self.momentum_rows(a, inv_h2, &d, None, 0.0, &mut ad);
-            let alpha = rz / dot(&d, &ad);
-            axpy(alpha, &d, &mut x);
-            axpy(-alpha, &ad, &mut r);
-        }
-        x
+        let rz = self
+            .mg
+            .precondition_faces(k, diag, &mut self.work, 1.0, &ones, &mut z);
+        let inv_h2 = 1.0 / (self.geo.h * self.geo.h);
+        let zaz = self.momentum_rows(a, inv_h2, &z, None, 0.0, &mut az);
+        // ⟨1, z⟩ = 0: no fluid face (0/0 would poison the preconditioner with NaN).
+        let alpha = if rz > 0.0 { scale * rz / zaz } else { 0.0 };
+        z.par_iter_mut()
+            .for_each(|z| *z = (alpha * *z as f64) as f32);
+        z
     }
 
     /// y ← K (s x) + keep · y with K = [μA G; Gᵀ 0]; x, y hold u, v, w, p
     /// one after another (s: MINRES's 1/β, so that the scaled Lanczos
-    /// vector is never stored).
-    fn apply<T: Stored>(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) {
+    /// vector is never stored). Returns ⟨x, y⟩ of the new y (MINRES's α
+    /// over s), summed in a fixed order as y is written.
+    fn apply<T: Stored>(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) -> f64 {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
-        let plane = dims[0] * dims[1];
+        let (n0, plane) = (dims[0], dims[0] * dims[1]);
         let st = &self.stencil;
         let p = &x[3 * n..];
         let (yu, yp) = y.split_at_mut(3 * n);
         let scale = self.mu / (h * h);
+        let mut sum = 0.0;
         for (a, ya) in yu.chunks_mut(n).enumerate() {
             if self.equation[a].is_none() {
                 // Not solved: zero in x, so zero in K x and in keep · y.
                 ya.fill(T::put(0.0));
                 continue;
             }
-            self.momentum_rows(a, s * scale, &x[a * n..(a + 1) * n], Some((p, s)), keep, ya);
+            let xa = &x[a * n..(a + 1) * n];
+            sum += self.momentum_rows(a, s * scale, xa, Some((p, s)), keep, ya);
         }
         // Gᵀ u = −D u; solid faces hold zero.
         let (xu, xv, xw) = (&x[..n], &x[n..2 * n], &x[2 * n..3 * n]);
-        yp.par_chunks_mut(plane).enumerate().for_each(|(k, out)| {
-            for j in 0..dims[1] {
-                st.row(j, k, 0, 1, |i, m, nb| {
-                    let d = xu[nb[1]].get() - xu[m].get() + xv[nb[3]].get() - xv[m].get()
-                        + xw[nb[5]].get()
-                        - xw[m].get();
-                    let o = &mut out[i + dims[0] * j];
-                    *o = T::put(accumulate(-s * d / h, keep, *o));
-                });
-            }
-        });
+        let scale = -s / h;
+        let sums: Vec<f64> = yp
+            .par_chunks_mut(plane)
+            .enumerate()
+            .map(|(k, out)| {
+                let mut sum = 0.0;
+                for (j, o) in out.chunks_mut(n0).enumerate() {
+                    let (base, [_, yp, _, zp]) = st.row_starts(j, k);
+                    let row = |v, s| run(v, s, n0);
+                    let (uc, vc, vu, wc, wu) = (
+                        row(xu, base),
+                        row(xv, base),
+                        row(xv, yp),
+                        row(xw, base),
+                        row(xw, zp),
+                    );
+                    periodic_row(
+                        n0,
+                        #[inline(always)]
+                        |i, _, ir| {
+                            let d = uc[ir].get() - uc[i].get() + vu[i].get() - vc[i].get()
+                                + wu[i].get()
+                                - wc[i].get();
+                            let mut v = scale * d;
+                            if keep != 0.0 {
+                                v += keep * o[i].get();
+                            }
+                            o[i] = T::put(v);
+                        },
+                    );
+                    sum += dot_run(row(p, base), o);
+                }
+                sum
+            })
+            .collect();
+        sum + sums.iter().sum::<f64>()
     }
 
     /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
-    /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation.
-    fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) {
+    /// plus μ L_ω⁻¹ r (one W-cycle) with the Darcy approximation. Returns
+    /// ⟨r, z⟩ (MINRES's β²), summed in a fixed order as z is written.
+    fn precondition<T: Stored>(&mut self, r: &[T], z: &mut [T]) -> f64 {
         let n = self.n;
         let (zu, zp) = z.split_at_mut(3 * n);
+        let mut sum = 0.0;
         for (a, za) in zu.chunks_mut(n).enumerate() {
             let Some(k) = self.equation[a] else {
                 za.fill(T::put(0.0));
@@ -374,23 +422,32 @@ impl<'a> System<'a> {
             let diag = &self.geo.diagonal[a];
             let ra = &r[a * n..(a + 1) * n];
             let inv_mu = 1.0 / self.mu;
-            self.mg
+            sum += self
+                .mg
                 .precondition_faces(k, diag, &mut self.work, inv_mu, ra, za);
         }
         let rp = &r[3 * n..];
-        match &mut self.darcy {
-            None => zp
-                .par_iter_mut()
-                .zip(rp)
-                .for_each(|(z, r)| *z = T::put(self.mu * r.get())),
+        let mu = self.mu;
+        let darcy = match &mut self.darcy {
+            None => false,
             Some(pm) => {
                 pm.precondition_in(rp, zp, &mut self.work);
-                let mu = self.mu;
-                zp.par_iter_mut()
-                    .zip(rp)
-                    .for_each(|(z, r)| *z = T::put(mu * (r.get() + z.get())));
+                true
             }
-        }
+        };
+        // z_p = μ (r + L_ω⁻¹ r), or μ r alone.
+        let sums: Vec<f64> = zp
+            .par_chunks_mut(SUM_CHUNK)
+            .zip(rp.par_chunks(SUM_CHUNK))
+            .map(|(z, r)| {
+                for (z, r) in z.iter_mut().zip(r) {
+                    let l = if darcy { z.get() } else { 0.0 };
+                    *z = T::put(mu * (r.get() + l));
+                }
+                dot_run(r, z)
+            })
+            .collect();
+        sum + sums.iter().sum::<f64>()
     }
 }
 
@@ -485,8 +542,7 @@ fn minres<T: Stored>(
         });
     let mut x = vec![T::default(); len];
     let mut y = vec![T::default(); len];
-    sys.precondition(&r1, &mut y);
-    let beta1 = dot(&r1, &y).sqrt();
+    let beta1 = sys.precondition(&r1, &mut y).sqrt();
     let mut info = SolveInfo {
         iterations: 0,
         converged: false,
@@ -506,10 +562,6 @@ fn minres<T: Stored>(
     let (mut w, mut w2) = (vec![T::default(); len], vec![T::default(); len]);
     let (mut oldb, mut beta, mut dbar, mut epsln, mut phibar) = (0.0, beta1, 0.0, 0.0, beta1);
     let (mut cs, mut sn) = (-1.0f64, 0.0f64);
-    let flux = |x: &[T]| {
-        let u = &x[axis * n..(axis + 1) * n];
-        chunked_sum(n, |m| [u[m].get()])[0] / n as f64
-    };
     while info.iterations < params.max_iterations {
         crate::interrupt::check()?;
         info.iterations += 1;
@@ -523,8 +575,7 @@ fn minres<T: Stored>(
         } else {
             0.0
         };
-        sys.apply(&y, s, keep, &mut r1);
-        let alfa = s * dot(&y, &r1);
+        let alfa = s * sys.apply(&y, s, keep, &mut r1);
         axpy(-alfa / beta, &r2, &mut r1);
         std::mem::swap(&mut r1, &mut r2);
         let oldeps = epsln;
@@ -535,9 +586,9 @@ fn minres<T: Stored>(
         w2.par_iter_mut().zip(&y).zip(&w).for_each(|((w2, y), w)| {
             *w2 = T::put(s * y.get() - oldeps * w2.get() - delta * w.get())
         });
-        sys.precondition(&r2, &mut y);
+        let rz = sys.precondition(&r2, &mut y);
         oldb = beta;
-        beta = dot(&r2, &y).max(0.0).sqrt();
+        beta = rz.max(0.0).sqrt();
         epsln = sn * beta;
         dbar = -cs * beta;
         let gamma = gbar.hypot(beta).max(f64::MIN_POSITIVE);
@@ -546,16 +597,29 @@ fn minres<T: Stored>(
         let phi = cs * phibar;
         phibar *= sn;
         let denom = 1.0 / gamma;
-        // w₂ ← w₂/γ and x ← x + φ w₂ in one pass; w₂ becomes w.
-        w2.par_iter_mut().zip(&mut x).for_each(|(w2, x)| {
-            let d = T::put(w2.get() * denom);
-            *w2 = d;
-            *x = T::put(x.get() + phi * d.get());
-        });
+        // w₂ ← w₂/γ and x ← x + φ w₂ in one pass, which sums the flow
+        // component of x for the mean flux; w₂ becomes w.
+        let flow = axis * n..(axis + 1) * n;
+        let sums: Vec<f64> = w2
+            .par_chunks_mut(SUM_CHUNK)
+            .zip(x.par_chunks_mut(SUM_CHUNK))
+            .enumerate()
+            .map(|(c, (w2, x))| {
+                for (w2, x) in w2.iter_mut().zip(x.iter_mut()) {
+                    let d = T::put(w2.get() * denom);
+                    *w2 = d;
+                    *x = T::put(x.get() + phi * d.get());
+                }
+                let start = c * SUM_CHUNK;
+                let lo = flow.start.clamp(start, start + x.len()) - start;
+                let hi = flow.end.clamp(start, start + x.len()) - start;
+                sum_run(&x[lo..hi])
+            })
+            .collect();
         std::mem::swap(&mut w, &mut w2);
         let row = HistoryRow {
             iteration: info.iterations,
-            flux_m_s: flux(&x),
+            flux_m_s: sums.iter().sum::<f64>() / n as f64,
             residual: phibar / beta1,
         };
         if !(row.flux_m_s.is_finite() && row.residual.is_finite() && alfa.is_finite()) {
