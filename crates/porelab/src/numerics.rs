@@ -154,10 +154,22 @@ pub fn human_bytes(b: f64) -> String {
 }
 
 /// An element of a stored work vector: f64, or f32 where memory matters more
-/// than the last digits. Arithmetic is f64 either way: a value is widened
-/// when read and rounded once when written, so f64 storage is the plain f64
-/// computation, bit for bit.
-pub trait Stored: Copy + Default + Send + Sync + 'static {
+/// than the last digits. Arithmetic is f64 unless a kernel says otherwise: a
+/// value is widened when read and rounded once when written, so f64 storage
+/// is the plain f64 computation, bit for bit. A kernel that may compute in
+/// the stored precision (the multigrid smoother of an f32 hierarchy, a
+/// preconditioner) uses the type's own operators.
+pub trait Stored:
+    Copy
+    + Default
+    + Send
+    + Sync
+    + 'static
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
     /// The value, widened to f64.
     fn get(self) -> f64;
     /// `x`, rounded to the stored precision.

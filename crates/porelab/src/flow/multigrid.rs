@@ -633,18 +633,17 @@ const BLOCK: usize = 64;
 
 /// `out[t] = cell(t, s_t)` over a run, s_t the sum of the six neighbours in
 /// stencil order [−x, +x, −y, +y, −z, +z], left to right as the general
-/// update sums them: contiguous slices, so the loop is vectorised.
+/// update sums them: contiguous slices, so the loop is vectorised. The
+/// arithmetic is the storage's own: f64 for f64, f32 (eight lanes) for an
+/// f32 hierarchy, whose values are f32 anyway.
 #[inline(always)]
-fn stencil_run<S: Stored, O: Stored>(
-    out: &mut [O],
-    nb: [&[S]; 6],
-    cell: impl Fn(usize, f64) -> f64,
-) {
+fn stencil_run<S: Stored, O: Stored>(out: &mut [O], nb: [&[S]; 6], cell: impl Fn(usize, S) -> S) {
     let n = out.len();
-    let [xm, xp, ym, yp, zm, zp] = nb.map(|s| &s[..n]);
+    let [xm, xp, ym, yp, zm, zp] = nb;
+    let (xm, xp, ym, yp, zm, zp) = (&xm[..n], &xp[..n], &ym[..n], &yp[..n], &zm[..n], &zp[..n]);
     for t in 0..n {
-        let s = xm[t].get() + xp[t].get() + ym[t].get() + yp[t].get() + zm[t].get() + zp[t].get();
-        out[t] = O::put(cell(t, s));
+        let s = xm[t] + xp[t] + ym[t] + yp[t] + zm[t] + zp[t];
+        out[t] = O::put(cell(t, s).get());
     }
 }
 
@@ -658,8 +657,8 @@ fn relax_run<S: Stored>(
     x: [&[S]; 2],
     rows: [Option<&[S]>; 4],
     f: &[S],
-    h2: f64,
-    scale: impl Fn(usize, f64) -> f64,
+    h2: S,
+    scale: impl Fn(usize, S) -> S,
 ) {
     let len = out.len();
     let flat = rows.iter().any(Option::is_none);
@@ -671,22 +670,20 @@ fn relax_run<S: Stored>(
         if flat {
             copy[..b].copy_from_slice(&out[block.clone()]);
         }
-        let row: [&[S]; 4] = std::array::from_fn(|q| match rows[q] {
+        let row = |q: usize| match rows[q] {
             Some(r) => &r[block.clone()],
             None => &copy[..b],
-        });
+        };
         let nb = [
             &x[0][block.clone()],
             &x[1][block.clone()],
-            row[0],
-            row[1],
-            row[2],
-            row[3],
+            row(0),
+            row(1),
+            row(2),
+            row(3),
         ];
         let fb = &f[block.clone()];
-        stencil_run(&mut out[block], nb, |t, s| {
-            scale(t0 + t, s + h2 * fb[t].get())
-        });
+        stencil_run(&mut out[block], nb, |t, s| scale(t0 + t, s + h2 * fb[t]));
         t0 += b;
     }
 }
@@ -777,19 +774,25 @@ fn smooth<S: Stored>(
                     let other = base + (1 - parity) * he;
                     let out = unsafe { std::slice::from_raw_parts_mut(p_ptr.0.add(own), len) };
                     let x = [slice(other, len), slice(other + 1, len)];
-                    let rows = rows.map(|s| (s != base).then(|| slice(s - base + own, len)));
+                    let row =
+                        |q: usize| (rows[q] != base).then(|| slice(rows[q] - base + own, len));
+                    let rows = [row(0), row(1), row(2), row(3)];
                     let fr = &f[own..own + len];
+                    // In the storage's precision (f64: the same operations as
+                    // the general update, bit for bit).
+                    let (h2s, one) = (S::put(h2), S::put(1.0));
+                    let c = |t: usize| S::put(coef[own + t] as f64);
                     match (stencil.periodic, coef.is_empty()) {
-                        (true, true) => relax_run(out, x, rows, fr, h2, |_, v| v * (1.0 / 6.0)),
-                        (true, false) => {
-                            let c = &coef[own..own + len];
-                            relax_run(out, x, rows, fr, h2, |t, v| v * c[t] as f64)
+                        (true, true) => {
+                            let sixth = S::put(1.0 / 6.0);
+                            relax_run(out, x, rows, fr, h2s, |_, v| v * sixth)
                         }
-                        (false, true) => relax_run(out, x, rows, fr, h2, |_, v| v / 6.0),
-                        (false, false) => {
-                            let c = &coef[own..own + len];
-                            relax_run(out, x, rows, fr, h2, |t, v| v / (1.0 / c[t] as f64))
+                        (true, false) => relax_run(out, x, rows, fr, h2s, |t, v| v * c(t)),
+                        (false, true) => {
+                            let six = S::put(6.0);
+                            relax_run(out, x, rows, fr, h2s, |_, v| v / six)
                         }
+                        (false, false) => relax_run(out, x, rows, fr, h2s, |t, v| v / (one / c(t))),
                     }
                 }
                 for r in (0..half_len(parity, n0)).filter(|r| !(start..start + len).contains(r)) {
@@ -931,12 +934,14 @@ fn residual_row<S: Stored>(l: &Level<S>, coef: &[f32], j: usize, k: usize, out: 
                 &p[rows[3] - base + own..][..len],
             ];
             let (pc, fc) = (&p[own..own + len], &f[own..own + len]);
+            // In the storage's precision, as the smoother.
+            let (h2s, one, six) = (S::put(h2), S::put(1.0), S::put(6.0));
             if coef.is_empty() {
-                stencil_run(run, nb, |t, s| fc[t].get() + (s - 6.0 * pc[t].get()) / h2);
+                stencil_run(run, nb, |t, s| fc[t] + (s - six * pc[t]) / h2s);
             } else {
                 let c = &coef[own..own + len];
                 stencil_run(run, nb, |t, s| {
-                    fc[t].get() + (s - (1.0 / c[t] as f64) * pc[t].get()) / h2
+                    fc[t] + (s - (one / S::put(c[t] as f64)) * pc[t]) / h2s
                 });
             }
         }
