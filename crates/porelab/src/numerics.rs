@@ -212,6 +212,29 @@ mod tests {
         assert_eq!(human_time(1440.0), "24 min");
     }
 
+    /// The eight-lane run sums equal the plain sums to rounding (exactly
+    /// where every term and partial sum is an integer below 2⁵³), for runs
+    /// shorter than, equal to and longer than the lanes, in f64 and f32.
+    #[test]
+    fn lane_sums_are_the_sums() {
+        for len in [0, 1, 7, 8, 9, 63, 1000] {
+            let a: Vec<f64> = (0..len).map(|m| (m % 17) as f64 - 8.0).collect();
+            let b: Vec<f64> = (0..len).map(|m| (m % 5) as f64).collect();
+            let dot: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+            assert_eq!(dot_run(&a, &b), dot, "len {len}");
+            assert_eq!(sum_run(&a), a.iter().sum::<f64>(), "len {len}");
+            let a32: Vec<f32> = a.iter().map(|&x| x as f32).collect();
+            let b32: Vec<f32> = b.iter().map(|&x| x as f32).collect();
+            assert_eq!(dot_run(&a32, &b32), dot, "len {len}, f32");
+            let frac: Vec<f64> = (0..len).map(|m| 1.0 / (m as f64 + 1.0)).collect();
+            let plain: f64 = frac.iter().sum();
+            assert!(
+                (sum_run(&frac) - plain).abs() <= 1e-14 * plain.max(1.0),
+                "len {len}"
+            );
+        }
+    }
+
     /// Index and coordinates are inverse; the chunked sum equals the
     /// sequential chunk-by-chunk sum bit for bit on 1 and 2 threads.
     #[test]

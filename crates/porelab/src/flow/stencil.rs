@@ -142,3 +142,20 @@ pub fn periodic_row(n: usize, mut cell: impl FnMut(usize, usize, usize)) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A periodic row visits each cell once, in order, with its wrapped
+    /// neighbours, for rows of 0 to 5 cells.
+    #[test]
+    fn periodic_row_visits_every_cell_with_its_wrapped_neighbours() {
+        for n in 0..6 {
+            let mut seen = Vec::new();
+            periodic_row(n, |i, il, ir| seen.push((i, il, ir)));
+            let want: Vec<_> = (0..n).map(|i| (i, (i + n - 1) % n, (i + 1) % n)).collect();
+            assert_eq!(seen, want, "row of {n}");
+        }
+    }
+}
