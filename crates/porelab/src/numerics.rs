@@ -81,7 +81,7 @@ fn lane_sum(len: usize, term: impl Fn(usize) -> f64) -> f64 {
 /// Σ a_m b_m over a run ([`lane_sum`]'s order).
 #[inline]
 pub fn dot_run<T: Stored>(a: &[T], b: &[T]) -> f64 {
-    let b = &b[..a.len()];
+    assert_eq!(a.len(), b.len(), "runs of one length");
     lane_sum(a.len(), |m| a[m].get() * b[m].get())
 }
 

@@ -181,6 +181,29 @@ struct System<'a> {
     work: Vec<f32>,
 }
 
+/// Σ over the x-rows of `y` (a grid of `dims`) of `row(j, k, y's row j of
+/// plane k)`, the planes in parallel and the rows' sums added in index
+/// order: the same bits for any thread count.
+fn rows_summed<T: Stored>(
+    dims: [usize; 3],
+    y: &mut [T],
+    row: impl Fn(usize, usize, &mut [T]) -> f64 + Sync,
+) -> f64 {
+    let (n0, plane) = (dims[0], dims[0] * dims[1]);
+    let sums: Vec<f64> = y
+        .par_chunks_mut(plane)
+        .enumerate()
+        .map(|(k, out)| {
+            let mut sum = 0.0;
+            for (j, o) in out.chunks_mut(n0).enumerate() {
+                sum += row(j, k, o);
+            }
+            sum
+        })
+        .collect();
+    sums.iter().sum()
+}
+
 /// The `len` values of `v` from `start`: a row of the grid.
 #[inline(always)]
 fn run<T>(v: &[T], start: usize, len: usize) -> &[T] {
@@ -268,50 +291,41 @@ impl<'a> System<'a> {
         y: &mut [V],
     ) -> f64 {
         let (dims, h) = (self.geo.dims, self.geo.h);
-        let (n0, plane) = (dims[0], dims[0] * dims[1]);
+        let n0 = dims[0];
         let (diag, st) = (&self.geo.diagonal[A], &self.stencil);
         // Without a pressure the gradient reads x with a zero weight.
         let (p, sp) = p.map_or((x, 0.0), |(p, s)| (p, s / h));
-        let sums: Vec<f64> = y
-            .par_chunks_mut(plane)
-            .enumerate()
-            .map(|(k, out)| {
-                let mut sum = 0.0;
-                for (j, o) in out.chunks_mut(n0).enumerate() {
-                    let (base, [ym, yp, zm, zp]) = st.row_starts(j, k);
-                    let row = |v, s| run(v, s, n0);
-                    let (xc, xym, xyp, xzm, xzp) =
-                        (row(x, base), row(x, ym), row(x, yp), row(x, zm), row(x, zp));
-                    let (d, pc) = (&diag[base..base + n0], row(p, base));
-                    // The pressure's lower neighbour along A: the row's own
-                    // cell il along x, the row below along y or z.
-                    let pl = row(p, [base, ym, zm][A]);
-                    periodic_row(
-                        n0,
-                        #[inline(always)]
-                        |i, il, ir| {
-                            let s = xc[il].get()
-                                + xc[ir].get()
-                                + xym[i].get()
-                                + xyp[i].get()
-                                + xzm[i].get()
-                                + xzp[i].get();
-                            let lower = if A == 0 { pc[il] } else { pl[i] };
-                            let grad = sp * (pc[i].get() - lower.get());
-                            let mut v = scale * (d[i] as f64 * xc[i].get() - s) + grad;
-                            if KEEP {
-                                v += keep * o[i].get();
-                            }
-                            let v = V::put(if is_solid_face(d[i]) { 0.0 } else { v });
-                            o[i] = v;
-                        },
-                    );
-                    sum += dot_run(xc, o);
-                }
-                sum
-            })
-            .collect();
-        sums.iter().sum()
+        rows_summed(dims, y, |j, k, o| {
+            let (base, [ym, yp, zm, zp]) = st.row_starts(j, k);
+            let row = |v, s| run(v, s, n0);
+            let (xc, xym, xyp, xzm, xzp) =
+                (row(x, base), row(x, ym), row(x, yp), row(x, zm), row(x, zp));
+            let (d, pc) = (&diag[base..base + n0], row(p, base));
+            // The pressure's lower neighbour along A: the row's own
+            // cell il along x, the row below along y or z.
+            let pl = row(p, [base, ym, zm][A]);
+            periodic_row(
+                n0,
+                #[inline(always)]
+                |i, il, ir| {
+                    let s = xc[il].get()
+                        + xc[ir].get()
+                        + xym[i].get()
+                        + xyp[i].get()
+                        + xzm[i].get()
+                        + xzp[i].get();
+                    let lower = if A == 0 { pc[il] } else { pl[i] };
+                    let grad = sp * (pc[i].get() - lower.get());
+                    let mut v = scale * (d[i] as f64 * xc[i].get() - s) + grad;
+                    if KEEP {
+                        v += keep * o[i].get();
+                    }
+                    let v = V::put(if is_solid_face(d[i]) { 0.0 } else { v });
+                    o[i] = v;
+                },
+            );
+            dot_run(xc, o)
+        })
     }
 
     /// ω_a ≈ A_a⁻¹ 1 (m²), the velocity under a unit force per viscosity
@@ -352,7 +366,7 @@ impl<'a> System<'a> {
     /// over s), summed in a fixed order as y is written.
     fn apply<T: Stored>(&self, x: &[T], s: f64, keep: f64, y: &mut [T]) -> f64 {
         let (n, dims, h) = (self.n, self.geo.dims, self.geo.h);
-        let (n0, plane) = (dims[0], dims[0] * dims[1]);
+        let n0 = dims[0];
         let st = &self.stencil;
         let p = &x[3 * n..];
         let (yu, yp) = y.split_at_mut(3 * n);
@@ -370,41 +384,31 @@ impl<'a> System<'a> {
         // Gᵀ u = −D u; solid faces hold zero.
         let (xu, xv, xw) = (&x[..n], &x[n..2 * n], &x[2 * n..3 * n]);
         let scale = -s / h;
-        let sums: Vec<f64> = yp
-            .par_chunks_mut(plane)
-            .enumerate()
-            .map(|(k, out)| {
-                let mut sum = 0.0;
-                for (j, o) in out.chunks_mut(n0).enumerate() {
-                    let (base, [_, yp, _, zp]) = st.row_starts(j, k);
-                    let row = |v, s| run(v, s, n0);
-                    let (uc, vc, vu, wc, wu) = (
-                        row(xu, base),
-                        row(xv, base),
-                        row(xv, yp),
-                        row(xw, base),
-                        row(xw, zp),
-                    );
-                    periodic_row(
-                        n0,
-                        #[inline(always)]
-                        |i, _, ir| {
-                            let d = uc[ir].get() - uc[i].get() + vu[i].get() - vc[i].get()
-                                + wu[i].get()
-                                - wc[i].get();
-                            let mut v = scale * d;
-                            if keep != 0.0 {
-                                v += keep * o[i].get();
-                            }
-                            o[i] = T::put(v);
-                        },
-                    );
-                    sum += dot_run(row(p, base), o);
-                }
-                sum
-            })
-            .collect();
-        sum + sums.iter().sum::<f64>()
+        sum + rows_summed(dims, yp, |j, k, o| {
+            let (base, [_, yp, _, zp]) = st.row_starts(j, k);
+            let row = |v, s| run(v, s, n0);
+            let (uc, vc, vu, wc, wu) = (
+                row(xu, base),
+                row(xv, base),
+                row(xv, yp),
+                row(xw, base),
+                row(xw, zp),
+            );
+            periodic_row(
+                n0,
+                #[inline(always)]
+                |i, _, ir| {
+                    let d = uc[ir].get() - uc[i].get() + vu[i].get() - vc[i].get() + wu[i].get()
+                        - wc[i].get();
+                    let mut v = scale * d;
+                    if keep != 0.0 {
+                        v += keep * o[i].get();
+                    }
+                    o[i] = T::put(v);
+                },
+            );
+            dot_run(row(p, base), o)
+        })
     }
 
     /// z = M⁻¹ r: a V-cycle per velocity component (÷ μ); for the pressure μ r,
@@ -622,12 +626,15 @@ fn minres<T: Stored>(
             flux_m_s: sums.iter().sum::<f64>() / n as f64,
             residual: phibar / beta1,
         };
-        if !(row.flux_m_s.is_finite() && row.residual.is_finite() && alfa.is_finite()) {
-            let (quantity, value) = if row.flux_m_s.is_finite() {
-                ("the relative residual", row.residual)
-            } else {
-                ("the mean velocity", row.flux_m_s)
-            };
+        // A NaN ⟨r₂, M⁻¹r₂⟩ would read as β = 0, an exhausted Krylov space,
+        // and end the solve as converged: every recurrence value is checked.
+        let checked = [
+            ("the mean velocity", row.flux_m_s),
+            ("the relative residual", row.residual),
+            ("the Lanczos coefficient α", alfa),
+            ("the preconditioned residual norm β²", rz),
+        ];
+        if let Some(&(quantity, value)) = checked.iter().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Numerical {
                 solver: "steady Stokes (MINRES)".into(),
                 iteration: info.iterations,
