@@ -795,7 +795,7 @@ fn smooth<S: Stored>(
                         (false, false) => relax_run(out, x, rows, fr, h2s, |t, v| v / (one / c(t))),
                     }
                 }
-                for r in (0..half_len(parity, n0)).filter(|r| !(start..start + len).contains(r)) {
+                for r in (0..start).chain(start + len..half_len(parity, n0)) {
                     stencil.row_mapped(
                         j,
                         k,
