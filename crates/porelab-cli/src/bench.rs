@@ -92,8 +92,9 @@ pub struct FlowArgs {
     /// one before it, for before/after figures).
     #[arg(long, value_enum, default_value_t = Schur::Darcy)]
     schur: Schur,
-    /// Precision of MINRES's stored work vectors.
-    #[arg(long, value_enum, default_value = "f64")]
+    /// Precision of MINRES's stored work vectors (auto: f32 at the solver's
+    /// default tolerance).
+    #[arg(long, value_enum, default_value = "auto")]
     krylov_storage: crate::flow::KrylovStorageArg,
 }
 
@@ -325,8 +326,13 @@ fn flow(a: FlowArgs) -> Result<()> {
             + 1;
         let per_it = secs / info.iterations as f64;
         println!(
-            "permeability {:.5e} m², converged {} after {} iterations (residual {:.1e}), tortuosity {:.4}",
-            m.permeability_m2, info.converged, info.iterations, info.residual, m.hydraulic_tortuosity
+            "permeability {:.5e} m², converged {} after {} iterations (residual {:.1e}), tortuosity {:.4}, {} storage",
+            m.permeability_m2,
+            info.converged,
+            info.iterations,
+            info.residual,
+            m.hydraulic_tortuosity,
+            params.storage().name()
         );
         println!(
             "setup_s={t_setup:.2} solve_s={secs:.2} time_per_iteration_s={per_it:.4} iterations_to_1e-4={settled} time_to_1e-4_s={:.2}",

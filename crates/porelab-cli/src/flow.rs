@@ -21,15 +21,19 @@ use std::time::Instant;
 /// Precision of the Stokes solver's stored work vectors.
 #[derive(Clone, Copy, Debug, PartialEq, clap::ValueEnum)]
 pub enum KrylovStorageArg {
-    /// Double precision (the default).
+    /// Single precision where the tolerance is at least 1e-6 (the default
+    /// 1e-5 is), double for a tighter one.
+    Auto,
+    /// Double precision.
     F64,
-    /// Single precision.
+    /// Single precision (a tolerance of at least 1e-6).
     F32,
 }
 
 impl From<KrylovStorageArg> for KrylovStorage {
     fn from(a: KrylovStorageArg) -> Self {
         match a {
+            KrylovStorageArg::Auto => KrylovStorage::Auto,
             KrylovStorageArg::F64 => KrylovStorage::F64,
             KrylovStorageArg::F32 => KrylovStorage::F32,
         }
@@ -134,10 +138,11 @@ pub struct FlowArgs {
     /// Most iterations (Stokes) or time steps (Navier–Stokes).
     #[arg(long)]
     max_iterations: Option<usize>,
-    /// Precision of the Stokes solver's stored work vectors: f64, or f32 (105
-    /// bytes per cell less, for grids that would not fit otherwise; k agrees
-    /// within the steady criterion).
-    #[arg(long, value_enum, default_value = "f64")]
+    /// Precision of the Stokes solver's stored work vectors: auto (f32 where
+    /// the tolerance is at least 1e-6, as the default is; f64 for a tighter
+    /// one), f64, or f32 (96 bytes per cell less and a faster solve; k agrees
+    /// with f64 within the steady criterion).
+    #[arg(long, value_enum, default_value = "auto")]
     krylov_storage: KrylovStorageArg,
     /// Trace this many streamlines from the inlet plane after the solve (see
     /// `porelab trace --help`).

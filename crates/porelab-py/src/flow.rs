@@ -251,11 +251,13 @@ fn flow_config(args: &FlowArgs, input: FlowInput) -> PyResult<FlowConfig> {
     cfg.max_iterations = args.max_iterations;
     cfg.reservoir_cells = args.reservoir_cells;
     cfg.krylov_storage = match args.krylov_storage.as_str() {
+        "auto" => KrylovStorage::Auto,
         "f64" => KrylovStorage::F64,
         "f32" => KrylovStorage::F32,
         other => {
             return Err(PyValueError::new_err(format!(
-                "krylov_storage = {other:?}: must be \"f64\" (the default) or \"f32\" (the \
+                "krylov_storage = {other:?}: must be \"auto\" (the default: f32 where the \
+                 tolerance is at least 1e-6, f64 for a tighter one), \"f64\" or \"f32\" (the \
                  solver's work vectors in single precision: 96 bytes per cell less)"
             )))
         }

@@ -206,11 +206,16 @@ def test_bad_arguments_raise_value_errors(kwargs, words):
     assert words in str(e.value), str(e.value)
 
 
-def test_f32_krylov_storage_agrees_within_the_criterion(sc_py):
-    r = porelab.permeability(sc_array(), VOXEL, periodic=True, krylov_storage="f32")
-    assert r.to_dict()["krylov_storage"] == "f32" and sc_py.to_dict()["krylov_storage"] == "f64"
+def test_default_storage_is_f32_and_agrees_with_f64_within_the_criterion(sc_py):
+    # The default, "auto", is f32 at the default tolerance (1e-5) and f64 below 1e-6.
+    r = porelab.permeability(sc_array(), VOXEL, periodic=True, krylov_storage="f64")
+    assert sc_py.to_dict()["krylov_storage"] == "f32" and r.to_dict()["krylov_storage"] == "f64"
     assert abs(r.permeability_m2 / sc_py.permeability_m2 - 1) < 1e-5
     assert abs(r.iterations - sc_py.iterations) <= 2
+    f32 = porelab.permeability(sc_array(), VOXEL, periodic=True, krylov_storage="f32")
+    assert f32.permeability_m2 == sc_py.permeability_m2
+    tight = porelab.permeability(sc_array(), VOXEL, periodic=True, tolerance=1e-7)
+    assert tight.to_dict()["krylov_storage"] == "f64"
 
 
 def test_a_grid_too_large_for_memory_is_refused_before_it_is_read():

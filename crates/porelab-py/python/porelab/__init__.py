@@ -154,7 +154,7 @@ def permeability(
     tolerance: Optional[float] = None,
     max_iterations: Optional[int] = None,
     reservoir_cells: Optional[int] = None,
-    krylov_storage: str = "f64",
+    krylov_storage: str = "auto",
     threads: int = 0,
     progress: Progress = None,
     on_not_converged: str = "warn",
@@ -193,10 +193,12 @@ def permeability(
         The steady criterion and the most iterations (the solver's defaults).
     reservoir_cells : int, optional
         Fluid cells of each reservoir (default 8).
-    krylov_storage : "f64" or "f32"
+    krylov_storage : "auto", "f64" or "f32"
         Precision of the Stokes solver's stored work vectors: "f32" needs 96
-        bytes per cell less (about 1.35× the voxels fit), and k
-        agrees with "f64" within the steady criterion.
+        bytes per cell less (about 1.35× the voxels fit) and solves faster,
+        and k agrees with "f64" within the steady criterion; "auto" (the
+        default) is "f32" where the tolerance is at least 1e-6, as the
+        default is, and "f64" for a tighter one.
     threads : int
         Worker threads, 0 for every core; the result does not depend on it.
     progress : callable, optional
@@ -246,7 +248,7 @@ def packing_permeability(
     tolerance: Optional[float] = None,
     max_iterations: Optional[int] = None,
     reservoir_cells: Optional[int] = None,
-    krylov_storage: str = "f64",
+    krylov_storage: str = "auto",
     threads: int = 0,
     progress: Progress = None,
     on_not_converged: str = "warn",

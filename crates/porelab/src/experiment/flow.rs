@@ -115,8 +115,9 @@ pub struct FlowConfig {
     pub tolerance: Option<f64>,
     /// Most iterations or time steps (the solver's default when absent).
     pub max_iterations: Option<usize>,
-    /// Precision of the Stokes solver's stored work vectors (f32: 96 bytes
-    /// per cell less, for grids that would not fit otherwise).
+    /// Precision of the Stokes solver's stored work vectors: `auto` (the
+    /// default: f32, 96 bytes per cell less, where the tolerance is at least
+    /// 1e-6; f64 for a tighter one), `f64` or `f32`.
     #[serde(default)]
     pub krylov_storage: KrylovStorage,
 }
@@ -139,7 +140,7 @@ impl FlowConfig {
             solver: Solver::Stokes,
             tolerance: None,
             max_iterations: None,
-            krylov_storage: KrylovStorage::F64,
+            krylov_storage: KrylovStorage::Auto,
         }
     }
 }
@@ -204,7 +205,8 @@ pub fn estimate(dims: [usize; 3], h: f64, storage: KrylovStorage) -> Result<Grid
     let lower = if storage == KrylovStorage::F64 && fits_compact {
         format!(
             "use coarser cells (--voxel-size-m or --cells-per-diameter), or store the solver's \
-             work vectors in single precision (--krylov-storage f32: about {})",
+             work vectors in single precision (--krylov-storage f32 or auto, with a tolerance of \
+             at least 1e-6: about {})",
             crate::numerics::human_bytes(compact)
         )
     } else {
@@ -580,7 +582,7 @@ impl FlowConfig {
     pub fn image_estimate(&self, image_dims: [usize; 3], h: f64) -> Result<GridEstimate> {
         self.check_inputs()?;
         positive("voxel_size_m", h)?;
-        estimate(self.image_grid_dims(image_dims), h, self.krylov_storage)
+        estimate(self.image_grid_dims(image_dims), h, self.storage())
     }
 
     /// The Stokes solver's parameters: its defaults with this experiment's
@@ -596,6 +598,12 @@ impl FlowConfig {
         }
         p.krylov_storage = self.krylov_storage;
         p
+    }
+
+    /// The precision of the Stokes work vectors at this experiment's
+    /// tolerance ([`KrylovStorage::resolved`]): f32 or f64.
+    pub fn storage(&self) -> KrylovStorage {
+        self.stokes_params().storage()
     }
 
     /// The axis, and the Stokes parameters where the Stokes solver runs,
@@ -620,7 +628,7 @@ impl FlowConfig {
         on_estimate: &'a mut dyn FnMut(&GridEstimate),
     ) -> impl FnMut([usize; 3], f64) -> Result<GridEstimate> + 'a {
         move |dims, h| {
-            let e = estimate(dims, h, self.krylov_storage)?;
+            let e = estimate(dims, h, self.storage())?;
             on_estimate(&e);
             Ok(e)
         }
@@ -784,7 +792,8 @@ pub struct FlowSummary {
     pub measurement: Measurement,
     /// Equations solved.
     pub solver: Solver,
-    /// Precision of the Stokes solver's stored work vectors.
+    /// Precision of the Stokes solver's stored work vectors, as used (f32
+    /// or f64).
     pub krylov_storage: KrylovStorage,
     /// Flow axis.
     pub axis: &'static str,
@@ -875,7 +884,7 @@ impl FlowSummary {
         FlowSummary {
             measurement: solved.measurement.clone(),
             solver: cfg.solver,
-            krylov_storage: cfg.krylov_storage,
+            krylov_storage: cfg.storage(),
             axis: ["x", "y", "z"][setup.axis],
             grid: GridSummary {
                 dims: g.dims,

@@ -81,10 +81,14 @@ pub struct StokesParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KrylovStorage {
-    /// f64: 201 bytes per cell, the verified default.
+    /// The default: f32 where the criterion allows it (residual and flux
+    /// tolerances both at least [`F32_TIGHTEST_TOLERANCE`], as the default
+    /// 1e-5 is), f64 for a tighter one ([`Self::resolved`]).
     #[default]
+    Auto,
+    /// f64: 201 bytes per cell.
     F64,
-    /// f32: 96 bytes per cell less, for grids that would not fit otherwise.
+    /// f32: 96 bytes per cell less, and a faster solve (it waits on memory).
     /// Each stored value is rounded to 6e-8 (a solution update smaller
     /// than that is lost, so k is good to about 1e-6, and a tighter
     /// tolerance is refused: [`StokesParams::check`]); the recurrences stay
@@ -93,12 +97,35 @@ pub enum KrylovStorage {
 }
 
 impl KrylovStorage {
+    /// The name the CLI, the TOML key and the summaries use.
+    pub fn name(self) -> &'static str {
+        match self {
+            KrylovStorage::Auto => "auto",
+            KrylovStorage::F64 => "f64",
+            KrylovStorage::F32 => "f32",
+        }
+    }
+
+    /// The storage a solve to these tolerances uses: [`Self::Auto`] becomes
+    /// f32 when both are at least [`F32_TIGHTEST_TOLERANCE`], else f64; F64
+    /// and F32 stay what they are.
+    pub fn resolved(self, tolerance: f64, flux_tolerance: f64) -> Self {
+        match self {
+            KrylovStorage::Auto if tolerance.min(flux_tolerance) >= F32_TIGHTEST_TOLERANCE => {
+                KrylovStorage::F32
+            }
+            KrylovStorage::Auto => KrylovStorage::F64,
+            s => s,
+        }
+    }
+
     /// Bytes per cell of what this storage holds, the six vectors of four
     /// unknowns (the solution and five), and the velocity hierarchy's p and
-    /// f in f32 (× 8/7 for its coarse levels).
+    /// f in f32 (× 8/7 for its coarse levels); [`Self::Auto`] counts as the
+    /// larger, f64, until it is [`Self::resolved`].
     pub fn bytes_per_cell(self) -> f64 {
         let value = match self {
-            KrylovStorage::F64 => 8.0,
+            KrylovStorage::F64 | KrylovStorage::Auto => 8.0,
             KrylovStorage::F32 => 4.0,
         };
         value * 6.0 * 4.0 + 4.0 * 2.0 * 8.0 / 7.0
@@ -125,8 +152,15 @@ pub enum SchurApproximation {
 pub const F32_TIGHTEST_TOLERANCE: f64 = 1e-6;
 
 impl StokesParams {
-    /// Refuses a residual or flux tolerance tighter than the storage can
-    /// honour ([`F32_TIGHTEST_TOLERANCE`] in f32).
+    /// The storage this solve uses ([`KrylovStorage::resolved`] at its
+    /// tolerances): f32 or f64, never `Auto`.
+    pub fn storage(&self) -> KrylovStorage {
+        self.krylov_storage
+            .resolved(self.tolerance, self.flux_tolerance)
+    }
+
+    /// Refuses a residual or flux tolerance tighter than an explicit f32
+    /// storage can honour ([`F32_TIGHTEST_TOLERANCE`]).
     pub fn check(&self) -> Result<()> {
         let tightest = self.tolerance.min(self.flux_tolerance);
         if self.krylov_storage == KrylovStorage::F32 && tightest < F32_TIGHTEST_TOLERANCE {
@@ -143,8 +177,9 @@ impl StokesParams {
 }
 
 impl Default for StokesParams {
-    /// Residual 1e-5, flux steady to 1e-5 over 10 iterations, at most 20 000. On
-    /// the benchmark packings the flux then lies within ~1e-5 of its limit.
+    /// Residual 1e-5, flux steady to 1e-5 over 10 iterations, at most 20 000,
+    /// storage [`KrylovStorage::Auto`] (f32 at these tolerances). On the
+    /// benchmark packings the flux then lies within ~1e-5 of its limit.
     fn default() -> Self {
         StokesParams {
             tolerance: 1e-5,
@@ -152,7 +187,7 @@ impl Default for StokesParams {
             window: 10,
             max_iterations: 20_000,
             schur: SchurApproximation::Darcy,
-            krylov_storage: KrylovStorage::F64,
+            krylov_storage: KrylovStorage::Auto,
         }
     }
 }
@@ -515,9 +550,9 @@ fn solve_driven(
     on_iteration: &mut dyn FnMut(&HistoryRow),
 ) -> Result<(FlowField, SolveInfo)> {
     params.check()?;
-    match params.krylov_storage {
-        KrylovStorage::F64 => minres::<f64>(geo, axis, mu, force, params, on_iteration),
+    match params.storage() {
         KrylovStorage::F32 => minres::<f32>(geo, axis, mu, force, params, on_iteration),
+        _ => minres::<f64>(geo, axis, mu, force, params, on_iteration),
     }
 }
 
@@ -978,6 +1013,31 @@ mod tests {
         assert!((3.0..5.0).contains(&ratio), "ratio {ratio} ({e8}, {e16})");
     }
 
+    /// The default storage resolves to f32 where both tolerances are at
+    /// least 1e-6 (the default 1e-5 is) and to f64 where either is tighter;
+    /// an explicit storage stays what it is.
+    #[test]
+    fn auto_storage_is_f32_where_the_criterion_allows_it_and_f64_below() {
+        use KrylovStorage::{Auto, F32, F64};
+        let with = |krylov_storage, tolerance, flux_tolerance| StokesParams {
+            tolerance,
+            flux_tolerance,
+            krylov_storage,
+            ..StokesParams::default()
+        };
+        assert_eq!(StokesParams::default().krylov_storage, Auto);
+        assert_eq!(StokesParams::default().storage(), F32);
+        assert_eq!(with(Auto, 1e-6, 1e-6).storage(), F32);
+        assert_eq!(with(Auto, 1e-7, 1e-5).storage(), F64);
+        assert_eq!(with(Auto, 1e-5, 5e-7).storage(), F64);
+        assert_eq!(with(F64, 1e-5, 1e-5).storage(), F64);
+        assert_eq!(with(F32, 1e-6, 1e-6).storage(), F32);
+        // Auto never refuses a tolerance: it picks the storage that holds it.
+        assert!(with(Auto, 1e-12, 1e-12).check().is_ok());
+        assert_eq!(F64.bytes_per_cell() - F32.bytes_per_cell(), 96.0);
+        assert_eq!(Auto.bytes_per_cell(), F64.bytes_per_cell());
+    }
+
     /// An f32-stored solve refuses a residual or flux tolerance below
     /// 1e-6, the precision its stored solution holds, before any work;
     /// 1e-6 itself and any tolerance in f64 are accepted.
@@ -1160,6 +1220,9 @@ mod determinism_tests {
         let (a, ia) = run(KrylovStorage::F64, 2);
         let (b, ib) = run(KrylovStorage::F32, 2);
         let (c, ic) = run(KrylovStorage::F32, 1);
+        // The default, auto, is the f32 solve at the default tolerances.
+        let (d, id) = run(KrylovStorage::default(), 2);
+        assert_eq!((d, id.iterations), (b.clone(), ib.iterations));
         assert!(ia.converged && ib.converged, "{ia:?} {ib:?}");
         let (qa, qb) = (a.superficial_velocity(2), b.superficial_velocity(2));
         let rel = (qb / qa - 1.0).abs();
