@@ -28,10 +28,12 @@
 //! the same sweeps before and after the coarse correction, so that the cycle
 //! is a symmetric positive semi-definite operator, independent of the thread
 //! count (each sweep reads only the previous iterate). The coarsest level
-//! (≤ 512 cells) is solved by Jacobi-preconditioned conjugate gradients
-//! (1e-10 relative residual) with a regularisation of 10⁻⁴
+//! (≤ 512 cells) is solved directly, by the Cholesky factor of its matrix
+//! (made once, dense, f64) with a regularisation of 10⁻⁴
 //! of its mean diagonal, which keeps the cycle finite on the constants of each
-//! connected pore cluster (the null space of L).
+//! connected pore cluster (the null space of L). The cycle is then one fixed
+//! linear operator (an iterative coarse solve to a tolerance is not quite),
+//! and its coarsest visits cost two triangular solves each.
 //!
 //! Storage is f32: the cycle is a preconditioner, its accuracy is a few
 //! digits per cycle, and halving its bytes halves its time.
@@ -63,12 +65,11 @@ struct Level {
     /// The first visit's result while the W-cycle visits a second time (empty
     /// on the finest and the coarsest level).
     first: Vec<f32>,
-    /// Conjugate-gradient scratch of the coarsest level (x, r, z, d, A d),
-    /// empty on the others.
-    cg: Vec<f64>,
-    /// The coarsest level's Jacobi preconditioner 1/(D_m + ε), empty on the
-    /// others.
-    inv_diag: Vec<f64>,
+    /// The coarsest level's L + ε as its Cholesky factor C (L + ε = C Cᵀ, C
+    /// lower triangular, row-major, len × len), empty on the others.
+    cholesky: Vec<f64>,
+    /// The coarsest level's triangular-solve scratch (len), empty on the others.
+    solve: Vec<f64>,
     /// The coarsest level's regularisation, 10⁻⁴ of its mean diagonal.
     eps: f64,
     stencil: Stencil,
@@ -92,8 +93,8 @@ impl Level {
             f: vec![0.0; len],
             r: vec![0.0; len],
             first: Vec::new(),
-            cg: Vec::new(),
-            inv_diag: Vec::new(),
+            cholesky: Vec::new(),
+            solve: Vec::new(),
             eps: 0.0,
             stencil,
         }
@@ -101,6 +102,53 @@ impl Level {
 
     fn len(&self) -> usize {
         self.x.len()
+    }
+
+    /// Makes this (coarsest) level's ε, 10⁻⁴ of its mean diagonal, and the
+    /// Cholesky factor of its L + ε: L assembled densely from the stencil
+    /// (−c between the two cells of each face, their sum on the diagonal),
+    /// symmetric positive definite for ε > 0. Nothing to factor when no face
+    /// conducts (ε = 0: the solve returns zero).
+    fn factor(&mut self) {
+        let (len, n) = (self.len(), self.n);
+        let mut a = vec![0.0f64; len * len];
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                self.stencil.row(j, k, 0, 1, |_, m, nb| {
+                    let c = &self.cond;
+                    let faces = [
+                        c[0][m],
+                        c[0][nb[1]],
+                        c[1][m],
+                        c[1][nb[3]],
+                        c[2][m],
+                        c[2][nb[5]],
+                    ];
+                    for (&q, &cf) in nb.iter().zip(&faces) {
+                        a[m * len + m] += cf as f64;
+                        a[m * len + q] -= cf as f64;
+                    }
+                });
+            }
+        }
+        let trace: f64 = (0..len).map(|m| a[m * len + m]).sum();
+        self.eps = 1e-4 * trace / len as f64;
+        if self.eps == 0.0 {
+            return;
+        }
+        for m in 0..len {
+            a[m * len + m] += self.eps;
+        }
+        // In place, row by row: C_ij = (A_ij − Σ_{k<j} C_ik C_jk) / C_jj.
+        for i in 0..len {
+            for j in 0..=i {
+                let (ri, rj) = (&a[i * len..i * len + j], &a[j * len..j * len + j]);
+                let s = a[i * len + j] - ri.iter().zip(rj).map(|(x, y)| x * y).sum::<f64>();
+                a[i * len + j] = if i == j { s.sqrt() } else { s / a[j * len + j] };
+            }
+        }
+        self.cholesky = a;
+        self.solve = vec![0.0; len];
     }
 
     /// D_m, the sum of the six conductances of cell m with neighbours nb; 0
@@ -304,19 +352,7 @@ impl PoreMultigrid {
         for l in levels.iter_mut().take(depth.saturating_sub(1)).skip(1) {
             l.first = vec![0.0; l.len()];
         }
-        let coarsest = levels.last_mut().expect("one level");
-        coarsest.cg = vec![0.0; 5 * coarsest.len()];
-        let mut diagonal = vec![0.0; coarsest.len()];
-        for k in 0..coarsest.n[2] {
-            for j in 0..coarsest.n[1] {
-                coarsest.stencil.row(j, k, 0, 1, |_, m, nb| {
-                    diagonal[m] = coarsest.diagonal_at(m, &nb) as f64;
-                });
-            }
-        }
-        coarsest.eps = 1e-4 * diagonal.iter().sum::<f64>() / coarsest.len() as f64;
-        let eps = coarsest.eps;
-        coarsest.inv_diag = diagonal.iter().map(|&d| 1.0 / (d + eps)).collect();
+        levels.last_mut().expect("one level").factor();
         PoreMultigrid { levels, sweeps: 2 }
     }
 
@@ -483,65 +519,32 @@ fn prolong_add(coarse: &Level, fine: &mut Level) {
         });
 }
 
-/// Jacobi-preconditioned conjugate gradients (in f64) on the coarsest level
-/// for (L + εD̄) x = f, with ε D̄ = 10⁻⁴ of the mean diagonal.
+/// The coarsest level's (L + εD̄) x = f, with ε D̄ = 10⁻⁴ of the mean
+/// diagonal, by its Cholesky factor C: C y = f forward, then Cᵀ x = y
+/// backward (each row of C read contiguously), in f64.
 fn coarse_solve<F: Stored>(l: &mut Level, f: &[F]) {
-    let len = l.len();
-    let n = l.n;
-    let eps = l.eps;
-    if eps == 0.0 {
+    if l.eps == 0.0 {
         l.x.fill(0.0);
         return;
     }
-    let mut cg = std::mem::take(&mut l.cg);
-    let apply = |x: &[f64], out: &mut [f64]| {
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                l.stencil.row(j, k, 0, 1, |_, m, nb| {
-                    out[m] = l.apply_at(x, m, &nb) + eps * x[m];
-                });
-            }
-        }
-    };
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let (x, rest) = cg.split_at_mut(len);
-    let (r, rest) = rest.split_at_mut(len);
-    let (z, rest) = rest.split_at_mut(len);
-    let (d, ad) = rest.split_at_mut(len);
-    let w = &l.inv_diag;
-    x.fill(0.0);
-    for m in 0..len {
-        r[m] = f[m].get() as f32 as f64;
-        z[m] = w[m] * r[m];
-        d[m] = z[m];
+    let len = l.len();
+    let (c, y) = (&l.cholesky, &mut l.solve);
+    for i in 0..len {
+        let row = &c[i * len..i * len + i];
+        let s: f64 = row.iter().zip(&y[..i]).map(|(c, y)| c * y).sum();
+        y[i] = (f[i].get() as f32 as f64 - s) / c[i * len + i];
     }
-    let mut rz = dot(r, z);
-    let mut rr = dot(r, r);
-    let stop = 1e-20 * rr;
-    for _ in 0..10 * len {
-        if rz == 0.0 || rr <= stop {
-            break;
-        }
-        apply(d, ad);
-        let alpha = rz / dot(d, ad);
-        rr = 0.0;
-        for m in 0..len {
-            x[m] += alpha * d[m];
-            r[m] -= alpha * ad[m];
-            z[m] = w[m] * r[m];
-            rr += r[m] * r[m];
-        }
-        let rz_new = dot(r, z);
-        let beta = rz_new / rz;
-        rz = rz_new;
-        for m in 0..len {
-            d[m] = z[m] + beta * d[m];
+    // Cᵀ x = y, x over y: x_i = y_i / C_ii, then y_k −= C_ik x_i for k < i.
+    for i in (0..len).rev() {
+        let xi = y[i] / c[i * len + i];
+        y[i] = xi;
+        for (yk, cik) in y[..i].iter_mut().zip(&c[i * len..i * len + i]) {
+            *yk -= cik * xi;
         }
     }
-    for (o, v) in l.x.iter_mut().zip(x.iter()) {
+    for (o, v) in l.x.iter_mut().zip(y.iter()) {
         *o = *v as f32;
     }
-    l.cg = cg;
 }
 
 #[cfg(test)]
@@ -584,6 +587,65 @@ mod tests {
                 .collect()
         });
         PoreMultigrid::new(n, cond)
+    }
+
+    /// The coarsest level's direct solve, on a one-level network of 448 cells
+    /// (conductances over four decades, a fifth of the faces closed): the
+    /// Cholesky factor reproduces L + ε (C Cᵀ against the stencil's L applied
+    /// in f64 to each unit vector, 1e-12 of the largest entry), and the
+    /// solution of (L + ε) x = f leaves a residual within the rounding of x
+    /// to f32 (‖(L + ε) x − f‖∞ ≤ 1e-6 ‖L + ε‖∞ ‖x‖∞; a wrong solve leaves
+    /// one of the order of ‖f‖).
+    #[test]
+    fn coarsest_level_is_solved_directly() {
+        let mut mg = random_network([8, 8, 7], 11);
+        assert_eq!(mg.depth(), 1, "one level, the coarsest");
+        let l = &mut mg.levels[0];
+        let len = l.len();
+        let column = |l: &Level, j: usize| -> Vec<f64> {
+            let mut e = vec![0.0f64; len];
+            e[j] = 1.0;
+            let mut out = vec![0.0; len];
+            for k in 0..l.n[2] {
+                for jj in 0..l.n[1] {
+                    l.stencil.row(jj, k, 0, 1, |_, m, nb| {
+                        out[m] = l.apply_at(&e, m, &nb) + l.eps * e[m];
+                    });
+                }
+            }
+            out
+        };
+        let a: Vec<Vec<f64>> = (0..len).map(|j| column(l, j)).collect();
+        let largest = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let c = &l.cholesky;
+        for i in 0..len {
+            for j in 0..len {
+                let cct: f64 = (0..=i.min(j))
+                    .map(|k| c[i * len + k] * c[j * len + k])
+                    .sum();
+                assert!(
+                    (cct - a[j][i]).abs() <= 1e-12 * largest,
+                    "C Cᵀ ({i}, {j}) = {cct} against {}",
+                    a[j][i]
+                );
+            }
+        }
+        let mut rng = Rng::new(5, 0);
+        let f: Vec<f32> = (0..len).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        coarse_solve(l, &f);
+        let x: Vec<f64> = l.x.iter().map(|&v| v as f64).collect();
+        let norm_a = (0..len)
+            .map(|i| (0..len).map(|j| a[j][i].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let norm_x = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let residual = (0..len)
+            .map(|i| ((0..len).map(|j| a[j][i] * x[j]).sum::<f64>() - f[i] as f64).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            residual <= 1e-6 * norm_a * norm_x,
+            "residual {residual:e} against ‖A‖ ‖x‖ = {:e}",
+            norm_a * norm_x
+        );
     }
 
     /// The cycle is the preconditioner of a symmetric Krylov method: it must be
