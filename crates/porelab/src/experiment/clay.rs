@@ -464,7 +464,8 @@ impl Prepared {
                     f.reservoir_cells,
                 )?;
                 let cells = dims.iter().product::<usize>() as f64;
-                let bytes = cells * crate::flow::permeameter::STOKES_BYTES_PER_CELL;
+                let bytes = cells
+                    * crate::flow::permeameter::stokes_bytes_per_cell(self.params.stokes.storage());
                 crate::machine::fits_in_memory(
                     bytes,
                     &format!(

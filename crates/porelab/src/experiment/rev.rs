@@ -410,7 +410,10 @@ pub fn cubes_fit(plan: &super::pack::PackPlan, study: &RevStudy) -> Result<()> {
     let n = (l / h).round().max(2.0);
     let cells = n * n * (n + 2.0 * CUBE_RESERVOIR_CELLS as f64);
     crate::machine::fits_in_memory(
-        cells * crate::flow::permeameter::STOKES_BYTES_PER_CELL,
+        cells
+            * crate::flow::permeameter::stokes_bytes_per_cell(
+                crate::flow::stokes::StokesParams::default().storage(),
+            ),
         &format!("the largest cube ({:.2} mm, {cells:.3e} cells)", l * 1e3),
         "lower [rev] cells_per_diameter or the largest of cube_edges_d50",
     )?;
