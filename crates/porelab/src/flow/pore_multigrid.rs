@@ -115,16 +115,7 @@ impl Level {
         for k in 0..n[2] {
             for j in 0..n[1] {
                 self.stencil.row(j, k, 0, 1, |_, m, nb| {
-                    let c = &self.cond;
-                    let faces = [
-                        c[0][m],
-                        c[0][nb[1]],
-                        c[1][m],
-                        c[1][nb[3]],
-                        c[2][m],
-                        c[2][nb[5]],
-                    ];
-                    for (&q, &cf) in nb.iter().zip(&faces) {
+                    for (&q, &cf) in nb.iter().zip(&self.faces_at(m, &nb)) {
                         a[m * len + m] += cf as f64;
                         a[m * len + q] -= cf as f64;
                     }
@@ -151,29 +142,46 @@ impl Level {
         self.solve = vec![0.0; len];
     }
 
+    /// The conductances of the faces between cell m and its neighbours nb,
+    /// in stencil order [−x, +x, −y, +y, −z, +z]: face a of m toward its
+    /// lower neighbour, face a of the upper one toward m.
+    #[inline(always)]
+    fn faces_at(&self, m: usize, nb: &[usize; 6]) -> [f32; 6] {
+        let c = &self.cond;
+        [
+            c[0][m],
+            c[0][nb[1]],
+            c[1][m],
+            c[1][nb[3]],
+            c[2][m],
+            c[2][nb[5]],
+        ]
+    }
+
     /// D_m, the sum of the six conductances of cell m with neighbours nb; 0
     /// for a cell no face joins.
     #[inline(always)]
     fn diagonal_at(&self, m: usize, nb: &[usize; 6]) -> f32 {
-        let c = &self.cond;
-        c[0][m] + c[0][nb[1]] + c[1][m] + c[1][nb[3]] + c[2][m] + c[2][nb[5]]
+        let c = self.faces_at(m, nb);
+        c[0] + c[1] + c[2] + c[3] + c[4] + c[5]
     }
 
     /// (L x)_m at cell m with neighbours nb, in the precision of x (f32 in the
-    /// cycle, f64 in the coarsest solve).
+    /// cycle).
     #[inline(always)]
     fn apply_at<T>(&self, x: &[T], m: usize, nb: &[usize; 6]) -> T
     where
         T: Copy + From<f32> + Add<Output = T> + Sub<Output = T> + Mul<Output = T>,
     {
-        let c = |a: usize, q: usize| T::from(self.cond[a][q]);
+        let f = self.faces_at(m, nb);
+        let c = |q: usize| T::from(f[q]);
         let xm = x[m];
-        c(0, m) * (xm - x[nb[0]])
-            + c(0, nb[1]) * (xm - x[nb[1]])
-            + c(1, m) * (xm - x[nb[2]])
-            + c(1, nb[3]) * (xm - x[nb[3]])
-            + c(2, m) * (xm - x[nb[4]])
-            + c(2, nb[5]) * (xm - x[nb[5]])
+        c(0) * (xm - x[nb[0]])
+            + c(1) * (xm - x[nb[1]])
+            + c(2) * (xm - x[nb[2]])
+            + c(3) * (xm - x[nb[3]])
+            + c(4) * (xm - x[nb[4]])
+            + c(5) * (xm - x[nb[5]])
     }
 
     /// Per cell, by `MODE`, for the right-hand side `f`: the residual f − L x

@@ -661,22 +661,32 @@ fn minres<T: Stored>(
             flux_m_s: sums.iter().sum::<f64>() / n as f64,
             residual: phibar / beta1,
         };
-        // A NaN ⟨r₂, M⁻¹r₂⟩ would read as β = 0, an exhausted Krylov space,
-        // and end the solve as converged: every recurrence value is checked.
+        // A NaN or negative ⟨r₂, M⁻¹r₂⟩ (M is positive definite: β² ≥ 0)
+        // would read as β = 0, an exhausted Krylov space, and end the solve
+        // as converged: every recurrence value is checked.
         let checked = [
-            ("the mean velocity", row.flux_m_s),
-            ("the relative residual", row.residual),
-            ("the Lanczos coefficient α", alfa),
-            ("the preconditioned residual norm β²", rz),
+            ("the mean velocity", row.flux_m_s, row.flux_m_s.is_finite()),
+            (
+                "the relative residual",
+                row.residual,
+                row.residual.is_finite(),
+            ),
+            ("the Lanczos coefficient α", alfa, alfa.is_finite()),
+            (
+                "the preconditioned residual norm β²",
+                rz,
+                rz.is_finite() && rz >= 0.0,
+            ),
         ];
-        if let Some(&(quantity, value)) = checked.iter().find(|(_, v)| !v.is_finite()) {
+        if let Some(&(quantity, value, _)) = checked.iter().find(|c| !c.2) {
             return Err(Error::Numerical {
                 solver: "steady Stokes (MINRES)".into(),
                 iteration: info.iterations,
                 quantity: quantity.into(),
                 value: format!("{value}"),
                 cause: "the system is singular or badly scaled: a periodic cell needs solid \
-                        that holds the fluid back, and the drive and viscosity must be finite"
+                        that holds the fluid back, and the drive and viscosity must be finite \
+                        (a negative β² is a preconditioner that rounding made indefinite)"
                     .into(),
             });
         }
