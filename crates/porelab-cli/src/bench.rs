@@ -156,27 +156,42 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     }
 }
 
-/// STREAM triad a = b + s c on 3 × 32 Mi doubles (768 MiB), best of 5: bytes/s.
-fn triad_bandwidth() -> f64 {
-    use rayon::prelude::*;
-    let n = 1 << 25;
-    let b = vec![1.0f64; n];
-    let c = vec![2.0f64; n];
-    let mut a = vec![0.0f64; n];
-    let mut best = f64::INFINITY;
-    for _ in 0..5 {
-        let t = Instant::now();
-        a.par_chunks_mut(1 << 16)
-            .zip(b.par_chunks(1 << 16).zip(c.par_chunks(1 << 16)))
-            .for_each(|(a, (b, c))| {
-                for i in 0..a.len() {
-                    a[i] = b[i] + 3.0 * c[i];
-                }
-            });
-        best = best.min(t.elapsed().as_secs_f64());
+/// A STREAM triad a = b + s c on 3 × 32 Mi doubles (768 MiB).
+struct Triad {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl Triad {
+    fn new() -> Self {
+        let n = 1 << 25;
+        Triad {
+            a: vec![0.0; n],
+            b: vec![1.0; n],
+            c: vec![2.0; n],
+        }
     }
-    std::hint::black_box(&a);
-    24.0 * n as f64 / best
+
+    /// The best of `passes` passes: bytes/s.
+    fn bandwidth(&mut self, passes: usize) -> f64 {
+        use rayon::prelude::*;
+        let mut best = f64::INFINITY;
+        for _ in 0..passes {
+            let t = Instant::now();
+            self.a
+                .par_chunks_mut(1 << 16)
+                .zip(self.b.par_chunks(1 << 16).zip(self.c.par_chunks(1 << 16)))
+                .for_each(|(a, (b, c))| {
+                    for i in 0..a.len() {
+                        a[i] = b[i] + 3.0 * c[i];
+                    }
+                });
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        std::hint::black_box(&self.a);
+        24.0 * self.a.len() as f64 / best
+    }
 }
 
 /// The benchmark packing: equal spheres by periodic RSA (seed 11) in a cube of
@@ -286,6 +301,9 @@ fn trace(a: TraceArgs) -> Result<()> {
     })
 }
 
+/// Rounds of the triad and the Poisson solve in `bench flow`.
+const ROUNDS: usize = 7;
+
 fn flow(a: FlowArgs) -> Result<()> {
     use porelab::flow::multigrid::{Boundary, MgParams, Multigrid};
     use porelab::flow::stokes::{SchurApproximation, StokesParams};
@@ -351,18 +369,25 @@ fn flow(a: FlowArgs) -> Result<()> {
         let mut p = vec![0.0; cells];
         let tight = MgParams { rel_tolerance: 1e-10, max_cycles: 100 };
         let cycles = mg.solve(&rhs, &mut p, &tight).cycles;
-        // Five solves, timed one by one: the best is the statistic of the
-        // triad (best of five) and so the fair ratio on a shared machine.
-        let times: Vec<f64> = (0..5)
+        // Rounds of a triad (best of two passes) and a solve, one after the
+        // other: the host's load drifts over minutes, so each round's ratio
+        // compares the two under the same load, and the median over the
+        // rounds is the figure; the best of each over all rounds is the
+        // classic best-of-N statistic.
+        let mut triad = Triad::new();
+        let rounds: Vec<(f64, f64)> = (0..ROUNDS)
             .map(|_| {
+                let bw = triad.bandwidth(2);
                 p.fill(0.0);
                 let t = Instant::now();
                 mg.solve(&rhs, &mut p, &tight);
-                t.elapsed().as_secs_f64()
+                (bw, t.elapsed().as_secs_f64())
             })
             .collect();
-        let mean_s = times.iter().sum::<f64>() / times.len() as f64;
-        let best = times.iter().cloned().fold(f64::INFINITY, f64::min);
+        drop(triad);
+        let mean_s = rounds.iter().map(|r| r.1).sum::<f64>() / ROUNDS as f64;
+        let best = rounds.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+        let triad = rounds.iter().map(|r| r.0).fold(0.0, f64::max);
         // Streamed per fine cell (model, each pass counted as if it streamed
         // the level alone). Per V-cycle: 4 smoothing sweeps reading p and f
         // and writing p (24 B each; the smoother does two sweeps in one pass,
@@ -375,7 +400,8 @@ fn flow(a: FlowArgs) -> Result<()> {
         let per_cycle = (4.0 * 24.0 + 16.0 + 16.0) * 8.0 / 7.0 + 16.0;
         let per_solve = 4.0 * 8.0 + 4.0 * 16.0;
         let bytes = (cycles as f64 * per_cycle + per_solve) * cells as f64;
-        let triad = triad_bandwidth();
+        let mut ratios: Vec<f64> = rounds.iter().map(|&(bw, t)| bytes / t / bw).collect();
+        ratios.sort_by(f64::total_cmp);
         println!(
             "poisson_solve_s={mean_s:.4} cycles={cycles} poisson_v_cycle_s={:.4} effective_bandwidth_gb_s={:.1} triad_gb_s={:.1} ({:.0} % of the triad)",
             mean_s / cycles as f64,
@@ -384,10 +410,16 @@ fn flow(a: FlowArgs) -> Result<()> {
             100.0 * bytes / mean_s / triad
         );
         println!(
-            "poisson_solve_best_s={best:.4} poisson_v_cycle_best_s={:.4} effective_bandwidth_gb_s={:.1} ({:.0} % of the triad, both best of five)",
+            "poisson_solve_best_s={best:.4} poisson_v_cycle_best_s={:.4} effective_bandwidth_gb_s={:.1} ({:.0} % of the triad, both best of {ROUNDS})",
             best / cycles as f64,
             bytes / best / 1e9,
             100.0 * bytes / best / triad
+        );
+        println!(
+            "poisson_triad_fraction_median={:.0}% min={:.0}% max={:.0}% (each of {ROUNDS} rounds: a triad, then a solve)",
+            100.0 * ratios[ROUNDS / 2],
+            100.0 * ratios[0],
+            100.0 * ratios[ROUNDS - 1]
         );
         Ok(())
     })
