@@ -419,6 +419,7 @@ pub fn write_field(
             .as_str()
             .unwrap_or("unknown")
             .to_string(),
+        sealed_axes: setup.geo.sealed,
         arrays: vec![],
     };
     let path = out.join("flow_field.bin");

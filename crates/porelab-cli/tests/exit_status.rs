@@ -605,6 +605,7 @@ fn a_huge_flow_field_is_refused_from_its_header() {
         axis: 2,
         sample_planes: [0, 4000],
         mode: "periodic".into(),
+        sealed_axes: [false; 3],
         arrays: vec![],
     };
     let bytes = porelab::io::flow_field::encode(&header, &[], [&[], &[], &[]]);

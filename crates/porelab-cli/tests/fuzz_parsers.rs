@@ -172,6 +172,7 @@ fn packings_images_and_fields_never_panic() {
         axis: 2,
         sample_planes: [0, 2],
         mode: "periodic".into(),
+        sealed_axes: [false; 3],
         arrays: vec![],
     };
     let u = vec![1e-3; 8];

@@ -351,7 +351,7 @@ pub fn permeability(
             let offset = if cfg.periodic {
                 [0; 3]
             } else {
-                image_layout(dims, cfg.axis, setup.sample_planes[0], false).1
+                image_layout(dims, cfg.axis, setup.sample_planes[0], cfg.image_sides()).1
             };
             (dims, offset)
         },

@@ -641,7 +641,17 @@ impl FlowConfig {
             image_dims
         } else {
             let reservoir = self.reservoir_cells.unwrap_or(8);
-            permeameter::image_layout(image_dims, self.axis, reservoir, false).0
+            permeameter::image_layout(image_dims, self.axis, reservoir, self.image_sides()).0
+        }
+    }
+
+    /// How the sides of an image in the permeameter are closed: walls on the
+    /// grid's sealed seams for the Stokes solver, a layer of solid voxels for
+    /// the transient one (whose stencils are all periodic); the same walls.
+    pub fn image_sides(&self) -> permeameter::Sides {
+        match self.solver {
+            Solver::Stokes => permeameter::Sides::Sealed,
+            Solver::NavierStokes => permeameter::Sides::SolidLayer,
         }
     }
 
@@ -656,7 +666,7 @@ impl FlowConfig {
             FlowSetup::periodic_image(grid, self.axis)?
         } else {
             let reservoir = self.reservoir_cells.unwrap_or(8);
-            FlowSetup::image_permeameter(&grid, self.axis, reservoir, false)?
+            FlowSetup::image_permeameter(&grid, self.axis, reservoir, self.image_sides())?
         };
         Ok(Prepared {
             setup,

@@ -450,12 +450,17 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
     let grid = central_cube(src.pos, src.radii, centre, l, h);
     p.cells = grid.len();
     p.porosity = grid.porosity();
-    let periodic = study.cube_sides == CubeSides::Periodic;
+    use crate::flow::permeameter::Sides;
+    let sides = if study.cube_sides == CubeSides::Periodic {
+        Sides::Periodic
+    } else {
+        Sides::Sealed
+    };
     let setup = crate::flow::permeameter::FlowSetup::image_permeameter(
         &grid,
         2,
         CUBE_RESERVOIR_CELLS,
-        periodic,
+        sides,
     )?;
     if setup.check_connected().is_err() {
         p.permeability_m2 = Some(0.0);

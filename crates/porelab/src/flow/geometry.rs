@@ -18,6 +18,12 @@
 //! wall between a pore and a solid voxel then lies on the voxel boundary.
 //! θ is bounded below by [`THETA_MIN`] (a wall closer than a tenth of a cell is
 //! moved to a tenth), which bounds the wall term by 10 per neighbour.
+//!
+//! An axis may be *sealed*: a wall lies on its periodic seam (the plane of
+//! its faces 0), so that a sample can fill the grid up to its sealed sides
+//! without a layer of solid cells around it. The seam faces normal to the
+//! axis are solid, and a face beside the seam sees the wall at h/2 (θ = ½,
+//! as a solid voxel beyond it would give); no stencil couples across it.
 
 use crate::voxel::VoxelGrid;
 use glam::DVec3;
@@ -39,6 +45,8 @@ pub struct FaceGeometry {
     /// solid neighbours' share), ≥ 6 on a fluid face; 0 on a solid face,
     /// which is how solid faces are told ([`Self::is_solid`]).
     pub diagonal: [Vec<f32>; 3],
+    /// The axes whose periodic seam is a wall (the module's doc).
+    pub sealed: [bool; 3],
 }
 
 pub use crate::numerics::coords;
@@ -80,21 +88,37 @@ pub fn cell_velocity(dims: [usize; 3], u: &[Vec<f64>; 3], m: usize) -> [f64; 3] 
 impl FaceGeometry {
     /// Classifies the faces from their signed distances `d` (m).
     pub fn from_distances(dims: [usize; 3], h: f64, d: &[Vec<f32>; 3]) -> Self {
-        Self::with_wall_terms(dims, h, d, |_, _, _, theta| 1.0 / theta)
+        Self::with_wall_terms(dims, h, d, [false; 3], |_, _, _, theta| 1.0 / theta)
     }
 
     /// Faces from their distances `d`, the wall term of a fluid face a of
     /// cell m summed over its solid stencil neighbours q (across axis b) as
-    /// `term(a, b, q, θ)`, θ the interpolated wall fraction.
+    /// `term(a, b, q, θ)`, θ the interpolated wall fraction; the `sealed`
+    /// axes have a wall on their seam (a seam face normal to the axis is
+    /// solid at d = 0, a neighbour across the seam is a wall at d = −h/2).
     pub(crate) fn with_wall_terms(
         dims: [usize; 3],
         h: f64,
         d: &[Vec<f32>; 3],
+        sealed: [bool; 3],
         term: impl Fn(usize, usize, usize, f64) -> f64 + Sync,
     ) -> Self {
         let len = dims[0] * dims[1] * dims[2];
-        let solid: [Vec<bool>; 3] =
-            std::array::from_fn(|a| d[a].par_iter().map(|&x| x <= 0.0).collect());
+        for a in 0..3 {
+            assert!(
+                !sealed[a] || dims[a] >= 2,
+                "a sealed axis of {} cells",
+                dims[a]
+            );
+        }
+        // Face a of cell c lies on a sealed seam.
+        let seam = |a: usize, c: [usize; 3]| sealed[a] && c[a] == 0;
+        let solid: [Vec<bool>; 3] = std::array::from_fn(|a| {
+            d[a].par_iter()
+                .enumerate()
+                .map(|(m, &x)| x <= 0.0 || seam(a, coords(dims, m)))
+                .collect()
+        });
         let diagonal = std::array::from_fn(|a| {
             (0..len)
                 .into_par_iter()
@@ -106,27 +130,45 @@ impl FaceGeometry {
                     let d1 = d[a][m] as f64;
                     let (mut w, mut fluid) = (0.0, 0u8);
                     for b in 0..3 {
-                        for q in [down(dims, c, b), up(dims, c, b)] {
-                            if solid[a][q] {
-                                let d2 = d[a][q] as f64;
-                                let theta = (d1 / (d1 - d2)).clamp(THETA_MIN, 1.0);
-                                w += term(a, b, q, theta);
+                        let ends = [c[b] == 0, c[b] + 1 == dims[b]];
+                        for (q, end) in [down(dims, c, b), up(dims, c, b)].into_iter().zip(ends) {
+                            // Across a sealed seam the neighbour is the wall on it.
+                            let d2 = if sealed[b] && end && a != b {
+                                -0.5 * h
+                            } else if seam(a, coords(dims, q)) {
+                                0.0
+                            } else if solid[a][q] {
+                                d[a][q] as f64
                             } else {
                                 fluid += 1;
-                            }
+                                continue;
+                            };
+                            let theta = (d1 / (d1 - d2)).clamp(THETA_MIN, 1.0);
+                            w += term(a, b, q, theta);
                         }
                     }
                     f32::from(fluid) + w as f32
                 })
                 .collect()
         });
-        FaceGeometry { dims, h, diagonal }
+        FaceGeometry {
+            dims,
+            h,
+            diagonal,
+            sealed,
+        }
     }
 
     /// Faces of an image: d = (½ − φ_face) h from the mean solid fraction of the
     /// two cells beside the face.
     pub fn from_image(grid: &VoxelGrid) -> Self {
-        Self::from_distances(grid.dims, grid.voxel_size, &face_distances_image(grid))
+        Self::from_image_sealed(grid, [false; 3])
+    }
+
+    /// [`Self::from_image`] with walls on the seams of the `sealed` axes.
+    pub fn from_image_sealed(grid: &VoxelGrid, sealed: [bool; 3]) -> Self {
+        let d = face_distances_image(grid);
+        Self::with_wall_terms(grid.dims, grid.voxel_size, &d, sealed, |_, _, _, t| 1.0 / t)
     }
 
     /// Number of cells.
@@ -324,6 +366,50 @@ pub fn face_distances_spheres(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A random binary image with its x and y seams sealed has, face for
+    /// face, the diagonal of the same image inside a layer of solid voxels
+    /// (one before it along x and y, the periodic grid one cell wider):
+    /// the seam faces are solid, the faces beside the seam see the wall
+    /// at h/2, and none couples across.
+    #[test]
+    fn a_sealed_seam_is_a_layer_of_solid_voxels() {
+        let mut rng = crate::rng::Rng::new(3, 1);
+        let n = [7, 6, 5];
+        let h = 0.1;
+        let mut image = VoxelGrid::new(n, h, DVec3::ZERO);
+        for s in &mut image.solid {
+            *s = f32::from(u8::from(rng.range(0.0, 1.0) < 0.3));
+        }
+        let sealed = FaceGeometry::from_image_sealed(&image, [true, true, false]);
+        assert_eq!(sealed.sealed, [true, true, false]);
+        let np = [n[0] + 1, n[1] + 1, n[2]];
+        let mut padded = VoxelGrid::new(np, h, DVec3::ZERO);
+        for m in 0..padded.len() {
+            let c = coords(np, m);
+            padded.solid[m] = if c[0] == 0 || c[1] == 0 {
+                1.0
+            } else {
+                image.solid[image.index(c[0] - 1, c[1] - 1, c[2])]
+            };
+        }
+        let layer = FaceGeometry::from_image(&padded);
+        for a in 0..3 {
+            for m in 0..image.len() {
+                let c = coords(n, m);
+                let q = linear_index(np, [c[0] + 1, c[1] + 1, c[2]]);
+                assert_eq!(
+                    sealed.diagonal[a][m], layer.diagonal[a][q],
+                    "face {a} of cell {c:?}"
+                );
+            }
+            let seam = (0..image.len()).filter(|&m| a < 2 && coords(n, m)[a] == 0);
+            assert!(
+                seam.clone().all(|m| sealed.is_solid(a, m)),
+                "seam faces {a}"
+            );
+        }
+    }
 
     /// A grid-aligned solid slab in an image: faces in the pore see the wall on the
     /// voxel boundary (θ = ½, wall term 2), faces normal to the wall on the

@@ -250,19 +250,18 @@ impl FlowSetup {
     }
 
     /// An image in a permeameter: `reservoir_cells` of fluid before and after it
-    /// along `axis`; sealed sides (one solid voxel around it) or, with
-    /// `periodic_sides`, the image's lateral faces joined periodically.
+    /// along `axis`, its lateral sides closed as `sides` says.
     pub fn image_permeameter(
         image: &VoxelGrid,
         axis: usize,
         reservoir_cells: usize,
-        periodic_sides: bool,
+        sides: Sides,
     ) -> Result<Self> {
         check_axis(axis)?;
         let n = image.dims;
         let h = image.voxel_size;
         let nr = reservoir_cells.max(2);
-        let (dims, offset) = image_layout(n, axis, nr, periodic_sides);
+        let (dims, offset) = image_layout(n, axis, nr, sides);
         let mut grid = VoxelGrid::new(
             dims,
             h,
@@ -296,7 +295,8 @@ impl FlowSetup {
                 }
             })
             .collect();
-        let geo = FaceGeometry::from_image(&grid);
+        let sealed = std::array::from_fn(|a| sides == Sides::Sealed && a != axis);
+        let geo = FaceGeometry::from_image_sealed(&grid, sealed);
         let area = (n[0] * n[1] * n[2] / n[axis]) as f64 * h * h;
         let porosity = image.porosity();
         Ok(FlowSetup {
@@ -588,12 +588,29 @@ pub fn mould_layout(
     Ok(([nxy, nxy, round8(ns + 2 * nr)], ns, nr))
 }
 
-/// Grid of an image permeameter: dims and the image's offset in it.
+/// How the lateral sides of an image in a permeameter are closed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sides {
+    /// Joined periodically: one period of a medium that repeats sideways.
+    Periodic,
+    /// Walls on the sealed seams of the grid
+    /// ([`super::geometry::FaceGeometry::sealed`]), the image filling the
+    /// grid up to them (solid cells only where it is rounded up to a
+    /// multiple of 8): the Stokes solver's.
+    Sealed,
+    /// A layer of solid voxels around the image, the grid rounded up to a
+    /// multiple of 8 beyond it: the transient solver's, whose stencils are
+    /// all periodic.
+    SolidLayer,
+}
+
+/// Grid of an image permeameter: dims (multiples of 8 where not periodic,
+/// for multigrid) and the image's offset in it.
 pub fn image_layout(
     n: [usize; 3],
     axis: usize,
     reservoir_cells: usize,
-    periodic_sides: bool,
+    sides: Sides,
 ) -> ([usize; 3], [usize; 3]) {
     let round8 = |n: usize| n.div_ceil(8) * 8;
     let mut dims = [0; 3];
@@ -602,11 +619,15 @@ pub fn image_layout(
         if a == axis {
             dims[a] = round8(n[a] + 2 * reservoir_cells);
             offset[a] = reservoir_cells;
-        } else if periodic_sides {
-            dims[a] = n[a];
         } else {
-            dims[a] = round8(n[a] + 2);
-            offset[a] = 1;
+            match sides {
+                Sides::Periodic => dims[a] = n[a],
+                Sides::Sealed => dims[a] = round8(n[a].max(2)),
+                Sides::SolidLayer => {
+                    dims[a] = round8(n[a] + 2);
+                    offset[a] = 1;
+                }
+            }
         }
     }
     (dims, offset)
@@ -623,6 +644,79 @@ fn check_axis(axis: usize) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Stokes solver on an image with sealed sides (walls on the grid's
+    /// seams, the image filling the grid) gives the flow of the same image
+    /// inside a layer of solid voxels: k, the tortuosity and every face
+    /// velocity of the sample agree to the solve's tolerance (1e-9 in the
+    /// residual: 1e-7 here), on a random binary image whose spheres cut the
+    /// sides, with 16 cells across (no rounding: the grid is the image) and
+    /// with 13 (rounded up to 16: three solid cells beside the image).
+    #[test]
+    fn sealed_sides_are_the_solid_layer_without_its_cells() {
+        use crate::numerics::linear_index;
+        for across in [16, 13] {
+            let (n, h) = ([across, across, 12], 1e-4);
+            let mut image = VoxelGrid::new(n, h, DVec3::ZERO);
+            let mut rng = crate::rng::Rng::new(9, across as u64);
+            let centres: Vec<DVec3> = (0..14)
+                .map(|_| {
+                    DVec3::new(
+                        rng.range(0.0, n[0] as f64 * h),
+                        rng.range(0.0, n[1] as f64 * h),
+                        rng.range(0.0, n[2] as f64 * h),
+                    )
+                })
+                .collect();
+            image.rasterize_spheres(&centres, &vec![2.2 * h; centres.len()], [false; 3], 1);
+            let params = StokesParams {
+                tolerance: 1e-9,
+                flux_tolerance: 1e-9,
+                krylov_storage: crate::flow::stokes::KrylovStorage::F64,
+                ..StokesParams::default()
+            };
+            let solve = |sides| {
+                let setup = FlowSetup::image_permeameter(&image, 2, 4, sides).unwrap();
+                let (field, info, m) = setup
+                    .solve_stokes(&Fluid::water_20c(), 40.0, &params, &mut |_| {})
+                    .unwrap();
+                assert!(info.converged, "{sides:?}: {info:?}");
+                (setup, field, m)
+            };
+            let (s_sealed, f_sealed, m_sealed) = solve(Sides::Sealed);
+            let (s_layer, f_layer, m_layer) = solve(Sides::SolidLayer);
+            assert_eq!(s_sealed.geo.dims, [16, 16, 24]);
+            assert_eq!(s_layer.geo.dims[0], if across == 16 { 24 } else { 16 });
+            let dk = m_sealed.permeability_m2 / m_layer.permeability_m2 - 1.0;
+            let dt = m_sealed.hydraulic_tortuosity - m_layer.hydraulic_tortuosity;
+            eprintln!(
+                "{across} across: k sealed {:.6e}, solid layer {:.6e} ({dk:+.1e}); tortuosity {dt:+.1e}",
+                m_sealed.permeability_m2, m_layer.permeability_m2
+            );
+            assert!(m_sealed.permeability_m2 > 0.0);
+            assert!(dk.abs() < 1e-7, "{dk}");
+            assert!(dt.abs() < 1e-7, "{dt}");
+            // Face a of sample cell c: cell c in the sealed grid, c + 1
+            // across in the one with the layer.
+            let umax = f_layer.u[2].iter().fold(0.0f64, |m, u| m.max(u.abs()));
+            let (ds, dl) = (s_sealed.geo.dims, s_layer.geo.dims);
+            for a in 0..3 {
+                for k in 0..ds[2] {
+                    for j in 0..n[1] {
+                        for i in 0..n[0] {
+                            let us = f_sealed.u[a][linear_index(ds, [i, j, k])];
+                            let ul = f_layer.u[a][linear_index(dl, [i + 1, j + 1, k])];
+                            assert!(
+                                (us - ul).abs() <= 1e-6 * umax,
+                                "{across} across, face {a} of cell {:?}: {us} against {ul}",
+                                [i, j, k]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     /// Issue #3: the empty mould in permeameter mode is a circular tube; Hagen–
     /// Poiseuille gives k = R²/8 on the open area π R². Within 3 % at 32 cells
@@ -676,7 +770,7 @@ mod tests {
         let p = StokesParams::default();
         let periodic = FlowSetup::periodic_image(cell(1), 2).unwrap();
         let (_, _, mp) = periodic.solve_stokes(&fluid, 1e3, &p, &mut |_| {}).unwrap();
-        let column = FlowSetup::image_permeameter(&cell(6), 2, 10, true).unwrap();
+        let column = FlowSetup::image_permeameter(&cell(6), 2, 10, Sides::Periodic).unwrap();
         let (_, info, mc) = column.solve_stokes(&fluid, 40.0, &p, &mut |_| {}).unwrap();
         assert!(info.converged);
         let diff = mc.permeability_m2 / mp.permeability_m2 - 1.0;

@@ -268,6 +268,12 @@ impl<'a> System<'a> {
             equation[a] = Some(diagonals.len());
             diagonals.push(&geo.diagonal[a]);
         }
+        // Periodic even across a sealed seam: the cycle is only an
+        // approximate inverse, and the wall term each face beside the seam
+        // carries in its diagonal makes the coupling across a small part of
+        // its row (the 64³ image: 17 iterations to k within 1e-4, 49 to
+        // 1e-7, against 17 and 50 with a layer of solid cells; with the
+        // cycle's grid closed at the seam instead, Neumann, 28 and 82).
         let mg = Multigrid::with_face_diagonals(dims, geo.h, &diagonals, SOLID_PENALTY);
         let mut sys = System {
             geo,
@@ -359,6 +365,30 @@ impl<'a> System<'a> {
                     o[i] = v;
                 },
             );
+            // A sealed seam couples nothing: the neighbours across it, which
+            // the periodic stencil summed, are taken out again (the wall they
+            // stand for is in the diagonal). The faces normal to the axis
+            // need none: the seam face is solid and holds zero.
+            let uncouple = |o: &mut [V], i: usize, across: V| {
+                if !is_solid_face(d[i]) {
+                    o[i] = V::put(o[i].get() + scale * across.get());
+                }
+            };
+            let sealed = self.geo.sealed;
+            if sealed[0] && A != 0 && n0 > 1 {
+                uncouple(o, 0, xc[n0 - 1]);
+                uncouple(o, n0 - 1, xc[0]);
+            }
+            for (b, at, last, below, above) in
+                [(1, j, dims[1], xym, xyp), (2, k, dims[2], xzm, xzp)]
+            {
+                if sealed[b] && A != b && (at == 0 || at + 1 == last) {
+                    let across = if at == 0 { below } else { above };
+                    for (i, &x) in across.iter().enumerate() {
+                        uncouple(o, i, x);
+                    }
+                }
+            }
             dot_run(xc, o)
         })
     }
@@ -1405,7 +1435,7 @@ mod wall_tests {
             0.5 * f64::from(grid.solid[q] + grid.solid[below])
         };
         let d = face_distances_image(grid);
-        FaceGeometry::with_wall_terms(dims, h, &d, |a, b, q, theta| {
+        FaceGeometry::with_wall_terms(dims, h, &d, [false; 3], |a, b, q, theta| {
             if b == a {
                 1.0 / theta
             } else {

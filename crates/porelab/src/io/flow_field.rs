@@ -15,7 +15,7 @@ use std::path::Path;
 
 const MAGIC: &str = "porelab-flow-field";
 /// Version of the layout.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// The header of a stored field.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,6 +35,10 @@ pub struct FieldHeader {
     pub sample_planes: [usize; 2],
     /// "periodic" or "permeameter".
     pub mode: String,
+    /// Axes whose periodic seam is a wall (a permeameter's sides; absent in
+    /// version 1, which had none).
+    #[serde(default)]
+    pub sealed_axes: [bool; 3],
     /// The arrays that follow, in order.
     pub arrays: Vec<String>,
 }
@@ -108,7 +112,7 @@ fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<(FieldH
     }
     let header: FieldHeader =
         serde_json::from_slice(&line[..line.len() - 1]).map_err(|e| bad(format!("header: {e}")))?;
-    if header.version != VERSION || header.arrays != arrays() {
+    if !(1..=VERSION).contains(&header.version) || header.arrays != arrays() {
         return Err(bad(format!(
             "layout version {} with arrays {:?}: this porelab reads version {VERSION}",
             header.version, header.arrays
@@ -231,7 +235,8 @@ impl StoredField {
             DVec3::from_array(h.origin_m),
             [&self.u[0], &self.u[1], &self.u[2]],
             &self.solid,
-        )?;
+        )?
+        .with_sealed(h.sealed_axes);
         let [k0, k1] = h.sample_planes;
         if k1 <= k0 || k1 > h.dims[h.axis] {
             return Err(Error::invalid(
@@ -268,6 +273,7 @@ mod tests {
             axis: 2,
             sample_planes: [1, 3],
             mode: "permeameter".into(),
+            sealed_axes: [true, true, false],
             arrays: vec![],
         };
         let solid: Vec<f32> = (0..24).map(|k| (k % 3) as f32 * 0.5).collect();

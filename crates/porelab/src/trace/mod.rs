@@ -507,7 +507,8 @@ pub fn passage_of<'a>(
         g.origin,
         [&field.u[0], &field.u[1], &field.u[2]],
         &g.solid,
-    )?;
+    )?
+    .with_sealed(setup.geo.sealed);
     let a = setup.axis;
     Ok((
         view,

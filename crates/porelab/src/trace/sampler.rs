@@ -12,7 +12,10 @@
 //! The solid fraction is interpolated from the cell centres,
 //! x = o + (c + ½) h; a point is inside the solid where it exceeds ½. Every
 //! index is taken modulo the grid: positions may be unwrapped (a streamline
-//! through a periodic cell keeps going past the box).
+//! through a periodic cell keeps going past the box). Across a sealed seam
+//! ([`crate::flow::geometry::FaceGeometry::sealed`]) a node stands for the
+//! wall, as a layer of solid cells there would: velocity zero, solid
+//! fraction one.
 
 use crate::error::{Error, Result};
 use glam::DVec3;
@@ -22,6 +25,8 @@ use glam::DVec3;
 struct Bracket {
     i: [usize; 2],
     f: f64,
+    /// Whether each node lies across a sealed seam from the point.
+    across: [bool; 2],
 }
 
 /// A read-only view of a solved flow field on its grid.
@@ -37,6 +42,8 @@ pub struct FieldView<'a> {
     pub u: [&'a [f64]; 3],
     /// Solid fraction of every cell, in [0, 1].
     pub solid: &'a [f32],
+    /// Axes whose periodic seam is a wall (none from [`Self::new`]).
+    pub sealed: [bool; 3],
 }
 
 impl<'a> FieldView<'a> {
@@ -63,13 +70,21 @@ impl<'a> FieldView<'a> {
             origin,
             u,
             solid,
+            sealed: [false; 3],
         })
     }
 
-    /// The two lattice nodes (periodic) around lattice coordinate `xi` along
-    /// `axis`, and the weight of the upper one.
+    /// The same view with walls on the seams of the `sealed` axes.
+    pub fn with_sealed(self, sealed: [bool; 3]) -> Self {
+        FieldView { sealed, ..self }
+    }
+
+    /// The two lattice nodes (periodic) around the point at cell coordinate
+    /// `q` along `axis` on the lattice shifted by `shift` cells (node k at
+    /// k + shift), and the weight of the upper one.
     #[inline(always)]
-    fn bracket(&self, xi: f64, axis: usize) -> Bracket {
+    fn bracket(&self, q: f64, shift: f64, axis: usize) -> Bracket {
+        let xi = q - shift;
         let f = xi.floor();
         let n = self.dims[axis];
         let k = f as i64;
@@ -79,9 +94,18 @@ impl<'a> FieldView<'a> {
             k.rem_euclid(n as i64) as usize
         };
         let i1 = if i0 + 1 == n { 0 } else { i0 + 1 };
+        // A node in another period of the box than the point is across the seam.
+        let period = |x: f64| (x / n as f64).floor();
+        let across = if self.sealed[axis] {
+            let own = period(q);
+            [f, f + 1.0].map(|node| period(node + shift) != own)
+        } else {
+            [false; 2]
+        };
         Bracket {
             i: [i0, i1],
             f: xi - f,
+            across,
         }
     }
 
@@ -90,20 +114,37 @@ impl<'a> FieldView<'a> {
     #[inline(always)]
     fn brackets(&self, p: DVec3) -> [[Bracket; 2]; 3] {
         let q = (p - self.origin) / self.h;
-        std::array::from_fn(|a| [self.bracket(q[a], a), self.bracket(q[a] - 0.5, a)])
+        std::array::from_fn(|a| [self.bracket(q[a], 0.0, a), self.bracket(q[a], 0.5, a)])
     }
 
-    /// Trilinear interpolation of `v` between the nodes of `b` (x, y, z).
+    /// The value of `v` at node (i, j, k) of the brackets `b`, `wall` at a
+    /// node across a sealed seam.
     #[inline(always)]
-    fn gather<T: Copy + Into<f64>>(&self, v: &[T], b: [Bracket; 3]) -> f64 {
-        let (nx, ny) = (self.dims[0], self.dims[1]);
+    fn node<T: Copy + Into<f64>>(
+        &self,
+        v: &[T],
+        b: &[Bracket; 3],
+        n: [usize; 3],
+        wall: f64,
+    ) -> f64 {
+        if b[0].across[n[0]] || b[1].across[n[1]] || b[2].across[n[2]] {
+            wall
+        } else {
+            let (nx, ny) = (self.dims[0], self.dims[1]);
+            v[(b[2].i[n[2]] * ny + b[1].i[n[1]]) * nx + b[0].i[n[0]]].into()
+        }
+    }
+
+    /// Trilinear interpolation of `v` between the nodes of `b` (x, y, z),
+    /// `wall` at nodes across a sealed seam.
+    #[inline(always)]
+    fn gather<T: Copy + Into<f64>>(&self, v: &[T], b: [Bracket; 3], wall: f64) -> f64 {
         let [bx, by, bz] = b;
         let mut s = 0.0;
-        for (kz, wz) in [(bz.i[0], 1.0 - bz.f), (bz.i[1], bz.f)] {
-            for (ky, wy) in [(by.i[0], 1.0 - by.f), (by.i[1], by.f)] {
-                let row = (kz * ny + ky) * nx;
-                let lo: f64 = v[row + bx.i[0]].into();
-                let hi: f64 = v[row + bx.i[1]].into();
+        for (z, wz) in [(0, 1.0 - bz.f), (1, bz.f)] {
+            for (y, wy) in [(0, 1.0 - by.f), (1, by.f)] {
+                let lo = self.node(v, &b, [0, y, z], wall);
+                let hi = self.node(v, &b, [1, y, z], wall);
                 s += wz * wy * ((1.0 - bx.f) * lo + bx.f * hi);
             }
         }
@@ -113,9 +154,9 @@ impl<'a> FieldView<'a> {
     #[inline(always)]
     fn velocity_at(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
         DVec3::new(
-            self.gather(self.u[0], [br[0][0], br[1][1], br[2][1]]),
-            self.gather(self.u[1], [br[0][1], br[1][0], br[2][1]]),
-            self.gather(self.u[2], [br[0][1], br[1][1], br[2][0]]),
+            self.gather(self.u[0], [br[0][0], br[1][1], br[2][1]], 0.0),
+            self.gather(self.u[1], [br[0][1], br[1][0], br[2][1]], 0.0),
+            self.gather(self.u[2], [br[0][1], br[1][1], br[2][0]], 0.0),
         )
     }
 
@@ -129,7 +170,7 @@ impl<'a> FieldView<'a> {
     #[inline]
     pub fn solid_fraction(&self, p: DVec3) -> f64 {
         let br = self.brackets(p);
-        self.gather(self.solid, [br[0][1], br[1][1], br[2][1]])
+        self.gather(self.solid, [br[0][1], br[1][1], br[2][1]], 1.0)
     }
 
     /// Gradient of the interpolated solid fraction at `p` (1/m).
@@ -139,13 +180,13 @@ impl<'a> FieldView<'a> {
     }
 
     fn solid_gradient_at(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
-        let [bx, by, bz] = [br[0][1], br[1][1], br[2][1]];
-        let (nx, ny) = (self.dims[0], self.dims[1]);
-        let v = |i: usize, j: usize, k: usize| self.solid[(k * ny + j) * nx + i] as f64;
+        let b = [br[0][1], br[1][1], br[2][1]];
+        let [bx, by, bz] = b;
         let mut g = DVec3::ZERO;
-        for (kz, wz, dz) in [(bz.i[0], 1.0 - bz.f, -1.0), (bz.i[1], bz.f, 1.0)] {
-            for (ky, wy, dy) in [(by.i[0], 1.0 - by.f, -1.0), (by.i[1], by.f, 1.0)] {
-                let (lo, hi) = (v(bx.i[0], ky, kz), v(bx.i[1], ky, kz));
+        for (z, wz, dz) in [(0, 1.0 - bz.f, -1.0), (1, bz.f, 1.0)] {
+            for (y, wy, dy) in [(0, 1.0 - by.f, -1.0), (1, by.f, 1.0)] {
+                let lo = self.node(self.solid, &b, [0, y, z], 1.0);
+                let hi = self.node(self.solid, &b, [1, y, z], 1.0);
                 g.x += wz * wy * (hi - lo);
                 let x_mix = (1.0 - bx.f) * lo + bx.f * hi;
                 g.y += wz * dy * x_mix;
@@ -166,7 +207,7 @@ impl<'a> FieldView<'a> {
     pub fn velocity_outside_solid(&self, p: DVec3) -> DVec3 {
         let br = self.brackets(p);
         let u = self.velocity_at(&br);
-        if self.gather(self.solid, [br[0][1], br[1][1], br[2][1]]) <= 0.5 {
+        if self.gather(self.solid, [br[0][1], br[1][1], br[2][1]], 1.0) <= 0.5 {
             return u;
         }
         let g = self.solid_gradient_at(&br);
@@ -238,5 +279,60 @@ mod tests {
         let m = 2 + dims[0] * (3 + dims[1] * 4);
         let centre = origin + DVec3::new(2.5, 3.5, 4.5) * h;
         assert!((view.solid_fraction(centre) - solid[m] as f64).abs() < 1e-6);
+    }
+
+    /// A view with its x- and y-seams sealed reads, everywhere in the box,
+    /// what the same field inside a layer of solid cells (velocity zero,
+    /// solid fraction one; the grid one cell wider along x and y) reads:
+    /// velocity, solid fraction and its gradient to 1e-12.
+    #[test]
+    fn a_sealed_seam_reads_as_a_layer_of_solid_cells() {
+        use crate::flow::geometry::coords;
+        use crate::numerics::linear_index;
+        let (n, h) = ([5, 4, 6], 0.1);
+        let np = [n[0] + 1, n[1] + 1, n[2]];
+        let mut rng = crate::rng::Rng::new(21, 0);
+        let len = n[0] * n[1] * n[2];
+        let mut u: [Vec<f64>; 3] =
+            std::array::from_fn(|_| (0..len).map(|_| rng.range(-1.0, 1.0)).collect());
+        let solid: Vec<f32> = (0..len).map(|_| rng.range(0.0, 1.0) as f32).collect();
+        // The seam faces are walls: zero, as the solver leaves them.
+        for (a, u) in u.iter_mut().enumerate().take(2) {
+            for (m, u) in u.iter_mut().enumerate() {
+                if coords(n, m)[a] == 0 {
+                    *u = 0.0;
+                }
+            }
+        }
+        let lenp = np[0] * np[1] * np[2];
+        let mut up: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; lenp]);
+        let mut solidp = vec![1.0f32; lenp];
+        for m in 0..len {
+            let c = coords(n, m);
+            let q = linear_index(np, [c[0] + 1, c[1] + 1, c[2]]);
+            solidp[q] = solid[m];
+            for a in 0..3 {
+                up[a][q] = u[a][m];
+            }
+        }
+        let sealed = FieldView::new(n, h, DVec3::ZERO, [&u[0], &u[1], &u[2]], &solid)
+            .unwrap()
+            .with_sealed([true, true, false]);
+        let origin = DVec3::new(-h, -h, 0.0);
+        let layer = FieldView::new(np, h, origin, [&up[0], &up[1], &up[2]], &solidp).unwrap();
+        for _ in 0..2000 {
+            let p = DVec3::new(
+                rng.range(0.0, n[0] as f64 * h),
+                rng.range(0.0, n[1] as f64 * h),
+                rng.range(-0.5, 1.5) * n[2] as f64 * h,
+            );
+            let du = (sealed.velocity(p) - layer.velocity(p)).length();
+            let ds = (sealed.solid_fraction(p) - layer.solid_fraction(p)).abs();
+            let dg = (sealed.solid_gradient(p) - layer.solid_gradient(p)).length();
+            assert!(
+                du < 1e-12 && ds < 1e-12 && dg < 1e-10,
+                "{p}: {du} {ds} {dg}"
+            );
+        }
     }
 }
