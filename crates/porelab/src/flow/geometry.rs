@@ -111,12 +111,10 @@ impl FaceGeometry {
                 dims[a]
             );
         }
-        // Face a of cell c lies on a sealed seam.
-        let seam = |a: usize, c: [usize; 3]| sealed[a] && c[a] == 0;
         let solid: [Vec<bool>; 3] = std::array::from_fn(|a| {
             d[a].par_iter()
                 .enumerate()
-                .map(|(m, &x)| x <= 0.0 || seam(a, coords(dims, m)))
+                .map(|(m, &x)| x <= 0.0 || (sealed[a] && coords(dims, m)[a] == 0))
                 .collect()
         });
         let diagonal = std::array::from_fn(|a| {
@@ -130,12 +128,18 @@ impl FaceGeometry {
                     let d1 = d[a][m] as f64;
                     let (mut w, mut fluid) = (0.0, 0u8);
                     for b in 0..3 {
-                        let ends = [c[b] == 0, c[b] + 1 == dims[b]];
-                        for (q, end) in [down(dims, c, b), up(dims, c, b)].into_iter().zip(ends) {
-                            // Across a sealed seam the neighbour is the wall on it.
-                            let d2 = if sealed[b] && end && a != b {
+                        // Whether the neighbour below, and above, is across
+                        // the seam; and whether it is the seam face itself.
+                        let across = [c[b] == 0, c[b] + 1 == dims[b]];
+                        let on_seam = [c[b] == 1, c[b] + 1 == dims[b]];
+                        let nbs = [down(dims, c, b), up(dims, c, b)];
+                        for (s, q) in nbs.into_iter().enumerate() {
+                            // Across a sealed seam the neighbour is the wall on
+                            // it; along a sealed axis the seam face is a wall at
+                            // the node (d = 0).
+                            let d2 = if sealed[b] && a != b && across[s] {
                                 -0.5 * h
-                            } else if seam(a, coords(dims, q)) {
+                            } else if sealed[b] && a == b && on_seam[s] {
                                 0.0
                             } else if solid[a][q] {
                                 d[a][q] as f64
