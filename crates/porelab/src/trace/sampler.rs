@@ -81,9 +81,11 @@ impl<'a> FieldView<'a> {
 
     /// The two lattice nodes (periodic) around the point at cell coordinate
     /// `q` along `axis` on the lattice shifted by `shift` cells (node k at
-    /// k + shift), and the weight of the upper one.
+    /// k + shift), and the weight of the upper one; with `SEALED`, which of
+    /// them lie across a sealed seam (in another period of the box than the
+    /// point).
     #[inline(always)]
-    fn bracket(&self, q: f64, shift: f64, axis: usize) -> Bracket {
+    fn bracket<const SEALED: bool>(&self, q: f64, shift: f64, axis: usize) -> Bracket {
         let xi = q - shift;
         let f = xi.floor();
         let n = self.dims[axis];
@@ -94,9 +96,8 @@ impl<'a> FieldView<'a> {
             k.rem_euclid(n as i64) as usize
         };
         let i1 = if i0 + 1 == n { 0 } else { i0 + 1 };
-        // A node in another period of the box than the point is across the seam.
-        let period = |x: f64| (x / n as f64).floor();
-        let across = if self.sealed[axis] {
+        let across = if SEALED && self.sealed[axis] {
+            let period = |x: f64| (x / n as f64).floor();
             let own = period(q);
             [f, f + 1.0].map(|node| period(node + shift) != own)
         } else {
@@ -112,22 +113,27 @@ impl<'a> FieldView<'a> {
     /// The brackets of `p` along each axis on the face lattice (index 0: the
     /// nodes on cell faces normal to the axis) and on the centre lattice (1).
     #[inline(always)]
-    fn brackets(&self, p: DVec3) -> [[Bracket; 2]; 3] {
+    fn brackets<const SEALED: bool>(&self, p: DVec3) -> [[Bracket; 2]; 3] {
         let q = (p - self.origin) / self.h;
-        std::array::from_fn(|a| [self.bracket(q[a], 0.0, a), self.bracket(q[a], 0.5, a)])
+        std::array::from_fn(|a| {
+            [
+                self.bracket::<SEALED>(q[a], 0.0, a),
+                self.bracket::<SEALED>(q[a], 0.5, a),
+            ]
+        })
     }
 
     /// The value of `v` at node (i, j, k) of the brackets `b`, `wall` at a
     /// node across a sealed seam.
     #[inline(always)]
-    fn node<T: Copy + Into<f64>>(
+    fn node<T: Copy + Into<f64>, const SEALED: bool>(
         &self,
         v: &[T],
         b: &[Bracket; 3],
         n: [usize; 3],
         wall: f64,
     ) -> f64 {
-        if b[0].across[n[0]] || b[1].across[n[1]] || b[2].across[n[2]] {
+        if SEALED && (b[0].across[n[0]] || b[1].across[n[1]] || b[2].across[n[2]]) {
             wall
         } else {
             let (nx, ny) = (self.dims[0], self.dims[1]);
@@ -138,13 +144,18 @@ impl<'a> FieldView<'a> {
     /// Trilinear interpolation of `v` between the nodes of `b` (x, y, z),
     /// `wall` at nodes across a sealed seam.
     #[inline(always)]
-    fn gather<T: Copy + Into<f64>>(&self, v: &[T], b: [Bracket; 3], wall: f64) -> f64 {
+    fn gather<T: Copy + Into<f64>, const SEALED: bool>(
+        &self,
+        v: &[T],
+        b: [Bracket; 3],
+        wall: f64,
+    ) -> f64 {
         let [bx, by, bz] = b;
         let mut s = 0.0;
         for (z, wz) in [(0, 1.0 - bz.f), (1, bz.f)] {
             for (y, wy) in [(0, 1.0 - by.f), (1, by.f)] {
-                let lo = self.node(v, &b, [0, y, z], wall);
-                let hi = self.node(v, &b, [1, y, z], wall);
+                let lo = self.node::<T, SEALED>(v, &b, [0, y, z], wall);
+                let hi = self.node::<T, SEALED>(v, &b, [1, y, z], wall);
                 s += wz * wy * ((1.0 - bx.f) * lo + bx.f * hi);
             }
         }
@@ -152,41 +163,60 @@ impl<'a> FieldView<'a> {
     }
 
     #[inline(always)]
-    fn velocity_at(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
+    fn velocity_at<const SEALED: bool>(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
         DVec3::new(
-            self.gather(self.u[0], [br[0][0], br[1][1], br[2][1]], 0.0),
-            self.gather(self.u[1], [br[0][1], br[1][0], br[2][1]], 0.0),
-            self.gather(self.u[2], [br[0][1], br[1][1], br[2][0]], 0.0),
+            self.gather::<_, SEALED>(self.u[0], [br[0][0], br[1][1], br[2][1]], 0.0),
+            self.gather::<_, SEALED>(self.u[1], [br[0][1], br[1][0], br[2][1]], 0.0),
+            self.gather::<_, SEALED>(self.u[2], [br[0][1], br[1][1], br[2][0]], 0.0),
         )
+    }
+
+    /// Whether any seam is sealed: the samplers below dispatch on it once,
+    /// so that a view without one pays nothing for them.
+    #[inline(always)]
+    fn any_sealed(&self) -> bool {
+        self.sealed.contains(&true)
     }
 
     /// Velocity at `p` (m/s).
     #[inline]
     pub fn velocity(&self, p: DVec3) -> DVec3 {
-        self.velocity_at(&self.brackets(p))
+        if self.any_sealed() {
+            self.velocity_at::<true>(&self.brackets::<true>(p))
+        } else {
+            self.velocity_at::<false>(&self.brackets::<false>(p))
+        }
     }
 
     /// Solid fraction at `p`, interpolated from the cell centres.
     #[inline]
     pub fn solid_fraction(&self, p: DVec3) -> f64 {
-        let br = self.brackets(p);
-        self.gather(self.solid, [br[0][1], br[1][1], br[2][1]], 1.0)
+        if self.any_sealed() {
+            self.solid_fraction_at::<true>(&self.brackets::<true>(p))
+        } else {
+            self.solid_fraction_at::<false>(&self.brackets::<false>(p))
+        }
+    }
+
+    #[inline(always)]
+    fn solid_fraction_at<const SEALED: bool>(&self, br: &[[Bracket; 2]; 3]) -> f64 {
+        self.gather::<_, SEALED>(self.solid, [br[0][1], br[1][1], br[2][1]], 1.0)
     }
 
     /// Gradient of the interpolated solid fraction at `p` (1/m).
     #[cfg(test)]
     fn solid_gradient(&self, p: DVec3) -> DVec3 {
-        self.solid_gradient_at(&self.brackets(p))
+        self.solid_gradient_at::<true>(&self.brackets::<true>(p))
     }
 
-    fn solid_gradient_at(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
+    fn solid_gradient_at<const SEALED: bool>(&self, br: &[[Bracket; 2]; 3]) -> DVec3 {
         let b = [br[0][1], br[1][1], br[2][1]];
         let [bx, by, bz] = b;
         let mut g = DVec3::ZERO;
         for (z, wz, dz) in [(0, 1.0 - bz.f, -1.0), (1, bz.f, 1.0)] {
             for (y, wy, dy) in [(0, 1.0 - by.f, -1.0), (1, by.f, 1.0)] {
-                let lo = self.node(self.solid, &b, [0, y, z], 1.0);
-                let hi = self.node(self.solid, &b, [1, y, z], 1.0);
+                let lo = self.node::<f32, SEALED>(self.solid, &b, [0, y, z], 1.0);
+                let hi = self.node::<f32, SEALED>(self.solid, &b, [1, y, z], 1.0);
                 g.x += wz * wy * (hi - lo);
                 let x_mix = (1.0 - bx.f) * lo + bx.f * hi;
                 g.y += wz * dy * x_mix;
@@ -205,12 +235,21 @@ impl<'a> FieldView<'a> {
     /// the solid and stalls there.
     #[inline]
     pub fn velocity_outside_solid(&self, p: DVec3) -> DVec3 {
-        let br = self.brackets(p);
-        let u = self.velocity_at(&br);
-        if self.gather(self.solid, [br[0][1], br[1][1], br[2][1]], 1.0) <= 0.5 {
+        if self.any_sealed() {
+            self.velocity_outside_solid_in::<true>(p)
+        } else {
+            self.velocity_outside_solid_in::<false>(p)
+        }
+    }
+
+    #[inline(always)]
+    fn velocity_outside_solid_in<const SEALED: bool>(&self, p: DVec3) -> DVec3 {
+        let br = self.brackets::<SEALED>(p);
+        let u = self.velocity_at::<SEALED>(&br);
+        if self.solid_fraction_at::<SEALED>(&br) <= 0.5 {
             return u;
         }
-        let g = self.solid_gradient_at(&br);
+        let g = self.solid_gradient_at::<SEALED>(&br);
         let norm = g.length();
         if norm == 0.0 {
             return u;
