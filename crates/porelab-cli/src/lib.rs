@@ -159,7 +159,7 @@ anything else = solid; --voxel-size-m, the voxel edge in m).
 
 Permeameter mode (default): the sample between two fluid reservoirs along the flow axis,
 in its cylindrical mould (packings; diameter from --mould-diameter-m, the pack summary.json
-beside the packing, or the outermost sphere) or in a sealed sleeve (images), with a pressure
+beside the packing, or the outermost sphere) or with sealed sides (images), with a pressure
 drop --pressure-drop-pa (40 Pa) across the sample. Periodic mode (--periodic): one period of
 a periodic medium (packings need --box-m), driven by a body force equivalent to a mean
 pressure gradient.

@@ -9,7 +9,7 @@ use common::{run, sc_image, scratch, summary, vtk_check};
 /// An SC array image in the permeameter (sealed sides) and as a periodic cell:
 /// every key of the issue is in summary.json, values are consistent (Darcy and
 /// SIMSOLS conventions K_s = K / n, k = μ q L / Δp), the periodic cell is more
-/// permeable than the sealed column (the sleeve adds wall friction), and
+/// permeable than the sealed column (the sealed sides add wall friction), and
 /// flow.vti opens in VTK with the grid's cell count.
 #[test]
 fn image_runs_write_a_complete_result() {

@@ -175,7 +175,8 @@ def permeability(
         Flow direction.
     periodic : bool
         False: the permeameter — the image between two fluid reservoirs along
-        the axis, in a sealed one-voxel sleeve, driven by ``pressure_drop_pa``.
+        the axis, its sides sealed (walls on the grid's seams; a one-voxel
+        solid sleeve for the transient solver), driven by ``pressure_drop_pa``.
         True: the image is one period of a periodic medium, driven by
         ``body_force_n_m3`` (default ρ g, a hydraulic gradient of 1).
     walls : "staircase" or "partial_volume"

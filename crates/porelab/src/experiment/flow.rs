@@ -635,7 +635,8 @@ impl FlowConfig {
     }
 
     /// The grid of an image of `image_dims` voxels: the image itself in a
-    /// periodic cell, with its reservoirs and sleeve in the permeameter.
+    /// periodic cell, with its reservoirs (and the sides' rounding, or the
+    /// transient solver's sleeve) in the permeameter.
     pub fn image_grid_dims(&self, image_dims: [usize; 3]) -> [usize; 3] {
         if self.periodic {
             image_dims

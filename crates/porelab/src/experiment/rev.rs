@@ -22,7 +22,8 @@ use serde_json::Value;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CubeSides {
-    /// A sealed one-voxel sleeve around the cube: wall friction included.
+    /// Sealed sides around the cube (walls on the grid's seams): wall
+    /// friction included.
     Sealed,
     /// The cube's lateral faces joined periodically: no wall, but the pore
     /// space does not match across the faces.

@@ -5,7 +5,7 @@
 //!   k = μ q / f with q the superficial (Darcy) velocity.
 //! * **Permeameter**: the sample between two fluid reservoirs along the flow
 //!   axis, inside its cylindrical mould (no-slip, exact wall distances) or, for
-//!   an image, a sealed one-voxel sleeve. The reservoirs are joined through the
+//!   an image, sealed sides ([`Sides`]). The reservoirs are joined through the
 //!   periodic seam of the grid, across which the pressure jumps by J: the
 //!   pump. A uniform force density f = J / L_grid on every fluid face is
 //!   exactly the same discrete problem (P = p − f x is the physical pressure;
@@ -50,7 +50,7 @@ pub enum Mode {
 pub struct FlowSetup {
     /// Face geometry (walls) of the whole grid.
     pub geo: FaceGeometry,
-    /// Solid fraction of every cell (mould and sleeve included), for output.
+    /// Solid fraction of every cell (mould and any sleeve included), for output.
     pub grid: VoxelGrid,
     /// Flow axis (0, 1, 2).
     pub axis: usize,
