@@ -452,10 +452,9 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
     p.cells = grid.len();
     p.porosity = grid.porosity();
     use crate::flow::permeameter::Sides;
-    let sides = if study.cube_sides == CubeSides::Periodic {
-        Sides::Periodic
-    } else {
-        Sides::Sealed
+    let sides = match study.cube_sides {
+        CubeSides::Periodic => Sides::Periodic,
+        CubeSides::Sealed => Sides::Sealed,
     };
     let setup = crate::flow::permeameter::FlowSetup::image_permeameter(
         &grid,

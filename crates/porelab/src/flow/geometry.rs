@@ -88,7 +88,17 @@ pub fn cell_velocity(dims: [usize; 3], u: &[Vec<f64>; 3], m: usize) -> [f64; 3] 
 impl FaceGeometry {
     /// Classifies the faces from their signed distances `d` (m).
     pub fn from_distances(dims: [usize; 3], h: f64, d: &[Vec<f32>; 3]) -> Self {
-        Self::with_wall_terms(dims, h, d, [false; 3], |_, _, _, theta| 1.0 / theta)
+        Self::from_distances_sealed(dims, h, d, [false; 3])
+    }
+
+    /// [`Self::from_distances`] with walls on the seams of the `sealed` axes.
+    pub fn from_distances_sealed(
+        dims: [usize; 3],
+        h: f64,
+        d: &[Vec<f32>; 3],
+        sealed: [bool; 3],
+    ) -> Self {
+        Self::with_wall_terms(dims, h, d, sealed, |_, _, _, theta| 1.0 / theta)
     }
 
     /// Faces from their distances `d`, the wall term of a fluid face a of
@@ -172,7 +182,7 @@ impl FaceGeometry {
     /// [`Self::from_image`] with walls on the seams of the `sealed` axes.
     pub fn from_image_sealed(grid: &VoxelGrid, sealed: [bool; 3]) -> Self {
         let d = face_distances_image(grid);
-        Self::with_wall_terms(grid.dims, grid.voxel_size, &d, sealed, |_, _, _, t| 1.0 / t)
+        Self::from_distances_sealed(grid.dims, grid.voxel_size, &d, sealed)
     }
 
     /// Number of cells.

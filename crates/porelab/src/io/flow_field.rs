@@ -114,7 +114,7 @@ fn read_header_from(r: &mut impl std::io::BufRead, name: &str) -> Result<(FieldH
         serde_json::from_slice(&line[..line.len() - 1]).map_err(|e| bad(format!("header: {e}")))?;
     if !(1..=VERSION).contains(&header.version) || header.arrays != arrays() {
         return Err(bad(format!(
-            "layout version {} with arrays {:?}: this porelab reads version {VERSION}",
+            "layout version {} with arrays {:?}: this porelab reads versions 1 to {VERSION}",
             header.version, header.arrays
         )));
     }
