@@ -145,16 +145,25 @@ fn read_summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-/// The built-in experiment runs, writes every file, and gives plausible numbers:
+/// The built-in experiment (softened beads) runs, writes every file, and gives plausible numbers:
 /// glass beads poured and vibrated have 0.55 < e < 0.85 (ASTM D4253/4254 ranges for
 /// uniform beads: e_max ≈ 0.70–0.80, e_min ≈ 0.55–0.62), the dense state is denser by
 /// a few percent to tens of percent of e, and the VTK files open in VTK.
 #[test]
 fn quick_experiment_writes_a_consistent_report() {
+    // The built-in experiment with the softer beads of before issue #13 (E =
+    // 5e7 Pa, as the plumbing tests keep): 4.5× fewer steps. The examples'
+    // 1e9 is for the physics (docs/physics.md, the stiffness study).
+    let soft = quick().replace("youngs_modulus_pa = 1e9", "youngs_modulus_pa = 5e7");
+    assert_eq!(soft.matches("youngs_modulus_pa = 5e7").count(), 2);
+    let cfg_dir = scratch("quick-config");
+    let cfg = cfg_dir.join("quick_soft.toml");
+    std::fs::write(&cfg, soft).unwrap();
     let dir = scratch("quick");
     let out = porelab()
         .args([
             "pack",
+            cfg.to_str().unwrap(),
             "--out",
             dir.to_str().unwrap(),
             "--quiet",
