@@ -4,7 +4,9 @@ use crate::config::{in_file, QUICK_TOML};
 use crate::plot::{draw, Chart, Series, Style};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use porelab::experiment::pack::{PackConfig, PackPlan, PackSummary, PackedState, Packing};
+use porelab::experiment::pack::{
+    checkpoint, CheckpointStage, Deposited, PackConfig, PackPlan, PackSummary, PackedState, Packing,
+};
 use porelab::io::{packing::packing_csv, vtk, write_atomic};
 use porelab::lab::{self, Phase};
 use porelab::psd::sampled_passing_at;
@@ -29,6 +31,14 @@ pub struct PackArgs {
     /// Stop after the deposition: write the loose state only.
     #[arg(long)]
     pub loose_only: bool,
+    /// Continue an interrupted or killed run from its checkpoint
+    /// (pack_checkpoint.bin in --out), with the same experiment.
+    #[arg(long)]
+    pub resume: bool,
+    /// Wall-clock seconds between checkpoints (written whole, at a settled
+    /// layer or a height record; also when Ctrl-C stops the run).
+    #[arg(long, default_value_t = 600.0)]
+    pub checkpoint_interval_s: f64,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -59,9 +69,78 @@ pub fn run(args: PackArgs) -> Result<()> {
     if let Some(t) = args.vibration_s {
         cfg.vibration.duration_s = t;
     }
+    if !(args.checkpoint_interval_s >= 0.0 && args.checkpoint_interval_s.is_finite()) {
+        anyhow::bail!(
+            "--checkpoint-interval-s {}: must be a number of seconds ≥ 0",
+            args.checkpoint_interval_s
+        );
+    }
     crate::prepare_out_dir(&args.out)?;
     let pool = crate::thread_pool(args.threads)?;
-    pool.install(|| execute(&cfg, &file, &args.out, args.quiet, args.loose_only).map(|_| ()))
+    let ck = Checkpoints {
+        resume: args.resume,
+        interval_s: args.checkpoint_interval_s,
+    };
+    pool.install(|| {
+        let outcome = execute_states(
+            &cfg,
+            &file,
+            &args.out,
+            args.quiet,
+            args.loose_only,
+            &ck,
+            &mut |_| {},
+        )?;
+        at_rest(outcome.summary).map(|_| ())
+    })
+}
+
+/// The checkpoint a pack run writes in its output folder.
+pub const CHECKPOINT: &str = "pack_checkpoint.bin";
+
+/// How a pack run keeps checkpoints.
+#[derive(Clone, Copy, Debug)]
+pub struct Checkpoints {
+    /// Continue from the checkpoint in the output folder.
+    pub resume: bool,
+    /// Wall-clock seconds between checkpoints.
+    pub interval_s: f64,
+}
+
+impl Default for Checkpoints {
+    fn default() -> Self {
+        Checkpoints {
+            resume: false,
+            interval_s: 600.0,
+        }
+    }
+}
+
+/// Writes checkpoints when their interval has passed, or at once when a stop
+/// is requested (the state handed over is whole: it is taken between two
+/// stretches of steps); keeps the first write error for the end of the run.
+struct CheckpointWriter {
+    path: PathBuf,
+    interval_s: f64,
+    last: Instant,
+    error: Option<anyhow::Error>,
+}
+
+impl CheckpointWriter {
+    fn offer(&mut self, bytes: &dyn Fn() -> Vec<u8>) {
+        let due = self.last.elapsed().as_secs_f64() >= self.interval_s
+            || porelab::interrupt::requested();
+        if due && self.error.is_none() {
+            self.write(&bytes());
+        }
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        self.error = write_atomic(&self.path, bytes)
+            .with_context(|| format!("writing {}", self.path.display()))
+            .err();
+        self.last = Instant::now();
+    }
 }
 
 /// The files `pack` writes.
@@ -89,8 +168,9 @@ pub fn execute(
     out: &Path,
     quiet: bool,
     loose_only: bool,
+    checkpoints: &Checkpoints,
 ) -> Result<PackSummary> {
-    let outcome = execute_states(cfg, file, out, quiet, loose_only, &mut |_| {})?;
+    let outcome = execute_states(cfg, file, out, quiet, loose_only, checkpoints, &mut |_| {})?;
     at_rest(outcome.summary)
 }
 
@@ -128,13 +208,49 @@ pub fn execute_states(
     out: &Path,
     quiet: bool,
     loose_only: bool,
+    checkpoints: &Checkpoints,
     progress: &mut dyn FnMut(&PackProgress),
 ) -> Result<PackOutcome> {
-    crate::clear_outputs(out, &PACK_OUTPUTS, &[])?;
     let plan = cfg.resolve().map_err(in_file(file))?;
+    let ck_path = out.join(CHECKPOINT);
+    let resumed = if checkpoints.resume {
+        let bytes = std::fs::read(&ck_path).map_err(|e| {
+            anyhow::anyhow!(
+                "--resume: cannot read {} ({e}); run without --resume",
+                ck_path.display()
+            )
+        })?;
+        let name = ck_path.display().to_string();
+        Some(Packing::resume(cfg, &bytes, &name).map_err(in_file(file))?)
+    } else {
+        crate::clear_outputs(out, &[&PACK_OUTPUTS[..], &[CHECKPOINT]].concat(), &[])?;
+        None
+    };
     crate::prepare_out_dir(out)?;
     let t_start = Instant::now();
-    let mut packing = Packing::new(plan).map_err(in_file(file))?;
+    let (mut packing, stage, resumed_loose) = match resumed {
+        Some((p, stage, loose)) => (p, Some(stage), loose),
+        None => (Packing::new(plan).map_err(in_file(file))?, None, None),
+    };
+    let mut writer = CheckpointWriter {
+        path: ck_path,
+        interval_s: checkpoints.interval_s,
+        last: Instant::now(),
+        error: None,
+    };
+    // Wall time before this invocation, and the stage to continue.
+    let (wall_before, dep_from, vib_from) = match stage {
+        None => (0.0, Some(lab::DepositionState::start()), None),
+        Some(CheckpointStage::Deposition { state, wall_s }) => (wall_s, Some(state), None),
+        Some(CheckpointStage::Vibration {
+            deposition,
+            loose_top_m: _,
+            deposition_wall_s,
+            state,
+            wall_s,
+        }) => (wall_s, None, Some((deposition, deposition_wall_s, state))),
+    };
+    let elapsed = |t: &Instant| wall_before + t.elapsed().as_secs_f64();
     let r = packing.plan.clone();
     let radius = packing.mould_radius_m();
     // Spheres, memory and time before any work: refuse what cannot fit.
@@ -158,41 +274,76 @@ pub fn execute_states(
             porelab::numerics::human_time(est.wall_s),
             porelab::experiment::pack::assumed_particle_steps_per_s()
         );
+        if checkpoints.resume {
+            eprintln!(
+                "  resumed at t = {:.4} s simulated ({} spheres), after {} of wall time",
+                packing.world.time,
+                packing.world.particles.len(),
+                porelab::numerics::human_time(wall_before)
+            );
+        }
     }
 
-    // Deposition.
-    let pb = bar(
-        quiet,
-        (r.deposition.target_height_m * 1e6) as u64,
-        "  deposition [{bar:40}] {pos}/{len} µm  {msg}  ({elapsed})",
-    );
-    let dep = packing
-        .deposit(&mut |w, l| {
-            let message = format!(
-                "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
-                l.layer,
-                w.particles.len(),
-                l.void_ratio,
-                w.time,
-                if l.settle.steady { "" } else { " (not steady)" }
+    let dep = match (dep_from, &vib_from) {
+        (Some(from), _) => {
+            let pb = bar(
+                quiet,
+                (r.deposition.target_height_m * 1e6) as u64,
+                "  deposition [{bar:40}] {pos}/{len} µm  {msg}  ({elapsed})",
             );
-            pb.set_position((l.surface_height_m * 1e6) as u64);
-            pb.set_message(message.clone());
-            progress(&PackProgress {
-                stage: "deposition",
-                done: l.surface_height_m * 1e6,
-                total: r.deposition.target_height_m * 1e6,
-                unit: "µm",
-                message,
-            });
-        })
-        .map_err(in_file(file))?;
-    pb.finish();
+            let mut dep = packing
+                .deposit_from(
+                    from,
+                    &mut |w, l| {
+                        let message = format!(
+                            "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
+                            l.layer,
+                            w.particles.len(),
+                            l.void_ratio,
+                            w.time,
+                            if l.settle.steady { "" } else { " (not steady)" }
+                        );
+                        pb.set_position((l.surface_height_m * 1e6) as u64);
+                        pb.set_message(message.clone());
+                        progress(&PackProgress {
+                            stage: "deposition",
+                            done: l.surface_height_m * 1e6,
+                            total: r.deposition.target_height_m * 1e6,
+                            unit: "µm",
+                            message,
+                        });
+                    },
+                    &mut |w, state| {
+                        writer.offer(&|| {
+                            checkpoint(
+                                cfg,
+                                CheckpointStage::Deposition {
+                                    state: state.clone(),
+                                    wall_s: elapsed(&t_start),
+                                },
+                                w,
+                                None,
+                            )
+                        })
+                    },
+                )
+                .map_err(in_file(file))?;
+            pb.finish();
+            dep.wall_s += wall_before;
+            dep
+        }
+        (None, Some((report, wall_s, _))) => Deposited {
+            loose: resumed_loose.expect("a vibration checkpoint holds the loose world"),
+            report: report.clone(),
+            wall_s: *wall_s,
+        },
+        (None, None) => unreachable!("a run either deposits or continues the vibration"),
+    };
     let loose = &dep.loose;
     let diameters = loose.diameters();
     write_packing(out, loose)?;
     write_psd(out, &r, &diameters)?;
-    let summary = packing.summary(cfg, &dep, None, t_start.elapsed().as_secs_f64());
+    let summary = packing.summary(cfg, &dep, None, elapsed(&t_start));
     write_json(out, &summary)?;
     write_profiles(out, &r, &[loose])?;
     if loose_only {
@@ -204,6 +355,7 @@ pub fn execute_states(
                 dep.wall_s
             );
         }
+        remove_checkpoint(&writer.path)?;
         return Ok(PackOutcome {
             summary,
             loose: dep.loose,
@@ -211,61 +363,90 @@ pub fn execute_states(
         });
     }
 
-    // Vibration.
+    // Vibration, from its start (the deposition's end is a checkpoint) or
+    // from the checkpoint's moment.
+    let (vib_state, vib_wall_before) = match vib_from {
+        Some((_, dep_wall_s, state)) => (state, wall_before - dep_wall_s),
+        None => {
+            let stage = vibration_stage(&dep, None, elapsed(&t_start));
+            writer.write(&checkpoint(cfg, stage, &packing.world, Some(&loose.world)));
+            (None, 0.0)
+        }
+    };
     let total = r.vibration.planned_time_s();
     let pb = bar(
         quiet,
         (total * 1e3).ceil() as u64,
         "  vibration  [{bar:40}] {pos}/{len} ms  {msg}  ({elapsed}, eta {eta})",
     );
-    let t0 = packing.world.time;
-    let mut vib_start: Option<f64> = None;
+    let t0 = vib_state
+        .as_ref()
+        .map_or(packing.world.time, |st| st.start_s);
+    let mut vib_start: Option<f64> = match packing.world.walls.motion {
+        porelab::dem::MouldMotion::Sinusoid { start_s, .. } => Some(start_s),
+        porelab::dem::MouldMotion::Static => None,
+    };
     // The height record so far is rewritten every 30 s of wall time, so that a long
     // run that is interrupted keeps it.
-    let mut partial: Vec<lab::HeightRecord> = Vec::new();
+    let mut partial: Vec<lab::HeightRecord> =
+        vib_state.as_ref().map_or(Vec::new(), |st| st.record.clone());
     let mut last_write = Instant::now();
     let mut write_error: Option<anyhow::Error> = None;
     let vib = packing
-        .vibrate(&mut |w, phase, rec| {
-            if phase != Phase::Preload && vib_start.is_none() {
-                vib_start = Some(w.time);
-            }
-            let done = (vib_start.map(|s| w.time - s).unwrap_or(0.0) * 1e3) as u64;
-            // Settling lasts until the sample is at rest, possibly past the planned time.
-            pb.set_length(pb.length().unwrap_or(0).max(done));
-            pb.set_position(done);
-            let message = format!(
-                "{:?} · height {:.4} mm · t = {:.3} s",
-                phase,
-                rec.sample_height_m * 1e3,
-                w.time - t0
-            );
-            pb.set_message(message.clone());
-            progress(&PackProgress {
-                stage: "vibration",
-                done: done as f64,
-                total: pb.length().unwrap_or(0) as f64,
-                unit: "ms",
-                message,
-            });
-            partial.push(*rec);
-            if last_write.elapsed().as_secs() >= 30 && write_error.is_none() {
-                write_error =
-                    write_text(&out.join("vibration.csv"), &vibration_csv(&partial)).err();
-                last_write = Instant::now();
-            }
-        })
-        .map_err(in_file(file))?;
+        .vibrate_from(
+            vib_state,
+            &mut |w, phase, rec| {
+                if phase != Phase::Preload && vib_start.is_none() {
+                    vib_start = Some(w.time);
+                }
+                let done = (vib_start.map(|s| w.time - s).unwrap_or(0.0) * 1e3) as u64;
+                // Settling lasts until the sample is at rest, possibly past the planned time.
+                pb.set_length(pb.length().unwrap_or(0).max(done));
+                pb.set_position(done);
+                let message = format!(
+                    "{:?} · height {:.4} mm · t = {:.3} s",
+                    phase,
+                    rec.sample_height_m * 1e3,
+                    w.time - t0
+                );
+                pb.set_message(message.clone());
+                progress(&PackProgress {
+                    stage: "vibration",
+                    done: done as f64,
+                    total: pb.length().unwrap_or(0) as f64,
+                    unit: "ms",
+                    message,
+                });
+                partial.push(*rec);
+                if last_write.elapsed().as_secs() >= 30 && write_error.is_none() {
+                    write_error =
+                        write_text(&out.join("vibration.csv"), &vibration_csv(&partial)).err();
+                    last_write = Instant::now();
+                }
+            },
+            &mut |w, state| {
+                writer.offer(&|| {
+                    let stage = vibration_stage(&dep, Some(state.clone()), elapsed(&t_start));
+                    checkpoint(cfg, stage, w, Some(&dep.loose.world))
+                })
+            },
+        )
+        .map_err(in_file(file))
+        .map(|mut v| {
+            v.wall_s += vib_wall_before;
+            v
+        })?;
     pb.finish();
-    if let Some(e) = write_error {
+    if let Some(e) = write_error.or(writer.error.take()) {
         return Err(e);
     }
     let dense = &vib.dense;
     write_packing(out, dense)?;
     write_vibration(out, &vib.report, r.vibration.frequency_hz)?;
     write_profiles(out, &r, &[loose, dense])?;
-    let summary = packing.summary(cfg, &dep, Some(&vib), t_start.elapsed().as_secs_f64());
+    let summary = packing.summary(cfg, &dep, Some(&vib), elapsed(&t_start));
     write_json(out, &summary)?;
+    remove_checkpoint(&writer.path)?;
     if !quiet {
         let d = summary.dense.as_ref();
         eprintln!(
@@ -275,7 +456,7 @@ pub fn execute_states(
             d.map_or(f64::NAN, |d| d.void_ratio_dense),
             dense.z_top * 1e3,
             dense.world.particles.len(),
-            t_start.elapsed().as_secs_f64()
+            elapsed(&t_start)
         );
         if let Some(d) = d {
             let o = d.overlaps_dense;
@@ -308,6 +489,32 @@ pub fn execute_states(
         loose: dep.loose,
         dense: Some(vib.dense),
     })
+}
+
+/// The checkpoint stage of the vibration after the deposition `dep`, at
+/// `state` (none: before the plate is laid), `wall_s` into the run.
+fn vibration_stage(
+    dep: &Deposited,
+    state: Option<lab::VibrationState>,
+    wall_s: f64,
+) -> CheckpointStage {
+    CheckpointStage::Vibration {
+        deposition: dep.report.clone(),
+        loose_top_m: dep.loose.z_top,
+        deposition_wall_s: dep.wall_s,
+        state,
+        wall_s,
+    }
+}
+
+/// A finished run needs no checkpoint.
+fn remove_checkpoint(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("removing {}", path.display()))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The summary, or — when a deposited layer or the final settling reached its

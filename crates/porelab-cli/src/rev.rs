@@ -114,7 +114,14 @@ pub fn run(args: RevArgs) -> Result<()> {
                     out.join("pack").display()
                 );
             }
-            crate::pack::execute(&cfg.pack, &file, &out.join("pack"), args.quiet, false)?;
+            crate::pack::execute(
+                &cfg.pack,
+                &file,
+                &out.join("pack"),
+                args.quiet,
+                false,
+                &crate::pack::Checkpoints::default(),
+            )?;
         }
         if parts.contains(&Part::Slices) {
             let s = slices(&cfg, out)?;

@@ -115,7 +115,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     record.command_lines.push(std::env::args().collect());
     write_record(out, &record)?;
     let pool = crate::thread_pool(args.threads)?;
-    pool.install(|| stages(&cfg, &file, out, args.quiet, &mut record))
+    pool.install(|| stages(&cfg, &file, out, args.quiet, args.resume, &mut record))
 }
 
 /// The permeameter of `state` at `cells` cells per smallest diameter.
@@ -132,6 +132,7 @@ fn stages(
     file: &str,
     out: &Path,
     quiet: bool,
+    resume: bool,
     record: &mut RunRecord,
 ) -> Result<()> {
     let start = Instant::now();
@@ -153,7 +154,15 @@ fn stages(
         let t = Instant::now();
         match stage {
             "pack" => {
-                crate::pack::execute(&cfg.pack, file, &out.join("pack"), quiet, false)?;
+                {
+                    // A pack cut short continues from its checkpoint.
+                    let pack_out = out.join("pack");
+                    let ck = crate::pack::Checkpoints {
+                        resume: resume && pack_out.join(crate::pack::CHECKPOINT).is_file(),
+                        ..Default::default()
+                    };
+                    crate::pack::execute(&cfg.pack, file, &pack_out, quiet, false, &ck)?
+                };
             }
             "flow_loose" | "flow_dense" => {
                 let state = &stage[5..];

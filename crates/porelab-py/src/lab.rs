@@ -177,8 +177,14 @@ pub fn pack(
         }
         let out_dir = PathBuf::from(&out);
         porelab_cli::prepare_out_dir(&out_dir)?;
-        let o =
-            porelab_cli::pack::execute_states(&cfg, &file, &out_dir, true, loose_only, &mut |e| {
+        let o = porelab_cli::pack::execute_states(
+            &cfg,
+            &file,
+            &out_dir,
+            true,
+            loose_only,
+            &porelab_cli::pack::Checkpoints::default(),
+            &mut |e| {
                 p.report(serde_json::json!({
                     "stage": e.stage,
                     "done": e.done,
@@ -186,7 +192,8 @@ pub fn pack(
                     "unit": e.unit,
                     "message": e.message,
                 }))
-            })?;
+            },
+        )?;
         let radius = 0.5 * o.summary.container_diameter_m;
         let mut summary = serde_json::to_value(&o.summary)?;
         porelab_cli::provenance(&mut summary);

@@ -29,7 +29,7 @@ use super::particles::{permute, Particles};
 use super::timestep;
 use super::walls::{
     contact_sphere_ceiling, contact_sphere_cylinder, contact_sphere_floor, contact_sphere_sides,
-    WallContact, Walls, WALL_SLOTS,
+    MouldMotion, Plate, WallContact, Walls, WALL_SLOTS,
 };
 use crate::error::{Error, Result};
 use crate::material::Solid;
@@ -193,6 +193,123 @@ impl World {
         self.skin = self.skin.min(self.params.skin_fraction * radius);
         self.list_valid = false;
         self.particles.push(pos, radius, rho, material, layer)
+    }
+
+    /// Appends the whole state of the world as numbers, for a checkpoint:
+    /// the time, every sphere in id order (radius, material, layer, position,
+    /// velocity, angular velocity, force, torque and external force and
+    /// torque), the plate, the mould's motion, and the contact state
+    /// ([`Self::save_contacts`]). [`Self::restore_state`] continues the run
+    /// bit for bit.
+    pub fn save_state(&self, out: &mut Vec<f64>) {
+        out.push(self.time);
+        let p = &self.particles;
+        out.push(p.len() as f64);
+        let mut slot = Vec::new();
+        p.slots_by_id(&mut slot);
+        for &i in &slot {
+            out.extend([p.radius[i], p.material[i] as f64, p.layer[i] as f64]);
+            for v in [
+                p.pos[i],
+                p.vel[i],
+                p.omega[i],
+                p.force[i],
+                p.torque[i],
+                p.external_force[i],
+                p.external_torque[i],
+            ] {
+                out.extend_from_slice(&v.to_array());
+            }
+        }
+        match self.walls.plate {
+            Some(pl) => out.extend([
+                1.0,
+                pl.z,
+                pl.vz,
+                pl.mass,
+                pl.applied_force_n,
+                pl.contact_force_n,
+            ]),
+            None => out.push(0.0),
+        }
+        match self.walls.motion {
+            MouldMotion::Static => out.push(0.0),
+            MouldMotion::Sinusoid {
+                amplitude_m,
+                frequency_hz,
+                start_s,
+                cycles,
+                ramp_cycles,
+            } => out.extend([
+                1.0,
+                amplitude_m,
+                frequency_hz,
+                start_s,
+                cycles as f64,
+                ramp_cycles as f64,
+            ]),
+        }
+        self.save_contacts(out);
+    }
+
+    /// Restores what [`Self::save_state`] wrote into a world built with the
+    /// same parameters, walls and time step and holding no sphere yet.
+    pub fn restore_state<'a>(&mut self, values: &mut impl Iterator<Item = &'a f64>) -> Result<()> {
+        let bad = || Error::Procedure("the checkpoint's world does not fit this experiment".into());
+        if !self.particles.is_empty() {
+            return Err(bad());
+        }
+        let mut next = || values.next().copied().ok_or_else(bad);
+        let time = next()?;
+        let n = next()?;
+        if !(n >= 0.0 && n < u32::MAX as f64 && n.fract() == 0.0) {
+            return Err(bad());
+        }
+        let mut kinematics = Vec::with_capacity(n as usize);
+        for _ in 0..n as usize {
+            let (radius, material, layer) = (next()?, next()?, next()?);
+            if !(radius > 0.0 && (material as usize) < self.params.solids.len() && layer >= 0.0)
+            {
+                return Err(bad());
+            }
+            let mut v = [DVec3::ZERO; 7];
+            for x in v.iter_mut() {
+                *x = DVec3::new(next()?, next()?, next()?);
+            }
+            self.add_sphere(v[0], radius, material as u16, layer as u32);
+            kinematics.push(v);
+        }
+        let p = &mut self.particles;
+        for (i, v) in kinematics.into_iter().enumerate() {
+            p.vel[i] = v[1];
+            p.omega[i] = v[2];
+            p.force[i] = v[3];
+            p.torque[i] = v[4];
+            p.external_force[i] = v[5];
+            p.external_torque[i] = v[6];
+        }
+        self.walls.plate = match next()? != 0.0 {
+            false => None,
+            true => Some(Plate {
+                z: next()?,
+                vz: next()?,
+                mass: next()?,
+                applied_force_n: next()?,
+                contact_force_n: next()?,
+            }),
+        };
+        self.walls.motion = match next()? != 0.0 {
+            false => MouldMotion::Static,
+            true => MouldMotion::Sinusoid {
+                amplitude_m: next()?,
+                frequency_hz: next()?,
+                start_s: next()?,
+                cycles: next()? as u64,
+                ramp_cycles: next()? as u64,
+            },
+        };
+        self.time = time;
+        self.restore_contacts(values)
     }
 
     /// Appends the contact state a continued run needs beyond the spheres'

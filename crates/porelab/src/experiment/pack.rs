@@ -11,8 +11,8 @@
 use crate::dem::{ContactModel, Stepper, TimeStepLimits, World, WorldParams};
 use crate::error::{Error, Result};
 use crate::lab::{
-    self, DepositionParams, DepositionReport, HeightRecord, LayerReport, Phase, SteadyCriterion,
-    VibrationParams, VibrationReport,
+    self, DepositionParams, DepositionReport, DepositionState, HeightRecord, LayerReport, Phase,
+    SteadyCriterion, VibrationParams, VibrationReport, VibrationState,
 };
 use crate::material::Solid;
 use crate::measure::MouldSample;
@@ -589,6 +589,82 @@ pub struct Vibrated {
     pub wall_s: f64,
 }
 
+/// The first line of a pack checkpoint names its format.
+const CHECKPOINT_FORMAT: &str = "porelab pack checkpoint 1";
+
+/// The experiment a checkpoint belongs to, as JSON text.
+fn experiment_text(cfg: &PackConfig) -> String {
+    serde_json::to_string(cfg).expect("a config serialises")
+}
+
+/// The stage a pack checkpoint stood in, and its state there.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(tag = "stage", rename_all = "snake_case")]
+pub enum CheckpointStage {
+    /// Between two deposited layers.
+    Deposition {
+        /// The deposition so far.
+        state: DepositionState,
+        /// Wall time of the run so far (s).
+        wall_s: f64,
+    },
+    /// The deposition done: before the plate is laid (`state` none) or
+    /// while the table runs.
+    Vibration {
+        /// The deposition's record.
+        deposition: DepositionReport,
+        /// Top of the loose sample (m).
+        loose_top_m: f64,
+        /// Wall time of the deposition (s).
+        deposition_wall_s: f64,
+        /// The vibration so far.
+        state: Option<VibrationState>,
+        /// Wall time of the run so far (s).
+        wall_s: f64,
+    },
+}
+
+#[derive(Serialize, Deserialize)]
+struct CheckpointHeader {
+    format: String,
+    experiment: String,
+    stage: CheckpointStage,
+    values: usize,
+    loose_values: usize,
+}
+
+/// A checkpoint of the pack run of `cfg` standing in `stage` with `world`
+/// (and, in the vibration, the `loose` world): a JSON line, then both
+/// worlds as little-endian f64 ([`World::save_state`]).
+/// [`Packing::resume`] continues from it bit for bit.
+pub fn checkpoint(
+    cfg: &PackConfig,
+    stage: CheckpointStage,
+    world: &World,
+    loose: Option<&World>,
+) -> Vec<u8> {
+    let mut values = Vec::new();
+    world.save_state(&mut values);
+    let n = values.len();
+    if let Some(l) = loose {
+        l.save_state(&mut values);
+    }
+    let header = CheckpointHeader {
+        format: CHECKPOINT_FORMAT.into(),
+        experiment: experiment_text(cfg),
+        stage,
+        values: n,
+        loose_values: values.len() - n,
+    };
+    let mut out = serde_json::to_vec(&header).expect("a JSON value");
+    out.push(b'\n');
+    out.reserve(8 * values.len());
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
 /// A pack experiment: the world it prepares and the stepping scratch. Run
 /// [`Packing::deposit`], then [`Packing::vibrate`].
 pub struct Packing {
@@ -676,13 +752,27 @@ impl Packing {
 
     /// Deposits the sample layer by layer; `on_layer` sees each settled layer.
     pub fn deposit(&mut self, on_layer: &mut dyn FnMut(&World, &LayerReport)) -> Result<Deposited> {
+        self.deposit_from(DepositionState::start(), on_layer, &mut |_, _| {})
+    }
+
+    /// [`Self::deposit`] from `from` (the world holding its layers);
+    /// `at_rest` sees each layer at rest, where a continued run can start
+    /// ([`checkpoint`]).
+    pub fn deposit_from(
+        &mut self,
+        from: DepositionState,
+        on_layer: &mut dyn FnMut(&World, &LayerReport),
+        at_rest: &mut dyn FnMut(&World, &DepositionState),
+    ) -> Result<Deposited> {
         let t = std::time::Instant::now();
-        let report = lab::deposit(
+        let report = lab::deposit_from(
             &mut self.world,
             &mut self.stepper,
             &self.plan.psd,
             &self.plan.deposition,
+            from,
             on_layer,
+            at_rest,
         )
         .map_err(explain)?;
         Ok(Deposited {
@@ -701,14 +791,28 @@ impl Packing {
         &mut self,
         on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
     ) -> Result<Vibrated> {
+        self.vibrate_from(None, on_record, &mut |_, _| {})
+    }
+
+    /// [`Self::vibrate`], or its continuation from `from`; `at_record` sees
+    /// each record while the table runs, where a continued run can start
+    /// ([`checkpoint`]).
+    pub fn vibrate_from(
+        &mut self,
+        from: Option<VibrationState>,
+        on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+        at_record: &mut dyn FnMut(&World, &VibrationState),
+    ) -> Result<Vibrated> {
         let t = std::time::Instant::now();
         let radius = self.mould_radius_m();
-        let report = lab::vibrate(
+        let report = lab::vibrate_from(
             &mut self.world,
             &mut self.stepper,
             radius,
             &self.plan.vibration,
+            from,
             on_record,
+            at_record,
         )
         .map_err(explain)?;
         Ok(Vibrated {
@@ -720,6 +824,74 @@ impl Packing {
             report,
             wall_s: t.elapsed().as_secs_f64(),
         })
+    }
+
+    /// The run of `cfg` continued from the checkpoint `bytes` (from file
+    /// `name`, written by [`checkpoint`]): the packing with the world of the
+    /// checkpoint, the stage it stood in, and the loose world when that stage
+    /// is the vibration. Refused when the checkpoint was written for another
+    /// experiment.
+    pub fn resume(
+        cfg: &PackConfig,
+        bytes: &[u8],
+        name: &str,
+    ) -> Result<(Self, CheckpointStage, Option<PackedState>)> {
+        let bad = |why: &str| Error::Io {
+            path: name.into(),
+            message: format!("not a porelab pack checkpoint: {why}"),
+        };
+        let line = bytes
+            .iter()
+            .position(|&b| b == b'\n')
+            .ok_or_else(|| bad("no header line"))?;
+        let header: CheckpointHeader =
+            serde_json::from_slice(&bytes[..line]).map_err(|e| bad(&e.to_string()))?;
+        if header.format != CHECKPOINT_FORMAT {
+            return Err(bad(&format!("format `{}`", header.format)));
+        }
+        if header.experiment != experiment_text(cfg) {
+            return Err(Error::Procedure(format!(
+                "{name} was written for another experiment: run without --resume to start again"
+            )));
+        }
+        let raw = &bytes[line + 1..];
+        let count = header.values + header.loose_values;
+        if raw.len() != 8 * count {
+            return Err(bad(&format!(
+                "{} bytes of state, {} expected (cut short?)",
+                raw.len(),
+                8 * count
+            )));
+        }
+        let values: Vec<f64> = raw
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        let mut packing = Packing::new(cfg.resolve()?)?;
+        let empty = packing.world.clone();
+        let (now, loose) = values.split_at(header.values);
+        let whole = |w: &mut World, v: &[f64]| -> Result<()> {
+            let mut it = v.iter();
+            w.restore_state(&mut it)?;
+            match it.next() {
+                Some(_) => Err(bad("values left over")),
+                None => Ok(()),
+            }
+        };
+        whole(&mut packing.world, now)?;
+        let loose = match &header.stage {
+            CheckpointStage::Deposition { .. } => None,
+            CheckpointStage::Vibration { loose_top_m, .. } => {
+                let mut w = empty;
+                whole(&mut w, loose)?;
+                Some(PackedState {
+                    name: "loose",
+                    z_top: *loose_top_m,
+                    world: w,
+                })
+            }
+        };
+        Ok((packing, header.stage, loose))
     }
 
     /// The report of the stages done so far; `wall_time_s` is the caller's
@@ -1030,5 +1202,131 @@ mod tests {
             e.contains("[mould] diameter_mm = 0.3") && e.contains("3.2 mm"),
             "{e}"
         );
+    }
+
+    /// A run continued from a checkpoint is the uninterrupted run, bit for
+    /// bit: from a layer at rest in the deposition and from a moment while
+    /// the table runs (the plate in flight, the contacts' springs loaded).
+    #[test]
+    fn a_run_resumed_from_a_checkpoint_is_the_uninterrupted_run() {
+        let cfg: PackConfig = serde_json::from_value(serde_json::json!({
+            "mould": {"diameter_mm": 6.0},
+            "sample": {"height_mm": 3.0},
+            "psd": {"diameters_mm": [0.8, 1.0], "percent_passing": [0.0, 100.0]},
+            "particles": {"youngs_modulus_pa": 5e7, "poisson_ratio": 0.22,
+                "density_kg_m3": 2500.0, "friction": 0.3, "restitution": 0.8},
+            "wall": {"youngs_modulus_pa": 5e7, "poisson_ratio": 0.3,
+                "density_kg_m3": 7800.0, "friction": 0.2, "restitution": 0.8},
+            "vibration": {"duration_s": 0.05, "settle_after_s": 0.02},
+        }))
+        .unwrap();
+        type Run = (Vec<u8>, Vec<u8>, World, Vec<HeightRecord>);
+        // The run from `from` (none: from the start); it keeps the
+        // checkpoints after layer 1 and at the table's 20th record.
+        let run = |from: Option<&[u8]>| -> Run {
+            let (mut p, stage, loose) = match from {
+                Some(b) => {
+                    let (p, s, l) = Packing::resume(&cfg, b, "test").unwrap();
+                    (p, Some(s), l)
+                }
+                None => (Packing::new(cfg.resolve().unwrap()).unwrap(), None, None),
+            };
+            let (mut at_layer, mut at_record) = (Vec::new(), Vec::new());
+            let (dep, vib_from) = match stage {
+                None | Some(CheckpointStage::Deposition { .. }) => {
+                    let from = match stage {
+                        Some(CheckpointStage::Deposition { state, .. }) => state,
+                        _ => DepositionState::start(),
+                    };
+                    let dep = p
+                        .deposit_from(from, &mut |_, _| {}, &mut |w, st| {
+                            if st.next_layer == 2 {
+                                let stage = CheckpointStage::Deposition {
+                                    state: st.clone(),
+                                    wall_s: 0.0,
+                                };
+                                at_layer = checkpoint(&cfg, stage, w, None);
+                            }
+                        })
+                        .unwrap();
+                    (dep, None)
+                }
+                Some(CheckpointStage::Vibration {
+                    deposition,
+                    loose_top_m: _,
+                    deposition_wall_s,
+                    state,
+                    ..
+                }) => {
+                    let dep = Deposited {
+                        report: deposition,
+                        loose: loose.unwrap(),
+                        wall_s: deposition_wall_s,
+                    };
+                    (dep, state)
+                }
+            };
+            let loose_world = dep.loose.world.clone();
+            let mut on_table = 0;
+            let vib = p
+                .vibrate_from(vib_from, &mut |_, _, _| {}, &mut |w, st| {
+                    on_table += 1;
+                    if on_table == 20 && at_record.is_empty() {
+                        let stage = CheckpointStage::Vibration {
+                            deposition: dep.report.clone(),
+                            loose_top_m: dep.loose.z_top,
+                            deposition_wall_s: 0.0,
+                            state: Some(st.clone()),
+                            wall_s: 0.0,
+                        };
+                        at_record = checkpoint(&cfg, stage, w, Some(&loose_world));
+                    }
+                })
+                .unwrap();
+            (at_layer, at_record, vib.dense.world, vib.report.record)
+        };
+        let whole = run(None);
+        assert!(
+            !whole.0.is_empty() && !whole.1.is_empty(),
+            "no checkpoint taken: {} {}",
+            whole.0.len(),
+            whole.1.len()
+        );
+        let bits = |w: &World| -> Vec<u64> {
+            let p = w.particles.in_input_order();
+            p.pos
+                .iter()
+                .chain(&p.vel)
+                .chain(&p.omega)
+                .flat_map(|v| v.to_array())
+                .map(f64::to_bits)
+                .collect()
+        };
+        for (what, bytes) in [("a layer", &whole.0), ("the table", &whole.1)] {
+            let resumed = run(Some(bytes));
+            let (a, b) = (bits(&resumed.2), bits(&whole.2));
+            let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            assert!(
+                a.len() == b.len() && differ == 0,
+                "resumed at {what}: {differ} of {} values differ",
+                b.len()
+            );
+            assert_eq!(resumed.2.time.to_bits(), whole.2.time.to_bits());
+            let plate = |w: &World| w.walls.plate.map(|p| (p.z.to_bits(), p.vz.to_bits()));
+            assert_eq!(plate(&resumed.2), plate(&whole.2), "resumed at {what}");
+            let heights = |r: &[HeightRecord]| -> Vec<u64> {
+                r.iter().map(|h| h.sample_height_m.to_bits()).collect()
+            };
+            assert_eq!(heights(&resumed.3), heights(&whole.3), "resumed at {what}");
+        }
+        // Another experiment's checkpoint is refused.
+        let mut other = cfg.clone();
+        other.seed += 1;
+        let e = Packing::resume(&other, &whole.0, "ck.bin").err().unwrap();
+        assert!(e.to_string().contains("another experiment"), "{e}");
+        let e = Packing::resume(&cfg, &whole.0[..whole.0.len() - 8], "ck.bin")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("cut short"), "{e}");
     }
 }

@@ -42,7 +42,7 @@ pub struct DepositionParams {
 }
 
 /// What one layer did.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct LayerReport {
     /// Layer index, from 0 at the base.
     pub layer: u32,
@@ -61,7 +61,7 @@ pub struct LayerReport {
 }
 
 /// Result of a deposition.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DepositionReport {
     /// One entry per layer.
     pub layers: Vec<LayerReport>,
@@ -139,13 +139,49 @@ struct SizeStream<'a> {
 impl SizeStream<'_> {
     fn next_diameter(&mut self) -> f64 {
         if self.next == self.buffer.len() {
-            let mut rng = Rng::new(self.seed, stream::PSD << 32 | self.block);
-            self.buffer = self.psd.sample(self.block_len, &mut rng);
+            self.fill(self.block);
             self.block += 1;
             self.next = 0;
         }
         self.next += 1;
         self.buffer[self.next - 1]
+    }
+
+    fn fill(&mut self, block: u64) {
+        let mut rng = Rng::new(self.seed, stream::PSD << 32 | block);
+        self.buffer = self.psd.sample(self.block_len, &mut rng);
+    }
+}
+
+/// Where a deposition stands between two layers: what a continued run needs
+/// besides the world ([`World::save_state`]).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DepositionState {
+    /// Index of the next layer.
+    pub next_layer: u32,
+    /// Free-surface height above the base (m).
+    pub surface_height_m: f64,
+    /// Solid fraction below the free surface (–), for the next layer's volume.
+    pub solid_fraction: f64,
+    /// Blocks of the size stream drawn so far.
+    pub size_blocks: u64,
+    /// Diameters taken from the last block.
+    pub size_taken: usize,
+    /// The layers so far.
+    pub layers: Vec<LayerReport>,
+}
+
+impl DepositionState {
+    /// An empty mould.
+    pub fn start() -> Self {
+        DepositionState {
+            next_layer: 0,
+            surface_height_m: 0.0,
+            solid_fraction: 0.6,
+            size_blocks: 0,
+            size_taken: 0,
+            layers: Vec::new(),
+        }
     }
 }
 
@@ -159,6 +195,30 @@ pub fn deposit(
     p: &DepositionParams,
     on_layer: &mut dyn FnMut(&World, &LayerReport),
 ) -> Result<DepositionReport> {
+    deposit_from(
+        w,
+        stepper,
+        psd,
+        p,
+        DepositionState::start(),
+        on_layer,
+        &mut |_, _| {},
+    )
+}
+
+/// [`deposit`] continued from `from` (the world holding the layers it
+/// names). `at_rest` is called after each layer that settled (before the
+/// stop check): the world and the state there are where
+/// a continued run can start.
+pub fn deposit_from(
+    w: &mut World,
+    stepper: &mut Stepper,
+    psd: &SieveCurve,
+    p: &DepositionParams,
+    from: DepositionState,
+    on_layer: &mut dyn FnMut(&World, &LayerReport),
+    at_rest: &mut dyn FnMut(&World, &DepositionState),
+) -> Result<DepositionReport> {
     p.validate(psd)?;
     let radius = 0.5 * p.mould_diameter_m;
     let area = PI * radius * radius;
@@ -171,15 +231,18 @@ pub fn deposit(
     let mut sizes = SizeStream {
         psd,
         seed: p.seed,
-        block: 0,
+        block: from.size_blocks,
         buffer: Vec::new(),
-        next: 0,
+        next: from.size_taken,
         block_len,
     };
-    let mut layers: Vec<LayerReport> = Vec::new();
-    let mut surface = 0.0;
-    let mut solid_fraction = 0.6;
-    for layer in 0u32.. {
+    if from.size_blocks > 0 {
+        sizes.fill(from.size_blocks - 1);
+    }
+    let mut layers = from.layers;
+    let mut surface = from.surface_height_m;
+    let mut solid_fraction = from.solid_fraction;
+    for layer in from.next_layer.. {
         let missing = (p.target_height_m - surface) * area * solid_fraction;
         // Stop within a quarter of d50 of the target: a last layer of a few spheres
         // would only roughen the surface.
@@ -241,6 +304,21 @@ pub fn deposit(
         };
         on_layer(w, &report);
         layers.push(report);
+        // A stop request cuts the settling short: only a whole layer is a
+        // place to continue from.
+        if info.steady || info.time_s >= p.steady.max_time_s {
+            at_rest(
+                w,
+                &DepositionState {
+                    next_layer: layer + 1,
+                    surface_height_m: surface,
+                    solid_fraction,
+                    size_blocks: sizes.block,
+                    size_taken: sizes.next,
+                    layers: layers.clone(),
+                },
+            );
+        }
     }
     Ok(DepositionReport {
         layers,

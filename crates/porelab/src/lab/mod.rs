@@ -8,9 +8,13 @@ pub mod placement;
 pub mod settle;
 pub mod vibration;
 
-pub use deposition::{deposit, DepositionParams, DepositionReport, LayerReport};
+pub use deposition::{
+    deposit, deposit_from, DepositionParams, DepositionReport, DepositionState, LayerReport,
+};
 pub use settle::{settle, SettleInfo, SteadyCriterion};
-pub use vibration::{vibrate, HeightRecord, Phase, VibrationParams, VibrationReport};
+pub use vibration::{
+    vibrate, vibrate_from, HeightRecord, Phase, VibrationParams, VibrationReport, VibrationState,
+};
 
 use crate::dem::World;
 

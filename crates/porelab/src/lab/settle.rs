@@ -22,7 +22,7 @@ pub struct SteadyCriterion {
 }
 
 /// Outcome of [`settle`].
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SettleInfo {
     /// Simulated time spent (s).
     pub time_s: f64,

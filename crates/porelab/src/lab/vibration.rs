@@ -109,7 +109,7 @@ impl VibrationParams {
 }
 
 /// One sample of the height record.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct HeightRecord {
     /// Time since the plate was laid (s).
     pub time_s: f64,
@@ -164,6 +164,77 @@ pub struct VibrationReport {
     pub height_final_m: f64,
 }
 
+/// Where the vibration stands while the table runs: what a continued run
+/// needs besides the world ([`World::save_state`]), which holds the plate and
+/// the table's motion.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct VibrationState {
+    /// Time at which the plate was laid (s).
+    pub start_s: f64,
+    /// Time of the next height record (s).
+    pub next_record_s: f64,
+    /// The height record so far.
+    pub record: Vec<HeightRecord>,
+    /// Preload settling.
+    pub preload: SettleInfo,
+    /// Sample height at rest under the plate before vibration (m).
+    pub height_before_m: f64,
+    /// Lowest sample height recorded while vibrating so far (m).
+    pub height_lowest_m: Option<f64>,
+}
+
+/// The height record: a sample every `interval_s` from the moment the plate
+/// was laid.
+struct Recorder {
+    start_s: f64,
+    next_s: f64,
+    record: Vec<HeightRecord>,
+    interval_s: f64,
+}
+
+impl Recorder {
+    /// Records the height when a sampling time is passed and returns the
+    /// sample, which `on_record` sees too.
+    fn sample(
+        &mut self,
+        w: &World,
+        phase: Phase,
+        on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+    ) -> Option<HeightRecord> {
+        if w.time + 1e-12 < self.next_s {
+            return None;
+        }
+        let (u, _) = w.walls.motion.at(w.time);
+        let pl = w.walls.plate?;
+        let r = HeightRecord {
+            time_s: w.time - self.start_s,
+            sample_height_m: pl.z - u,
+            plate_z_m: pl.z,
+            table_displacement_m: u,
+        };
+        on_record(w, phase, &r);
+        self.record.push(r);
+        self.next_s += self.interval_s;
+        Some(r)
+    }
+
+    /// Settles `w` under the plate (watched through its speed too, `c`),
+    /// recording.
+    fn settle(
+        &mut self,
+        w: &mut World,
+        stepper: &mut Stepper,
+        c: &SteadyCriterion,
+        min_time_s: f64,
+        phase: Phase,
+        on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+    ) -> SettleInfo {
+        settle(w, stepper, 0, min_time_s, c, &mut |w, _| {
+            self.sample(w, phase, on_record);
+        })
+    }
+}
+
 /// Lays the plate on the sample in `w` (mould radius `radius`, base at rest at z = 0)
 /// and runs the vibration stage. `on_record` sees every record with its phase.
 pub fn vibrate(
@@ -172,6 +243,22 @@ pub fn vibrate(
     radius: f64,
     p: &VibrationParams,
     on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+) -> Result<VibrationReport> {
+    vibrate_from(w, stepper, radius, p, None, on_record, &mut |_, _| {})
+}
+
+/// [`vibrate`], or with `from` its continuation from a moment while the
+/// table ran (the world as it was then). `at_record` is called at every
+/// record while the table runs (before the stop check): the world and the
+/// state there are where a continued run can start.
+pub fn vibrate_from(
+    w: &mut World,
+    stepper: &mut Stepper,
+    radius: f64,
+    p: &VibrationParams,
+    from: Option<VibrationState>,
+    on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
+    at_record: &mut dyn FnMut(&World, &VibrationState),
 ) -> Result<VibrationReport> {
     p.validate()?;
     let g = w.gravity.length();
@@ -191,88 +278,107 @@ pub fn vibrate(
             ),
         ));
     }
-    let top = w.particles.highest_point().max(0.0);
-    w.walls.plate = Some(Plate {
-        z: top,
-        vz: 0.0,
-        mass,
-        applied_force_n: (load - mass * g).max(0.0),
-        contact_force_n: 0.0,
-    });
-    let t0 = w.time;
-    let mut record = Vec::new();
-    let mut next_record = t0;
-    // Records the height when a sampling time is passed and returns the sample.
-    let mut sample = |w: &World, phase: Phase| -> Option<HeightRecord> {
-        if w.time + 1e-12 < next_record {
-            return None;
+    let resumed = from.is_some();
+    if resumed && w.walls.plate.is_none() {
+        return Err(Error::Procedure(
+            "a vibration continued from a checkpoint needs the plate in the world".into(),
+        ));
+    }
+    let (mut rec, preload_from, height_before_from, lowest_from) = match from {
+        Some(f) => (
+            Recorder {
+                start_s: f.start_s,
+                next_s: f.next_record_s,
+                record: f.record,
+                interval_s: p.record_interval_s,
+            },
+            Some(f.preload),
+            f.height_before_m,
+            f.height_lowest_m.unwrap_or(f64::INFINITY),
+        ),
+        None => {
+            let top = w.particles.highest_point().max(0.0);
+            w.walls.plate = Some(Plate {
+                z: top,
+                vz: 0.0,
+                mass,
+                applied_force_n: (load - mass * g).max(0.0),
+                contact_force_n: 0.0,
+            });
+            let rec = Recorder {
+                start_s: w.time,
+                next_s: w.time,
+                record: Vec::new(),
+                interval_s: p.record_interval_s,
+            };
+            (rec, None, 0.0, f64::INFINITY)
         }
-        let (u, _) = w.walls.motion.at(w.time);
-        let pl = w.walls.plate.unwrap();
-        let r = HeightRecord {
-            time_s: w.time - t0,
-            sample_height_m: pl.z - u,
-            plate_z_m: pl.z,
-            table_displacement_m: u,
-        };
-        on_record(w, phase, &r);
-        record.push(r);
-        next_record += p.record_interval_s;
-        Some(r)
     };
     // Settling at rest under the plate (watched through its speed too), recorded.
     let c = SteadyCriterion {
         check_interval_s: p.record_interval_s,
         ..p.preload
     };
-    let settle_recorded =
-        |w: &mut World,
-         stepper: &mut Stepper,
-         min_time_s: f64,
-         phase: Phase,
-         sample: &mut dyn FnMut(&World, Phase) -> Option<HeightRecord>| {
-            settle(w, stepper, 0, min_time_s, &c, &mut |w, _| {
-                sample(w, phase);
-            })
-        };
-
     let interval_steps = ((p.record_interval_s / w.dt).round() as u64).max(1);
-    let preload = settle_recorded(
-        w,
-        stepper,
-        10.0 * p.record_interval_s,
-        Phase::Preload,
-        &mut sample,
-    );
-    crate::interrupt::check()?;
-    let height_before = w.walls.plate.unwrap().z;
-
     let cycles = (p.duration_s * p.frequency_hz).round() as u64;
-    w.walls.motion = MouldMotion::Sinusoid {
-        amplitude_m: 0.5 * p.double_amplitude_m,
-        frequency_hz: p.frequency_hz,
-        start_s: w.time,
-        cycles,
-        ramp_cycles: ((p.ramp_down_s * p.frequency_hz).round() as u64).min(cycles),
+    let (preload, height_before) = match preload_from {
+        Some(info) => (info, height_before_from),
+        None => {
+            let info = rec.settle(
+                w,
+                stepper,
+                &c,
+                10.0 * p.record_interval_s,
+                Phase::Preload,
+                on_record,
+            );
+            crate::interrupt::check()?;
+            let height_before = w.walls.plate.unwrap().z;
+            w.walls.motion = MouldMotion::Sinusoid {
+                amplitude_m: 0.5 * p.double_amplitude_m,
+                frequency_hz: p.frequency_hz,
+                start_s: w.time,
+                cycles,
+                ramp_cycles: ((p.ramp_down_s * p.frequency_hz).round() as u64).min(cycles),
+            };
+            (info, height_before)
+        }
     };
-    let t_end = w.time + cycles as f64 / p.frequency_hz;
-    let mut height_lowest = f64::INFINITY;
+    let MouldMotion::Sinusoid { start_s, .. } = w.walls.motion else {
+        return Err(Error::Procedure(
+            "a vibration continued from a checkpoint needs the table's motion in the world".into(),
+        ));
+    };
+    let t_end = start_s + cycles as f64 / p.frequency_hz;
+    let mut height_lowest = lowest_from;
     while w.time < t_end - 0.5 * w.dt {
         let n = interval_steps.min(((t_end - w.time) / w.dt).round().max(1.0) as u64);
         stepper.run(w, n);
-        if let Some(r) = sample(w, Phase::Vibration) {
+        if let Some(r) = rec.sample(w, Phase::Vibration, on_record) {
             height_lowest = height_lowest.min(r.sample_height_m);
         }
+        at_record(
+            w,
+            &VibrationState {
+                start_s: rec.start_s,
+                next_record_s: rec.next_s,
+                record: rec.record.clone(),
+                preload,
+                height_before_m: height_before,
+                height_lowest_m: height_lowest.is_finite().then_some(height_lowest),
+            },
+        );
         crate::interrupt::check()?;
     }
     let height_end = w.walls.plate.unwrap().z - w.walls.motion.at(w.time).0;
     w.walls.motion = MouldMotion::Static;
-    let after = settle_recorded(
+    let after = rec.settle(
         w,
         stepper,
+        &c,
         p.settle_after_s,
         Phase::SettleAfter,
-        &mut sample,
+        on_record,
     );
     crate::interrupt::check()?;
     let height_under_surcharge = w.walls.plate.unwrap().z;
@@ -294,17 +400,17 @@ pub fn vibrate(
                 let f = k as f64 / steps as f64;
                 w.walls.plate.as_mut().unwrap().applied_force_n = start + (target - start) * f;
                 stepper.run(w, interval_steps);
-                sample(w, Phase::Unload);
+                rec.sample(w, Phase::Unload, on_record);
                 crate::interrupt::check()?;
             }
-            let info = settle_recorded(w, stepper, p.settle_after_s, Phase::Unload, &mut sample);
+            let info = rec.settle(w, stepper, &c, p.settle_after_s, Phase::Unload, on_record);
             crate::interrupt::check()?;
             Some(info)
         }
         None => None,
     };
     Ok(VibrationReport {
-        record,
+        record: rec.record,
         plate_mass_kg: mass,
         cycles,
         preload,
