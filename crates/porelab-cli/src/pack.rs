@@ -36,7 +36,8 @@ pub struct PackArgs {
     #[arg(long)]
     pub resume: bool,
     /// Wall-clock seconds between checkpoints (written whole, at a settled
-    /// layer or a height record; also when Ctrl-C stops the run).
+    /// layer or a height record while the table runs, and when the deposition
+    /// ends); a killed run loses at most this much.
     #[arg(long, default_value_t = 600.0)]
     pub checkpoint_interval_s: f64,
     /// No progress bars.
@@ -128,8 +129,8 @@ struct CheckpointWriter {
 
 impl CheckpointWriter {
     fn offer(&mut self, bytes: &dyn Fn() -> Vec<u8>) {
-        let due = self.last.elapsed().as_secs_f64() >= self.interval_s
-            || porelab::interrupt::requested();
+        let due =
+            self.last.elapsed().as_secs_f64() >= self.interval_s || porelab::interrupt::requested();
         if due && self.error.is_none() {
             self.write(&bytes());
         }
@@ -388,8 +389,9 @@ pub fn execute_states(
     };
     // The height record so far is rewritten every 30 s of wall time, so that a long
     // run that is interrupted keeps it.
-    let mut partial: Vec<lab::HeightRecord> =
-        vib_state.as_ref().map_or(Vec::new(), |st| st.record.clone());
+    let mut partial: Vec<lab::HeightRecord> = vib_state
+        .as_ref()
+        .map_or(Vec::new(), |st| st.record.clone());
     let mut last_write = Instant::now();
     let mut write_error: Option<anyhow::Error> = None;
     let vib = packing

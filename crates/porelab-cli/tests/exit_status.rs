@@ -487,7 +487,8 @@ fn assert_whole_files(dir: &std::path::Path) {
 
 /// `pack` and `clay consolidate` interrupted (SIGINT) or killed at several
 /// moments leave only whole files, and a rerun gives the result of an
-/// uninterrupted run.
+/// uninterrupted run: for the pack, a chain of runs each continued from the
+/// checkpoint the one before left, byte for byte.
 #[test]
 fn interrupted_pack_and_clay_runs_leave_whole_files() {
     use std::time::Duration;
@@ -504,6 +505,8 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
     )
     .unwrap();
     for (what, cfg) in [("pack", &pack_cfg), ("clay", &clay_cfg)] {
+        // A pack writes a checkpoint at every layer and record here, and a
+        // cut one continues from it (--resume); the clay reruns from scratch.
         let cmd = |out: &std::path::Path| -> Vec<String> {
             let mut v: Vec<String> = match what {
                 "pack" => vec!["pack".into()],
@@ -515,15 +518,28 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
                 out.to_str().unwrap().into(),
                 "--quiet".into(),
             ]);
+            if what == "pack" {
+                v.extend(["--checkpoint-interval-s".into(), "0".into()]);
+                if out.join("pack_checkpoint.bin").is_file() {
+                    v.push("--resume".into());
+                }
+            }
             v
         };
         let whole = dir.join(format!("{what}-whole"));
         let (code, _, err) = run(&cmd(&whole).iter().map(|s| s.as_str()).collect::<Vec<_>>());
         assert_eq!(code, 0, "{what}: {err}");
+        assert!(
+            !whole.join("pack_checkpoint.bin").exists(),
+            "a finished run keeps its checkpoint"
+        );
         let cut = dir.join(format!("{what}-cut"));
-        for (k, delay_ms) in [200u64, 700, 1500].into_iter().enumerate() {
+        let mut resumed = 0;
+        for (k, delay_ms) in [700u64, 1500, 1500].into_iter().enumerate() {
+            let args = cmd(&cut);
+            resumed += args.iter().any(|a| a == "--resume") as usize;
             let mut child = common::porelab()
-                .args(cmd(&cut))
+                .args(args)
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::null())
                 .spawn()
@@ -538,6 +554,9 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
             }
             child.wait().unwrap();
             assert_whole_files(&cut);
+        }
+        if what == "pack" {
+            assert!(resumed > 0, "no cut pack left a checkpoint to resume from");
         }
         let (code, _, err) = run(&cmd(&cut).iter().map(|s| s.as_str()).collect::<Vec<_>>());
         assert_eq!(code, 0, "{what}: {err}");
@@ -558,6 +577,14 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
             }
         };
         assert_eq!(results(&whole), results(&cut), "{what}: the rerun differs");
+        if what == "pack" {
+            for f in ["packing_loose.csv", "packing_dense.csv", "vibration.csv"] {
+                assert!(
+                    std::fs::read(whole.join(f)).unwrap() == std::fs::read(cut.join(f)).unwrap(),
+                    "pack: {f} of the resumed run differs"
+                );
+            }
+        }
         assert_whole_files(&cut);
     }
 }

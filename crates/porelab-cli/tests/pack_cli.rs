@@ -122,6 +122,34 @@ fn bad_input_gets_a_clear_error() {
     );
 }
 
+/// `--resume` without a checkpoint, with a file that is not one, and a
+/// negative checkpoint interval are refused, naming the file or the value.
+#[test]
+fn a_resume_without_a_checkpoint_is_refused() {
+    let dir = scratch("resume-bad");
+    let run = |args: &[&str]| {
+        let out = porelab().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!err.contains("panicked"), "{err}");
+        (out.status.code().unwrap_or(-1), err)
+    };
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let (code, err) = run(&["pack", "--out", o, "--resume", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--resume: cannot read") && err.contains("pack_checkpoint.bin"),
+        "{err}"
+    );
+    std::fs::write(out.join("pack_checkpoint.bin"), "{\"format\": 1}\n").unwrap();
+    let (code, err) = run(&["pack", "--out", o, "--resume", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a porelab pack checkpoint"), "{err}");
+    let (code, err) = run(&["pack", "--out", o, "--checkpoint-interval-s=-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--checkpoint-interval-s -1"), "{err}");
+}
+
 #[test]
 fn an_unwritable_output_folder_is_refused_before_any_work() {
     let dir = scratch("unwritable");

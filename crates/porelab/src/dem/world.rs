@@ -268,8 +268,7 @@ impl World {
         let mut kinematics = Vec::with_capacity(n as usize);
         for _ in 0..n as usize {
             let (radius, material, layer) = (next()?, next()?, next()?);
-            if !(radius > 0.0 && (material as usize) < self.params.solids.len() && layer >= 0.0)
-            {
+            if !(radius > 0.0 && (material as usize) < self.params.solids.len() && layer >= 0.0) {
                 return Err(bad());
             }
             let mut v = [DVec3::ZERO; 7];
