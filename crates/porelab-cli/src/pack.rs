@@ -428,7 +428,7 @@ pub fn execute_states(
             },
             &mut |w, state| {
                 writer.offer(&|| {
-                    let stage = vibration_stage(&dep, Some(state.clone()), elapsed(&t_start));
+                    let stage = vibration_stage(&dep, Some(state()), elapsed(&t_start));
                     checkpoint(cfg, stage, w, Some(&dep.loose.world))
                 })
             },

@@ -801,7 +801,7 @@ impl Packing {
         &mut self,
         from: Option<VibrationState>,
         on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
-        at_record: &mut dyn FnMut(&World, &VibrationState),
+        at_record: &mut dyn FnMut(&World, &dyn Fn() -> VibrationState),
     ) -> Result<Vibrated> {
         let t = std::time::Instant::now();
         let radius = self.mould_radius_m();
@@ -1276,7 +1276,7 @@ mod tests {
                             deposition: dep.report.clone(),
                             loose_top_m: dep.loose.z_top,
                             deposition_wall_s: 0.0,
-                            state: Some(st.clone()),
+                            state: Some(st()),
                             wall_s: 0.0,
                         };
                         at_record = checkpoint(&cfg, stage, w, Some(&loose_world));

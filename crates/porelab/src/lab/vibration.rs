@@ -249,8 +249,8 @@ pub fn vibrate(
 
 /// [`vibrate`], or with `from` its continuation from a moment while the
 /// table ran (the world as it was then). `at_record` is called at every
-/// record while the table runs (before the stop check): the world and the
-/// state there are where a continued run can start.
+/// record while the table runs (before the stop check) with the world and a
+/// builder of the state: where a continued run can start.
 pub fn vibrate_from(
     w: &mut World,
     stepper: &mut Stepper,
@@ -258,7 +258,7 @@ pub fn vibrate_from(
     p: &VibrationParams,
     from: Option<VibrationState>,
     on_record: &mut dyn FnMut(&World, Phase, &HeightRecord),
-    at_record: &mut dyn FnMut(&World, &VibrationState),
+    at_record: &mut dyn FnMut(&World, &dyn Fn() -> VibrationState),
 ) -> Result<VibrationReport> {
     p.validate()?;
     let g = w.gravity.length();
@@ -357,17 +357,16 @@ pub fn vibrate_from(
         if let Some(r) = rec.sample(w, Phase::Vibration, on_record) {
             height_lowest = height_lowest.min(r.sample_height_m);
         }
-        at_record(
-            w,
-            &VibrationState {
-                start_s: rec.start_s,
-                next_record_s: rec.next_s,
-                record: rec.record.clone(),
-                preload,
-                height_before_m: height_before,
-                height_lowest_m: height_lowest.is_finite().then_some(height_lowest),
-            },
-        );
+        // The state is built only when the hook asks for it: the record
+        // grows through the run.
+        at_record(w, &|| VibrationState {
+            start_s: rec.start_s,
+            next_record_s: rec.next_s,
+            record: rec.record.clone(),
+            preload,
+            height_before_m: height_before,
+            height_lowest_m: height_lowest.is_finite().then_some(height_lowest),
+        });
         crate::interrupt::check()?;
     }
     let height_end = w.walls.plate.unwrap().z - w.walls.motion.at(w.time).0;
