@@ -158,7 +158,7 @@ impl PackResult {
 
 /// Runs the pack experiment (see `porelab.pack`).
 #[pyfunction]
-#[pyo3(signature = (config_path, config_json, out, loose_only=false, vibration_s=None, threads=0, progress=None))]
+#[pyo3(signature = (config_path, config_json, out, loose_only=false, vibration_s=None, threads=0, progress=None, resume=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn pack(
     py: Python<'_>,
@@ -169,6 +169,7 @@ pub fn pack(
     vibration_s: Option<f64>,
     threads: usize,
     progress: Option<Bound<'_, PyAny>>,
+    resume: bool,
 ) -> PyResult<PackResult> {
     let job = |p: &crate::convert::Progress| {
         let (mut cfg, file) = pack_config(config_path, config_json)?;
@@ -183,7 +184,10 @@ pub fn pack(
             &out_dir,
             true,
             loose_only,
-            &porelab_cli::pack::Checkpoints::default(),
+            &porelab_cli::pack::Checkpoints {
+                resume,
+                ..Default::default()
+            },
             &mut |e| {
                 p.report(serde_json::json!({
                     "stage": e.stage,

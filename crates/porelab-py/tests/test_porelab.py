@@ -363,6 +363,17 @@ def test_pack_from_a_dict_matches_its_files(tiny_pack):
     assert {e["stage"] for e in events} == {"deposition", "vibration"}
 
 
+def test_a_resume_needs_its_folder_and_its_checkpoint(tiny_pack, tmp_path):
+    with pytest.raises(ValueError, match="out="):
+        porelab.pack(TINY_PACK, resume=True)
+    # A finished run leaves no checkpoint: nothing to continue.
+    _, out, _ = tiny_pack
+    assert not (out / "pack_checkpoint.bin").exists()
+    with pytest.raises(Exception) as e:
+        porelab.pack(TINY_PACK, out=tmp_path, resume=True)
+    assert "pack_checkpoint.bin" in str(e.value) and "without --resume" in str(e.value)
+
+
 def test_pack_from_toml_is_the_pack_from_the_dict(tiny_pack, tmp_path):
     r, _, _ = tiny_pack
     lines = []

@@ -352,6 +352,7 @@ def pack(
     *,
     loose_only: bool = False,
     vibration_s: Optional[float] = None,
+    resume: bool = False,
     threads: int = 0,
     progress: Progress = None,
     on_not_converged: str = "warn",
@@ -371,6 +372,11 @@ def pack(
         Stop after the deposition.
     vibration_s : float, optional
         Override the vibration time (s).
+    resume : bool
+        Continue a run cut short from the checkpoint in ``out``
+        (``pack_checkpoint.bin``: written every 10 minutes of wall time, when
+        the deposition ends, and while the table runs when Ctrl-C stops it), with the same
+        experiment; the result is the uninterrupted run's, bit for bit.
     threads, progress
         As for :func:`permeability`; progress dicts carry ``stage``
         ("deposition" or "vibration"), ``done``, ``total``, ``unit`` and
@@ -393,11 +399,20 @@ def pack(
     elif config is not None:
         path = os.fspath(config)
     if out is None:
+        if resume:
+            raise ValueError("resume=True needs the folder of the run to continue: pass out=")
         with tempfile.TemporaryDirectory(prefix="porelab-pack-") as tmp:
             r = _porelab.pack(path, text, tmp, loose_only, vibration_s, _threads(threads), progress)
     else:
         r = _porelab.pack(
-            path, text, os.fspath(out), loose_only, vibration_s, _threads(threads), progress
+            path,
+            text,
+            os.fspath(out),
+            loose_only,
+            vibration_s,
+            _threads(threads),
+            progress,
+            resume,
         )
     if r.not_at_rest is not None:
         _verdict(r.not_at_rest, on_not_converged)
