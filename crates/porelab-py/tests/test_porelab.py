@@ -374,6 +374,31 @@ def test_a_resume_needs_its_folder_and_its_checkpoint(tiny_pack, tmp_path):
     assert "pack_checkpoint.bin" in str(e.value) and "without --resume" in str(e.value)
 
 
+def test_ctrl_c_while_the_table_runs_leaves_a_checkpoint_to_resume(tmp_path):
+    """Ctrl-C during the vibration writes pack_checkpoint.bin at the next
+    height record; resume=True then gives the uninterrupted run's packing,
+    byte for byte (a vibration of 0.3 s: the stop lands while the table runs)."""
+    cfg = {**TINY_PACK, "vibration": {"duration_s": 0.3, "settle_after_s": 0.02}}
+    whole = porelab.pack(cfg, out=tmp_path / "whole")
+    sent = []
+
+    def interrupt_once(event):
+        if event["stage"] == "vibration" and event["done"] >= 20 and not sent:
+            sent.append(event["done"])
+            os.kill(os.getpid(), signal.SIGINT)
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        porelab.pack(cfg, out=cut, progress=interrupt_once)
+    head = json.loads((cut / "pack_checkpoint.bin").read_bytes().split(b"\n", 1)[0])
+    assert head["stage"]["stage"] == "vibration" and head["stage"]["state"] is not None
+    resumed = porelab.pack(cfg, out=cut, resume=True)
+    assert resumed.dense.void_ratio == whole.dense.void_ratio
+    for f in ["packing_dense.csv", "vibration.csv"]:
+        assert (cut / f).read_bytes() == (tmp_path / "whole" / f).read_bytes(), f
+    assert not (cut / "pack_checkpoint.bin").exists()
+
+
 def test_pack_from_toml_is_the_pack_from_the_dict(tiny_pack, tmp_path):
     r, _, _ = tiny_pack
     lines = []
