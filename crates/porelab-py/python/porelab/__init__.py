@@ -495,9 +495,9 @@ def run(
     streamlines on both, and writes the Table 1 report (report.md,
     report.json) and every stage's files under ``out``. ``config`` is a
     ``porelab run`` TOML file (None: the built-in default experiment);
-    ``resume`` continues a run in ``out`` from its last finished stage.
-    Returns report.json as a dict. Ctrl-C stops it; the stages already
-    finished stay written and can be resumed.
+    ``resume`` continues a run in ``out`` from its last finished stage, and a
+    pack cut short from its checkpoint. Returns report.json as a dict. Ctrl-C
+    stops it; the stages already finished stay written and can be resumed.
     """
     _check_policy(on_not_converged)
     path = None if config is None else os.fspath(config)
