@@ -801,13 +801,7 @@ impl<'a> CoupleRun<'a> {
             "values": values.len(),
             "extra": extra,
         });
-        let mut out = serde_json::to_vec(&header).expect("a JSON value");
-        out.push(b'\n');
-        out.reserve(8 * values.len());
-        for v in values {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-        out
+        crate::io::checkpoint::encode(&header, &values)
     }
 
     /// The run of `cfg` continued from the checkpoint `bytes` (from file
@@ -818,40 +812,19 @@ impl<'a> CoupleRun<'a> {
         bytes: &[u8],
         name: &str,
     ) -> Result<(Self, serde_json::Value)> {
-        let bad = |why: &str| Error::Io {
-            path: name.into(),
-            message: format!("not a porelab couple checkpoint: {why}"),
-        };
-        let line = bytes
-            .iter()
-            .position(|&b| b == b'\n')
-            .ok_or_else(|| bad("no header line"))?;
-        let header: serde_json::Value =
-            serde_json::from_slice(&bytes[..line]).map_err(|e| bad(&e.to_string()))?;
-        if header["format"] != CHECKPOINT_FORMAT {
-            return Err(bad("unknown format"));
-        }
+        let announced = |h: &serde_json::Value| h["values"].as_u64().unwrap_or(0) as usize;
+        let (header, values) =
+            crate::io::checkpoint::decode(bytes, name, CHECKPOINT_FORMAT, announced)?;
         if header["experiment"].as_str() != Some(resumable_text(cfg).as_str()) {
             return Err(Error::Procedure(format!(
                 "{name} was written for another experiment: only run.duration_s may change \
                  on --resume; run without --resume to start again"
             )));
         }
-        let count = header["values"]
-            .as_u64()
-            .ok_or_else(|| bad("no value count"))? as usize;
-        let raw = &bytes[line + 1..];
-        if raw.len() != 8 * count {
-            return Err(bad(&format!(
-                "{} bytes of state, {} expected (cut short?)",
-                raw.len(),
-                8 * count
-            )));
-        }
-        let values: Vec<f64> = raw
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect();
+        let bad = |why: &str| Error::Io {
+            path: name.into(),
+            message: format!("not a porelab couple checkpoint: {why}"),
+        };
         let mut run = CoupleRun::new(cfg)?;
         run.suspension.restore_state(&values)?;
         run.summary =

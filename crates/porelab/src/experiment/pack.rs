@@ -656,13 +656,7 @@ pub fn checkpoint(
         values: n,
         loose_values: values.len() - n,
     };
-    let mut out = serde_json::to_vec(&header).expect("a JSON value");
-    out.push(b'\n');
-    out.reserve(8 * values.len());
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
+    crate::io::checkpoint::encode(&header, &values)
 }
 
 /// A pack experiment: the world it prepares and the stepping scratch. Run
@@ -836,37 +830,21 @@ impl Packing {
         bytes: &[u8],
         name: &str,
     ) -> Result<(Self, CheckpointStage, Option<PackedState>)> {
-        let bad = |why: &str| Error::Io {
-            path: name.into(),
-            message: format!("not a porelab pack checkpoint: {why}"),
-        };
-        let line = bytes
-            .iter()
-            .position(|&b| b == b'\n')
-            .ok_or_else(|| bad("no header line"))?;
-        let header: CheckpointHeader =
-            serde_json::from_slice(&bytes[..line]).map_err(|e| bad(&e.to_string()))?;
-        if header.format != CHECKPOINT_FORMAT {
-            return Err(bad(&format!("format `{}`", header.format)));
-        }
+        let (header, values) = crate::io::checkpoint::decode(
+            bytes,
+            name,
+            CHECKPOINT_FORMAT,
+            |h: &CheckpointHeader| h.values + h.loose_values,
+        )?;
         if header.experiment != experiment_text(cfg) {
             return Err(Error::Procedure(format!(
                 "{name} was written for another experiment: run without --resume to start again"
             )));
         }
-        let raw = &bytes[line + 1..];
-        let count = header.values + header.loose_values;
-        if raw.len() != 8 * count {
-            return Err(bad(&format!(
-                "{} bytes of state, {} expected (cut short?)",
-                raw.len(),
-                8 * count
-            )));
-        }
-        let values: Vec<f64> = raw
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect();
+        let bad = |why: &str| Error::Io {
+            path: name.into(),
+            message: format!("not a porelab pack checkpoint: {why}"),
+        };
         let mut packing = Packing::new(cfg.resolve()?)?;
         let empty = packing.world.clone();
         let (now, loose) = values.split_at(header.values);

@@ -1,6 +1,7 @@
-//! Files: packing CSV, VTK PolyData, and atomic writes that never leave a
+//! Files: packing CSV, VTK PolyData, checkpoints, and atomic writes that never leave a
 //! half-written file behind.
 
+pub mod checkpoint;
 pub mod flow_field;
 pub mod packing;
 pub mod tiff;
