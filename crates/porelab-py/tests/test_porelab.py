@@ -388,8 +388,14 @@ def test_ctrl_c_while_the_table_runs_leaves_a_checkpoint_to_resume(tmp_path):
             os.kill(os.getpid(), signal.SIGINT)
 
     cut = tmp_path / "cut"
-    with pytest.raises(KeyboardInterrupt):
-        porelab.pack(cfg, out=cut, progress=interrupt_once)
+    # Ctrl-C as in a terminal, even where the suite runs in the background
+    # (SIGINT ignored there, and Python then installs no handler).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            porelab.pack(cfg, out=cut, progress=interrupt_once)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     head = json.loads((cut / "pack_checkpoint.bin").read_bytes().split(b"\n", 1)[0])
     assert head["stage"]["stage"] == "vibration" and head["stage"]["state"] is not None
     resumed = porelab.pack(cfg, out=cut, resume=True)
