@@ -5,7 +5,7 @@ use crate::plot::{draw, Chart, Series, Style};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use porelab::experiment::pack::{
-    checkpoint, CheckpointStage, Deposited, PackConfig, PackPlan, PackSummary, PackedState, Packing,
+    checkpoint, CheckpointStage, PackConfig, PackPlan, PackSummary, PackedState, Packing, Start,
 };
 use porelab::io::{packing::packing_csv, vtk, write_atomic};
 use porelab::lab::{self, Phase};
@@ -229,27 +229,20 @@ pub fn execute_states(
     };
     crate::prepare_out_dir(out)?;
     let t_start = Instant::now();
-    let (mut packing, stage, resumed_loose) = match resumed {
-        Some((p, stage, loose)) => (p, Some(stage), loose),
-        None => (Packing::new(plan).map_err(in_file(file))?, None, None),
+    // The stage to continue, and the run's wall time before this invocation.
+    let (mut packing, start, wall_before) = match resumed {
+        Some(r) => r,
+        None => (
+            Packing::new(plan).map_err(in_file(file))?,
+            Start::Deposition(lab::DepositionState::start()),
+            0.0,
+        ),
     };
     let mut writer = CheckpointWriter {
         path: ck_path,
         interval_s: checkpoints.interval_s,
         last: Instant::now(),
         error: None,
-    };
-    // Wall time before this invocation, and the stage to continue.
-    let (wall_before, dep_from, vib_from) = match stage {
-        None => (0.0, Some(lab::DepositionState::start()), None),
-        Some(CheckpointStage::Deposition { state, wall_s }) => (wall_s, Some(state), None),
-        Some(CheckpointStage::Vibration {
-            deposition,
-            loose_top_m: _,
-            deposition_wall_s,
-            state,
-            wall_s,
-        }) => (wall_s, None, Some((deposition, deposition_wall_s, state))),
     };
     let elapsed = |t: &Instant| wall_before + t.elapsed().as_secs_f64();
     let r = packing.plan.clone();
@@ -285,8 +278,10 @@ pub fn execute_states(
         }
     }
 
-    let dep = match (dep_from, &vib_from) {
-        (Some(from), _) => {
+    // The vibration's state and its wall time before this invocation, when
+    // a checkpoint of the vibration is continued.
+    let (dep, vib_from) = match start {
+        Start::Deposition(from) => {
             let pb = bar(
                 quiet,
                 (r.deposition.target_height_m * 1e6) as u64,
@@ -331,14 +326,12 @@ pub fn execute_states(
                 .map_err(in_file(file))?;
             pb.finish();
             dep.wall_s += wall_before;
-            dep
+            (dep, None)
         }
-        (None, Some((report, wall_s, _))) => Deposited {
-            loose: resumed_loose.expect("a vibration checkpoint holds the loose world"),
-            report: report.clone(),
-            wall_s: *wall_s,
-        },
-        (None, None) => unreachable!("a run either deposits or continues the vibration"),
+        Start::Vibration { deposited, state } => {
+            let before = wall_before - deposited.wall_s;
+            (*deposited, Some((state, before)))
+        }
     };
     let loose = &dep.loose;
     let diameters = loose.diameters();
@@ -367,9 +360,9 @@ pub fn execute_states(
     // Vibration, from its start (the deposition's end is a checkpoint) or
     // from the checkpoint's moment.
     let (vib_state, vib_wall_before) = match vib_from {
-        Some((_, dep_wall_s, state)) => (state, wall_before - dep_wall_s),
+        Some(from) => from,
         None => {
-            let stage = vibration_stage(&dep, None, elapsed(&t_start));
+            let stage = CheckpointStage::vibration(&dep, None, elapsed(&t_start));
             writer.write(&checkpoint(cfg, stage, &packing.world, Some(&loose.world)));
             (None, 0.0)
         }
@@ -428,7 +421,7 @@ pub fn execute_states(
             },
             &mut |w, state| {
                 writer.offer(&|| {
-                    let stage = vibration_stage(&dep, Some(state()), elapsed(&t_start));
+                    let stage = CheckpointStage::vibration(&dep, Some(state()), elapsed(&t_start));
                     checkpoint(cfg, stage, w, Some(&dep.loose.world))
                 })
             },
@@ -491,22 +484,6 @@ pub fn execute_states(
         loose: dep.loose,
         dense: Some(vib.dense),
     })
-}
-
-/// The checkpoint stage of the vibration after the deposition `dep`, at
-/// `state` (none: before the plate is laid), `wall_s` into the run.
-fn vibration_stage(
-    dep: &Deposited,
-    state: Option<lab::VibrationState>,
-    wall_s: f64,
-) -> CheckpointStage {
-    CheckpointStage::Vibration {
-        deposition: dep.report.clone(),
-        loose_top_m: dep.loose.z_top,
-        deposition_wall_s: dep.wall_s,
-        state,
-        wall_s,
-    }
 }
 
 /// A finished run needs no checkpoint.

@@ -114,21 +114,14 @@ impl Suspension {
         p.slots_by_id(&mut slot);
         for (id, &i) in slot.iter().enumerate() {
             let hy = self.hydro[id];
-            for v in [
-                p.pos[i],
-                p.vel[i],
-                p.omega[i],
-                p.force[i],
-                p.torque[i],
-                p.external_force[i],
-                p.external_torque[i],
+            for v in p.motion_state(i).into_iter().chain([
                 self.contact[id],
                 self.velocity[id],
                 hy.force,
                 hy.torque,
                 hy.velocity,
                 hy.omega,
-            ] {
+            ]) {
                 out.extend_from_slice(&v.to_array());
             }
         }
@@ -164,13 +157,7 @@ impl Suspension {
         let mut slot = Vec::new();
         p.slots_by_id(&mut slot);
         for (id, &i) in slot.iter().enumerate() {
-            p.pos[i] = v(id, 0);
-            p.vel[i] = v(id, 1);
-            p.omega[i] = v(id, 2);
-            p.force[i] = v(id, 3);
-            p.torque[i] = v(id, 4);
-            p.external_force[i] = v(id, 5);
-            p.external_torque[i] = v(id, 6);
+            p.set_motion_state(i, std::array::from_fn(|k| v(id, k)));
             self.contact[id] = v(id, 7);
             self.velocity[id] = v(id, 8);
             self.hydro[id] = Hydro {

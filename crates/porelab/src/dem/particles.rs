@@ -75,6 +75,34 @@ impl Particles {
         self.len() - 1
     }
 
+    /// What a continued run needs of sphere `i`'s motion: position,
+    /// velocity, angular velocity, the last force and torque, and the
+    /// external force and torque, in that order.
+    pub fn motion_state(&self, i: usize) -> [DVec3; 7] {
+        [
+            self.pos[i],
+            self.vel[i],
+            self.omega[i],
+            self.force[i],
+            self.torque[i],
+            self.external_force[i],
+            self.external_torque[i],
+        ]
+    }
+
+    /// Sets what [`Self::motion_state`] returns.
+    pub fn set_motion_state(&mut self, i: usize, s: [DVec3; 7]) {
+        [
+            self.pos[i],
+            self.vel[i],
+            self.omega[i],
+            self.force[i],
+            self.torque[i],
+            self.external_force[i],
+            self.external_torque[i],
+        ] = s;
+    }
+
     /// Fills `slot` with the storage index of each sphere by id:
     /// `slot[id[i]] = i` (the inverse of `id`).
     pub fn slots_by_id(&self, slot: &mut Vec<usize>) {

@@ -209,15 +209,7 @@ impl World {
         p.slots_by_id(&mut slot);
         for &i in &slot {
             out.extend([p.radius[i], p.material[i] as f64, p.layer[i] as f64]);
-            for v in [
-                p.pos[i],
-                p.vel[i],
-                p.omega[i],
-                p.force[i],
-                p.torque[i],
-                p.external_force[i],
-                p.external_torque[i],
-            ] {
+            for v in p.motion_state(i) {
                 out.extend_from_slice(&v.to_array());
             }
         }
@@ -278,14 +270,8 @@ impl World {
             self.add_sphere(v[0], radius, material as u16, layer as u32);
             kinematics.push(v);
         }
-        let p = &mut self.particles;
         for (i, v) in kinematics.into_iter().enumerate() {
-            p.vel[i] = v[1];
-            p.omega[i] = v[2];
-            p.force[i] = v[3];
-            p.torque[i] = v[4];
-            p.external_force[i] = v[5];
-            p.external_torque[i] = v[6];
+            self.particles.set_motion_state(i, v);
         }
         self.walls.plate = match next()? != 0.0 {
             false => None,

@@ -611,16 +611,42 @@ pub enum CheckpointStage {
     /// The deposition done: before the plate is laid (`state` none) or
     /// while the table runs.
     Vibration {
-        /// The deposition's record.
+        /// The deposition's record (its surface is the loose sample's top).
         deposition: DepositionReport,
-        /// Top of the loose sample (m).
-        loose_top_m: f64,
         /// Wall time of the deposition (s).
         deposition_wall_s: f64,
         /// The vibration so far.
         state: Option<VibrationState>,
         /// Wall time of the run so far (s).
         wall_s: f64,
+    },
+}
+
+impl CheckpointStage {
+    /// The vibration after the deposition `dep`, at `state` (none: before
+    /// the plate is laid), `wall_s` into the run.
+    pub fn vibration(dep: &Deposited, state: Option<VibrationState>, wall_s: f64) -> Self {
+        CheckpointStage::Vibration {
+            deposition: dep.report.clone(),
+            deposition_wall_s: dep.wall_s,
+            state,
+            wall_s,
+        }
+    }
+}
+
+/// Where a pack run starts: an empty mould, or the stage of a checkpoint.
+pub enum Start {
+    /// The deposition from this state ([`DepositionState::start`]: the empty
+    /// mould).
+    Deposition(DepositionState),
+    /// The deposition done: the vibration from its start (`state` none) or
+    /// from a moment while the table ran.
+    Vibration {
+        /// The loose sample and its record.
+        deposited: Box<Deposited>,
+        /// The vibration so far.
+        state: Option<VibrationState>,
     },
 }
 
@@ -822,14 +848,10 @@ impl Packing {
 
     /// The run of `cfg` continued from the checkpoint `bytes` (from file
     /// `name`, written by [`checkpoint`]): the packing with the world of the
-    /// checkpoint, the stage it stood in, and the loose world when that stage
-    /// is the vibration. Refused when the checkpoint was written for another
-    /// experiment.
-    pub fn resume(
-        cfg: &PackConfig,
-        bytes: &[u8],
-        name: &str,
-    ) -> Result<(Self, CheckpointStage, Option<PackedState>)> {
+    /// checkpoint, where it goes on (with the loose sample once the
+    /// deposition is done), and the run's wall time before (s). Refused when
+    /// the checkpoint was written for another experiment.
+    pub fn resume(cfg: &PackConfig, bytes: &[u8], name: &str) -> Result<(Self, Start, f64)> {
         let (header, values) = crate::io::checkpoint::decode(
             bytes,
             name,
@@ -857,19 +879,30 @@ impl Packing {
             }
         };
         whole(&mut packing.world, now)?;
-        let loose = match &header.stage {
-            CheckpointStage::Deposition { .. } => None,
-            CheckpointStage::Vibration { loose_top_m, .. } => {
+        let (start, wall_s) = match header.stage {
+            CheckpointStage::Deposition { state, wall_s } => (Start::Deposition(state), wall_s),
+            CheckpointStage::Vibration {
+                deposition,
+                deposition_wall_s,
+                state,
+                wall_s,
+            } => {
                 let mut w = empty;
                 whole(&mut w, loose)?;
-                Some(PackedState {
-                    name: "loose",
-                    z_top: *loose_top_m,
-                    world: w,
-                })
+                let deposited = Deposited {
+                    loose: PackedState {
+                        name: "loose",
+                        z_top: deposition.surface_height_m,
+                        world: w,
+                    },
+                    report: deposition,
+                    wall_s: deposition_wall_s,
+                };
+                let deposited = Box::new(deposited);
+                (Start::Vibration { deposited, state }, wall_s)
             }
         };
-        Ok((packing, header.stage, loose))
+        Ok((packing, start, wall_s))
     }
 
     /// The report of the stages done so far; `wall_time_s` is the caller's
@@ -1202,20 +1235,17 @@ mod tests {
         // The run from `from` (none: from the start); it keeps the
         // checkpoints after layer 1 and at the table's 20th record.
         let run = |from: Option<&[u8]>| -> Run {
-            let (mut p, stage, loose) = match from {
-                Some(b) => {
-                    let (p, s, l) = Packing::resume(&cfg, b, "test").unwrap();
-                    (p, Some(s), l)
-                }
-                None => (Packing::new(cfg.resolve().unwrap()).unwrap(), None, None),
+            let (mut p, start, _) = match from {
+                Some(b) => Packing::resume(&cfg, b, "test").unwrap(),
+                None => (
+                    Packing::new(cfg.resolve().unwrap()).unwrap(),
+                    Start::Deposition(DepositionState::start()),
+                    0.0,
+                ),
             };
             let (mut at_layer, mut at_record) = (Vec::new(), Vec::new());
-            let (dep, vib_from) = match stage {
-                None | Some(CheckpointStage::Deposition { .. }) => {
-                    let from = match stage {
-                        Some(CheckpointStage::Deposition { state, .. }) => state,
-                        _ => DepositionState::start(),
-                    };
+            let (dep, vib_from) = match start {
+                Start::Deposition(from) => {
                     let dep = p
                         .deposit_from(from, &mut |_, _| {}, &mut |w, st| {
                             if st.next_layer == 2 {
@@ -1229,35 +1259,15 @@ mod tests {
                         .unwrap();
                     (dep, None)
                 }
-                Some(CheckpointStage::Vibration {
-                    deposition,
-                    loose_top_m: _,
-                    deposition_wall_s,
-                    state,
-                    ..
-                }) => {
-                    let dep = Deposited {
-                        report: deposition,
-                        loose: loose.unwrap(),
-                        wall_s: deposition_wall_s,
-                    };
-                    (dep, state)
-                }
+                Start::Vibration { deposited, state } => (*deposited, state),
             };
-            let loose_world = dep.loose.world.clone();
             let mut on_table = 0;
             let vib = p
                 .vibrate_from(vib_from, &mut |_, _, _| {}, &mut |w, st| {
                     on_table += 1;
                     if on_table == 20 && at_record.is_empty() {
-                        let stage = CheckpointStage::Vibration {
-                            deposition: dep.report.clone(),
-                            loose_top_m: dep.loose.z_top,
-                            deposition_wall_s: 0.0,
-                            state: Some(st()),
-                            wall_s: 0.0,
-                        };
-                        at_record = checkpoint(&cfg, stage, w, Some(&loose_world));
+                        let stage = CheckpointStage::vibration(&dep, Some(st()), 0.0);
+                        at_record = checkpoint(&cfg, stage, w, Some(&dep.loose.world));
                     }
                 })
                 .unwrap();
