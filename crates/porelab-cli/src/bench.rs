@@ -275,7 +275,7 @@ fn trace(a: TraceArgs) -> Result<()> {
         let (view, passage) = stored.view()?;
         let t = Instant::now();
         let seeds = trace::seeds(&view, &passage, &params)?;
-        let (_, rep) = trace::trace_all(&view, &passage, &params, &seeds, false, &mut |_, _| {});
+        let (_, rep) = trace::trace_all(&view, &passage, &params, &seeds, false, &mut |_, _| {})?;
         let secs = t.elapsed().as_secs_f64();
         let n = stored.header.dims;
         println!(

@@ -13,6 +13,7 @@ pub mod pack;
 pub mod plot;
 pub mod rev;
 pub mod run;
+pub mod signals;
 pub mod trace;
 
 use anyhow::Result;
@@ -202,6 +203,11 @@ seeded in the middle band of the sample (SIMSOLS Figs. 10–11).";
 /// Runs the command line of this process and exits with its status.
 pub fn main() {
     let cli = Cli::parse();
+    // The long runs stop at a safe point on Ctrl-C or SIGTERM (the pack
+    // with a checkpoint); the benchmarks and `config` end at once.
+    if !matches!(cli.command, Command::Bench(_) | Command::Config { .. }) {
+        signals::stop_on_signals();
+    }
     let result: Result<()> = match cli.command {
         Command::Run(args) => run::run(args),
         Command::Pack(args) => pack::run(args),
@@ -306,6 +312,8 @@ pub const EXIT_NUMERICAL: i32 = 3;
 /// Exit status of a run that ended unconverged or out of equilibrium; its
 /// files are written and say so.
 pub const EXIT_NOT_CONVERGED: i32 = 4;
+/// Exit status of a run stopped by Ctrl-C (128 + SIGINT), the shell's convention.
+pub const EXIT_INTERRUPTED: i32 = 130;
 
 /// A run that finished without meeting its convergence or equilibrium
 /// criterion: its outputs are written (and say so), the exit status is
@@ -323,6 +331,13 @@ impl std::error::Error for NotConverged {}
 
 /// The exit status of an error (see docs/guide.md, *Exit status*).
 pub fn exit_code(e: &anyhow::Error) -> i32 {
+    // A run a signal asked to stop ends on the library's interruption.
+    if let Some(status) = signals::stopped_status() {
+        return status;
+    }
+    if let Some(porelab::Error::Interrupted) = e.downcast_ref::<porelab::Error>() {
+        return EXIT_INTERRUPTED;
+    }
     if e.downcast_ref::<NotConverged>().is_some() {
         return EXIT_NOT_CONVERGED;
     }

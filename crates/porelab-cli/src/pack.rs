@@ -35,9 +35,10 @@ pub struct PackArgs {
     /// (pack_checkpoint.bin in --out), with the same experiment.
     #[arg(long)]
     pub resume: bool,
-    /// Wall-clock seconds between checkpoints (written whole, at a settled
-    /// layer or a height record while the table runs, and when the deposition
-    /// ends); a killed run loses at most this much.
+    /// Wall-clock seconds between checkpoints while the table runs (written
+    /// whole at a height record; also at every settled layer of the
+    /// deposition, when it ends, and at once on Ctrl-C or SIGTERM); a killed
+    /// run loses at most this much of the vibration.
     #[arg(long, default_value_t = 600.0)]
     pub checkpoint_interval_s: f64,
     /// No progress bars.
@@ -119,28 +120,48 @@ impl Default for Checkpoints {
 
 /// Writes checkpoints when their interval has passed, or at once when a stop
 /// is requested (the state handed over is whole: it is taken between two
-/// stretches of steps); keeps the first write error for the end of the run.
+/// stretches of steps); keeps the first write error for the end of the run,
+/// and what the last checkpoint holds for the message of a stopped run.
 struct CheckpointWriter {
     path: PathBuf,
     interval_s: f64,
     last: Instant,
     error: Option<anyhow::Error>,
+    /// The stage and simulated time (s) of the last checkpoint written.
+    holds: Option<(&'static str, f64)>,
 }
 
 impl CheckpointWriter {
-    fn offer(&mut self, bytes: &dyn Fn() -> Vec<u8>) {
+    /// Writes the checkpoint `bytes()` of `stage` at simulated time `t_s` if
+    /// it is due.
+    fn offer(&mut self, stage: &'static str, t_s: f64, bytes: &dyn Fn() -> Vec<u8>) {
         let due =
             self.last.elapsed().as_secs_f64() >= self.interval_s || porelab::interrupt::requested();
         if due && self.error.is_none() {
-            self.write(&bytes());
+            self.write(stage, t_s, &bytes());
         }
     }
 
-    fn write(&mut self, bytes: &[u8]) {
+    fn write(&mut self, stage: &'static str, t_s: f64, bytes: &[u8]) {
         self.error = write_atomic(&self.path, bytes)
             .with_context(|| format!("writing {}", self.path.display()))
             .err();
+        if self.error.is_none() {
+            self.holds = Some((stage, t_s));
+        }
         self.last = Instant::now();
+    }
+
+    /// The error of a run stopped by a request, saying where its checkpoint
+    /// stands and how to continue.
+    fn stopped(&self, e: anyhow::Error) -> anyhow::Error {
+        match (porelab::interrupt::requested(), self.holds) {
+            (true, Some((stage, t))) => e.context(format!(
+                "stopped: {} holds the run at t = {t:.4} s simulated ({stage}); --resume continues it",
+                self.path.display()
+            )),
+            _ => e,
+        }
     }
 }
 
@@ -230,6 +251,10 @@ pub fn execute_states(
     crate::prepare_out_dir(out)?;
     let t_start = Instant::now();
     // The stage to continue, and the run's wall time before this invocation.
+    let holds = resumed.as_ref().map(|(p, start, _)| match start {
+        Start::Deposition(_) => ("deposition", p.world.time),
+        Start::Vibration { .. } => ("vibration", p.world.time),
+    });
     let (mut packing, start, wall_before) = match resumed {
         Some(r) => r,
         None => (
@@ -243,6 +268,7 @@ pub fn execute_states(
         interval_s: checkpoints.interval_s,
         last: Instant::now(),
         error: None,
+        holds,
     };
     let elapsed = |t: &Instant| wall_before + t.elapsed().as_secs_f64();
     let r = packing.plan.clone();
@@ -309,21 +335,18 @@ pub fn execute_states(
                             message,
                         });
                     },
+                    // Every layer at rest is a checkpoint: a stop in the
+                    // middle of a layer loses that layer only.
                     &mut |w, state| {
-                        writer.offer(&|| {
-                            checkpoint(
-                                cfg,
-                                CheckpointStage::Deposition {
-                                    state: state.clone(),
-                                    wall_s: elapsed(&t_start),
-                                },
-                                w,
-                                None,
-                            )
-                        })
+                        let stage = CheckpointStage::Deposition {
+                            state: state.clone(),
+                            wall_s: elapsed(&t_start),
+                        };
+                        writer.write("deposition", w.time, &checkpoint(cfg, stage, w, None))
                     },
                 )
-                .map_err(in_file(file))?;
+                .map_err(in_file(file))
+                .map_err(|e| writer.stopped(e))?;
             pb.finish();
             dep.wall_s += wall_before;
             (dep, None)
@@ -363,7 +386,8 @@ pub fn execute_states(
         Some(from) => from,
         None => {
             let stage = CheckpointStage::vibration(&dep, None, elapsed(&t_start));
-            writer.write(&checkpoint(cfg, stage, &packing.world, Some(&loose.world)));
+            let bytes = checkpoint(cfg, stage, &packing.world, Some(&loose.world));
+            writer.write("vibration", packing.world.time, &bytes);
             (None, 0.0)
         }
     };
@@ -420,13 +444,14 @@ pub fn execute_states(
                 }
             },
             &mut |w, state| {
-                writer.offer(&|| {
+                writer.offer("vibration", w.time, &|| {
                     let stage = CheckpointStage::vibration(&dep, Some(state()), elapsed(&t_start));
                     checkpoint(cfg, stage, w, Some(&dep.loose.world))
                 })
             },
         )
         .map_err(in_file(file))
+        .map_err(|e| writer.stopped(e))
         .map(|mut v| {
             v.wall_s += vib_wall_before;
             v

@@ -218,7 +218,7 @@ pub fn trace_and_write(
     }
     let (lines, report) = trace::trace_all(view, passage, params, &seeds, true, &mut |d, _| {
         bar.set_position(d as u64)
-    });
+    })?;
     bar.finish_and_clear();
     write_outputs(out, passage, &lines, &report, spec.middle_band)?;
     Ok(report)

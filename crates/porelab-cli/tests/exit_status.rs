@@ -460,6 +460,47 @@ fn a_killed_flow_leaves_only_whole_files() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// A flow solve asked to stop (SIGTERM, as a batch system sends before its
+/// time limit) ends at its next iteration: exit 143 (128 + 15), the message
+/// says so, and no result is written as one.
+#[test]
+fn a_stopped_flow_exits_with_128_plus_the_signal_and_writes_no_result() {
+    use std::time::Duration;
+    let dir = scratch("exit-term");
+    let raw = dir.join("sc.raw");
+    std::fs::write(&raw, sc_image(24, 4, 8.0)).unwrap();
+    let out = dir.join("out");
+    // A criterion it cannot meet: the solve runs until it is stopped.
+    let child = common::porelab()
+        .args([
+            "flow",
+            "--image",
+            raw.to_str().unwrap(),
+            "--dims",
+            "24,24,96",
+        ])
+        .args(["--voxel-size-m", "1e-5", "--tolerance", "1e-14"])
+        .args(["--max-iterations", "1000000", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let _ = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(143), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(
+        !out.join("summary.json").exists(),
+        "a stopped solve wrote a summary"
+    );
+    assert_whole_files(&out);
+}
+
 /// Every file a killed or interrupted run leaves is whole: JSON parses, CSV
 /// rows are complete, VTK files end their XML; folders are checked too.
 fn assert_whole_files(dir: &std::path::Path) {
@@ -584,8 +625,89 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
                     "pack: {f} of the resumed run differs"
                 );
             }
+            let t_deposited = json(&whole.join("summary.json"))["deposition_simulated_time_s"]
+                .as_f64()
+                .unwrap();
+            ctrl_c_while_the_table_runs(&cmd, &dir.join("pack-ctrl-c"), &whole, t_deposited);
         }
         assert_whole_files(&cut);
+    }
+}
+
+/// Ctrl-C while the table runs: the pack stops at the next height record
+/// with its checkpoint there, says so, and exits with 130; `--resume` then
+/// ends with the files of the uninterrupted run `whole`, byte for byte. (A
+/// checkpoint written at the stop although none is due by the interval is
+/// the Python test's `test_ctrl_c_while_the_table_runs_leaves_a_checkpoint_to_resume`:
+/// the same writer.)
+#[cfg(unix)]
+fn ctrl_c_while_the_table_runs(
+    cmd: &dyn Fn(&std::path::Path) -> Vec<String>,
+    out: &std::path::Path,
+    whole: &std::path::Path,
+    t_deposited: f64,
+) {
+    use std::os::unix::process::CommandExt;
+    use std::time::{Duration, Instant};
+    let args = cmd(out);
+    let mut child = common::porelab();
+    child
+        .args(&args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+    // A suite started in the background has SIGINT ignored, and a child
+    // inherits that: give it the default disposition, as a terminal would.
+    // SAFETY: `signal` is async-signal-safe, as pre_exec requires.
+    unsafe {
+        child.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    let child = child.spawn().unwrap();
+    // A checkpoint is written at every height record here; one with the
+    // vibration's state is written while the table runs.
+    let table_runs = || {
+        let bytes = std::fs::read(out.join("pack_checkpoint.bin")).unwrap_or_default();
+        let line = bytes.split(|&b| b == b'\n').next().unwrap_or_default();
+        serde_json::from_slice::<serde_json::Value>(line)
+            .is_ok_and(|h| h["stage"]["stage"] == "vibration" && !h["stage"]["state"].is_null())
+    };
+    let t = Instant::now();
+    while !table_runs() {
+        assert!(
+            t.elapsed() < Duration::from_secs(300),
+            "the table never ran"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "{err}");
+    let holds = err
+        .split("holds the run at t = ")
+        .nth(1)
+        .and_then(|r| r.split(" s simulated (vibration)").next())
+        .and_then(|t| t.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no checkpoint of the vibration named: {err}"));
+    assert!(
+        holds > t_deposited + 1e-3,
+        "the checkpoint at t = {holds} s is the deposition's end ({t_deposited} s): {err}"
+    );
+    assert!(err.contains("--resume"), "{err}");
+    assert_whole_files(out);
+    let again = cmd(out);
+    assert!(again.iter().any(|a| a == "--resume"));
+    let (code, _, err) = run(&again.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{err}");
+    for f in ["packing_dense.csv", "vibration.csv"] {
+        assert!(
+            std::fs::read(whole.join(f)).unwrap() == std::fs::read(out.join(f)).unwrap(),
+            "pack: {f} after Ctrl-C and --resume differs"
+        );
     }
 }
 

@@ -638,7 +638,7 @@ pub fn streamlines(
                     "total": total,
                 }))
             },
-        );
+        )?;
         let lateral = passage.lateral();
         Ok(StreamlineResult {
             report_json: serde_json::to_string(&porelab_cli::trace::trace_document(&report))?,

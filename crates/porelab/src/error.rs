@@ -88,7 +88,9 @@ pub enum Error {
     #[error("{0}")]
     OutOfMemory(String),
     /// A stop was requested while it ran (see [`crate::interrupt`]).
-    #[error("interrupted: a stop was requested (Ctrl-C) before the computation finished")]
+    #[error(
+        "interrupted: a stop was requested (Ctrl-C or SIGTERM) before the computation finished"
+    )]
     Interrupted,
 }
 

@@ -31,7 +31,9 @@ fn solve(setup: &FlowSetup, drive: f64) -> (FlowField, f64) {
 fn trace_setup(setup: &FlowSetup, field: &FlowField, params: &TraceParams) -> TraceReport {
     let (view, passage) = trace::passage_of(setup, field).unwrap();
     let seeds = trace::seeds(&view, &passage, params).unwrap();
-    trace::trace_all(&view, &passage, params, &seeds, false, &mut |_, _| {}).1
+    trace::trace_all(&view, &passage, params, &seeds, false, &mut |_, _| {})
+        .unwrap()
+        .1
 }
 
 fn params(seeds: usize) -> TraceParams {
@@ -250,7 +252,8 @@ fn helical_tube_has_the_length_of_its_centreline() {
     let (view, passage) = trace::passage_of(&setup, &field).unwrap();
     let p = params(2000);
     let seeds = trace::seeds(&view, &passage, &p).unwrap();
-    let (lines, rep) = trace::trace_all(&view, &passage, &p, &seeds, false, &mut |_, _| {});
+    let (lines, rep) =
+        trace::trace_all(&view, &passage, &p, &seeds, false, &mut |_, _| {}).unwrap();
     let (cx, cy) = centre(0.0);
     let near: Vec<_> = lines
         .iter()

@@ -360,7 +360,8 @@ pub struct TraceReport {
 }
 
 /// Traces every seed of `seeds` and gathers the statistics. `keep_points`
-/// stores the paths; `on_progress(done, total)` is called between chunks.
+/// stores the paths; `on_progress(done, total)` is called between chunks,
+/// and a stop request ([`crate::interrupt`]) ends the tracing there.
 pub fn trace_all(
     field: &FieldView,
     passage: &Passage,
@@ -368,7 +369,7 @@ pub fn trace_all(
     seeds: &SeedSet,
     keep_points: bool,
     on_progress: &mut dyn FnMut(usize, usize),
-) -> (Vec<Streamline>, TraceReport) {
+) -> Result<(Vec<Streamline>, TraceReport)> {
     let start = std::time::Instant::now();
     let passage = Passage {
         reference_speed_m_s: seeds.mean_inlet_speed_m_s,
@@ -393,6 +394,7 @@ pub fn trace_all(
             .collect();
         lines.extend(chunk);
         on_progress(lines.len(), total);
+        crate::interrupt::check()?;
     }
     let all: f64 = lines.iter().map(|l| l.weight).sum();
     // Flux shares over the streamlines that reached the outlet.
@@ -416,7 +418,7 @@ pub fn trace_all(
         start.elapsed().as_secs_f64(),
     );
     report.unfinished_flux_share = if all > 0.0 { 1.0 - wsum / all } else { 0.0 };
-    (lines, report)
+    Ok((lines, report))
 }
 
 fn report(
