@@ -3,8 +3,8 @@
 
 use crate::config::in_file;
 use crate::plot::{self, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::{anyhow, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use porelab::clay::assembly::Assembly;
 use porelab::clay::oedometer::{consolidate, StepRecord};
@@ -98,13 +98,11 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
             porelab::numerics::human_time(est.seconds[1])
         );
     }
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new_spinner();
-        b.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap());
-        b
-    };
+    let bar = Progress::spinner(
+        args.quiet,
+        "{spinner} [{elapsed_precise}] {msg}",
+        "consolidation",
+    );
     let mut records_so_far: Vec<StepRecord> = Vec::new();
     let out = args.out.clone();
     let quiet = args.quiet;
@@ -130,11 +128,8 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
             r.relaxation_steps,
             if r.converged { "" } else { " (not converged)" }
         );
-        // Without a terminal the bar is hidden and would swallow the line.
-        match (quiet, bar.is_hidden()) {
-            (true, _) => {}
-            (false, true) => eprintln!("{line}"),
-            (false, false) => bar.println(line),
+        if !quiet {
+            bar.println(line);
         }
         Ok(())
     };

@@ -3,8 +3,8 @@
 
 use crate::config::in_file;
 use crate::plot::{self, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::Result;
-use indicatif::{ProgressBar, ProgressStyle};
 use porelab::couple::suspension::{CoupledStep, Suspension};
 use porelab::experiment::couple::{
     BedMeasure, BedReport, CoupleConfig, CoupleRun, Record, CSV_HEADER,
@@ -147,16 +147,13 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
         (run, rows, frames, cfg.run.frame_interval_s)
     };
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new((cfg.run.duration_s * 1e3).round() as u64);
-        b.set_style(
-            ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {msg} (about {eta} left)")
-                .unwrap(),
-        );
-        b
-    };
+    let bar = Progress::bar(
+        args.quiet,
+        (cfg.run.duration_s * 1e3).round() as u64,
+        "[{elapsed_precise}] {bar:30} {msg} (about {eta} left)",
+        "couple",
+        "ms",
+    );
     while !run.done() {
         // Run-time failures keep their type: a numerical one exits 3.
         let (info, now) = run.step()?;

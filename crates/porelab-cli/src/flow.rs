@@ -2,8 +2,8 @@
 //! sphere packing or a segmented image, by pore-scale flow simulation.
 
 use crate::plot::{self, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::{anyhow, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use porelab::experiment::{
     self,
     flow::{FlowConfig, FlowInput, FlowSummary, GridEstimate, Solver},
@@ -438,13 +438,7 @@ pub fn execute(
     let estimate = prepared.estimate.seconds;
     crate::prepare_out_dir(out)?;
     let setup_s = start.elapsed().as_secs_f64();
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new_spinner();
-        b.set_style(ProgressStyle::with_template("  {spinner} {elapsed_precise} {msg}").unwrap());
-        b
-    };
+    let bar = Progress::spinner(quiet, "  {spinner} {elapsed_precise} {msg}", "flow");
     let mut on_row = |r: &HistoryRow| {
         bar.set_message(format!(
             "iteration {}: superficial velocity {:.6e} m/s, residual {:.2e} (expected {:.0}–{:.0} s)",

@@ -11,6 +11,7 @@ pub mod couple;
 pub mod flow;
 pub mod pack;
 pub mod plot;
+pub mod progress;
 pub mod rev;
 pub mod run;
 pub mod signals;

@@ -2,8 +2,8 @@
 
 use crate::config::{in_file, QUICK_TOML};
 use crate::plot::{draw, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use porelab::experiment::pack::{
     checkpoint, CheckpointStage, PackConfig, PackPlan, PackSummary, PackedState, Packing, Start,
 };
@@ -44,19 +44,6 @@ pub struct PackArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
-}
-
-fn bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let b = ProgressBar::new(len);
-    b.set_style(
-        ProgressStyle::with_template(template)
-            .unwrap()
-            .progress_chars("=> "),
-    );
-    b
 }
 
 pub fn run(args: PackArgs) -> Result<()> {
@@ -308,10 +295,12 @@ pub fn execute_states(
     // a checkpoint of the vibration is continued.
     let (dep, vib_from) = match start {
         Start::Deposition(from) => {
-            let pb = bar(
+            let pb = Progress::bar(
                 quiet,
                 (r.deposition.target_height_m * 1e6) as u64,
                 "  deposition [{bar:40}] {pos}/{len} µm  {msg}  ({elapsed})",
+                "deposition",
+                "µm",
             );
             let mut dep = packing
                 .deposit_from(
@@ -392,10 +381,12 @@ pub fn execute_states(
         }
     };
     let total = r.vibration.planned_time_s();
-    let pb = bar(
+    let pb = Progress::bar(
         quiet,
         (total * 1e3).ceil() as u64,
         "  vibration  [{bar:40}] {pos}/{len} ms  {msg}  ({elapsed}, eta {eta})",
+        "vibration",
+        "ms",
     );
     let t0 = vib_state
         .as_ref()

@@ -2,8 +2,8 @@
 //! through a solved flow field, their tortuosity, and its distribution.
 
 use crate::plot::{self, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::{anyhow, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use porelab::io::flow_field;
 use porelab::io::vtk::Polylines;
 use porelab::io::write_atomic;
@@ -190,19 +190,13 @@ pub fn trace_and_write(
 ) -> Result<TraceReport> {
     let params = &spec.params;
     let seeds = trace::seeds(view, passage, params).map_err(|e| anyhow!("{e}"))?;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(seeds.points.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "  streamlines [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
-            )
-            .unwrap()
-            .progress_chars("=> "),
-        );
-        b
-    };
+    let bar = Progress::bar(
+        quiet,
+        seeds.points.len() as u64,
+        "  streamlines [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
+        "streamlines",
+        "",
+    );
     let est = trace::estimate(seeds.points.len(), passage.length_m / view.h, true);
     est.fits(0.0, "the trace")?;
     if !quiet {

@@ -301,7 +301,8 @@ fn quick_experiment_writes_a_consistent_report() {
 /// `[vibration] unload_to_kpa`: the surcharge weight is lifted off before the
 /// height is read. The sample gives back its elastic compression, so the plate
 /// rises from where it stood under 14 kPa and comes to rest on the sample; the
-/// summary keeps both readings, and the terminal names them.
+/// summary keeps both readings, and the terminal names them. Its stderr is not
+/// a terminal: the progress comes as plain lines (here at every update).
 #[test]
 fn unloading_reads_e_min_on_a_light_plate() {
     let q = quick()
@@ -318,6 +319,7 @@ fn unloading_reads_e_min_on_a_light_plate() {
         .args(["pack", cfg.to_str().unwrap(), "--out"])
         .arg(dir.join("out"))
         .args(["--threads", "2"])
+        .env("PORELAB_PROGRESS_INTERVAL_S", "0")
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -326,6 +328,16 @@ fn unloading_reads_e_min_on_a_light_plate() {
         err.contains("e_min read unloaded to 1.000 kPa; under the full surcharge it was"),
         "{err}"
     );
+    for (stage, unit) in [
+        ("deposition", "µm · layer "),
+        ("vibration", "ms · Vibration · height "),
+    ] {
+        assert!(
+            err.lines()
+                .any(|l| l.starts_with(&format!("  {stage}: ")) && l.contains(unit)),
+            "no plain progress line of the {stage}: {err}"
+        );
+    }
     let s = read_summary(&dir.join("out"));
     let v = &s["vibration"];
     assert_eq!(v["unload"]["steady"], true, "{v}");
