@@ -470,8 +470,9 @@ fn a_stopped_flow_exits_with_128_plus_the_signal_and_writes_no_result() {
     let raw = dir.join("sc.raw");
     std::fs::write(&raw, sc_image(24, 4, 8.0)).unwrap();
     let out = dir.join("out");
-    // A criterion it cannot meet: the solve runs until it is stopped.
-    let child = common::porelab()
+    // A criterion below round-off: the solve runs until it is stopped (1e-14
+    // converges in about 2 s here).
+    let mut child = common::porelab()
         .args([
             "flow",
             "--image",
@@ -479,7 +480,7 @@ fn a_stopped_flow_exits_with_128_plus_the_signal_and_writes_no_result() {
             "--dims",
             "24,24,96",
         ])
-        .args(["--voxel-size-m", "1e-5", "--tolerance", "1e-14"])
+        .args(["--voxel-size-m", "1e-5", "--tolerance", "1e-30"])
         .args(["--max-iterations", "1000000", "--quiet", "--out"])
         .arg(&out)
         .stdout(std::process::Stdio::null())
@@ -490,6 +491,15 @@ fn a_stopped_flow_exits_with_128_plus_the_signal_and_writes_no_result() {
     let _ = std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status();
+    // It stops at its next iteration, not hours later.
+    let sent = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if sent.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("the solve did not stop within 60 s of SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let done = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&done.stderr);
     assert_eq!(done.status.code(), Some(143), "{err}");
