@@ -105,7 +105,6 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
     );
     let mut records_so_far: Vec<StepRecord> = Vec::new();
     let out = args.out.clone();
-    let quiet = args.quiet;
     let mut on_step = |r: &StepRecord, a: &Assembly| -> Result<(), porelab::error::Error> {
         records_so_far.push(r.clone());
         let io = |e: anyhow::Error| porelab::error::Error::Procedure(format!("{e:#}"));
@@ -128,9 +127,7 @@ fn run_config(cfg: &ClayConfig, file: &str, args: &ConsolidateArgs) -> Result<()
             r.relaxation_steps,
             if r.converged { "" } else { " (not converged)" }
         );
-        if !quiet {
-            bar.println(line);
-        }
+        bar.println(line);
         Ok(())
     };
     let mut progress = |load: usize, step: usize, f: &porelab::clay::assembly::Forces| {

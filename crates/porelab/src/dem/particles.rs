@@ -37,6 +37,22 @@ pub struct Particles {
     pub id: Vec<u32>,
 }
 
+/// The motion fields of sphere `$i` of `$p` in checkpoint order, as one
+/// array: read as a value, or assigned to as a whole.
+macro_rules! motion_fields {
+    ($p:expr, $i:expr) => {
+        [
+            $p.pos[$i],
+            $p.vel[$i],
+            $p.omega[$i],
+            $p.force[$i],
+            $p.torque[$i],
+            $p.external_force[$i],
+            $p.external_torque[$i],
+        ]
+    };
+}
+
 impl Particles {
     /// Number of spheres.
     pub fn len(&self) -> usize {
@@ -79,28 +95,12 @@ impl Particles {
     /// velocity, angular velocity, the last force and torque, and the
     /// external force and torque, in that order.
     pub fn motion_state(&self, i: usize) -> [DVec3; 7] {
-        [
-            self.pos[i],
-            self.vel[i],
-            self.omega[i],
-            self.force[i],
-            self.torque[i],
-            self.external_force[i],
-            self.external_torque[i],
-        ]
+        motion_fields!(self, i)
     }
 
     /// Sets what [`Self::motion_state`] returns.
     pub fn set_motion_state(&mut self, i: usize, s: [DVec3; 7]) {
-        [
-            self.pos[i],
-            self.vel[i],
-            self.omega[i],
-            self.force[i],
-            self.torque[i],
-            self.external_force[i],
-            self.external_torque[i],
-        ] = s;
+        motion_fields!(self, i) = s;
     }
 
     /// Fills `slot` with the storage index of each sphere by id:
