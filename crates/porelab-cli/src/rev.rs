@@ -2,12 +2,13 @@
 
 use crate::config::in_file;
 use crate::plot::{draw, Chart, Series, Style};
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use porelab::experiment::rev::{
     cube_point, cube_rule, emax_point, emax_rule, slice_study, CubePoint, CubeSides, CubeSource,
-    EmaxPoint, RevConfig, RevRule, SampleState, SliceStudy,
+    EmaxPoint, RevConfig, RevRecord, RevRule, SampleState, SliceStudy,
 };
 use porelab::io::packing::read_packing;
+use porelab::io::write_atomic;
 use porelab::measure::MouldSample;
 use serde_json::Value;
 use std::fmt::Write as _;
@@ -36,6 +37,11 @@ pub struct RevArgs {
     /// Run only these parts (comma separated; default all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub only: Option<Vec<Part>>,
+    /// Continue the study in --out: keep its finished reference sample (or
+    /// continue it from its checkpoint), moulds and cubes. Refused when the
+    /// sample preparation changed; moulds and cubes added to [rev] run alone.
+    #[arg(long)]
+    pub resume: bool,
     /// Worker threads; 0 uses every core. Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -44,20 +50,57 @@ pub struct RevArgs {
     pub quiet: bool,
 }
 
-pub fn run(args: RevArgs) -> Result<()> {
-    crate::clear_outputs(
-        &args.out,
-        &[
-            "rev.json",
-            "slices.csv",
-            "slices.png",
-            "emax.csv",
-            "emax.png",
-            "cubes.csv",
-            "cubes.png",
-        ],
-        &[],
+/// The record of this folder's study.
+const RECORD: &str = "rev_record.json";
+
+fn write_record(out: &Path, r: &RevRecord) -> Result<()> {
+    write_atomic(
+        &out.join(RECORD),
+        (serde_json::to_string_pretty(r)? + "\n").as_bytes(),
     )?;
+    Ok(())
+}
+
+/// The study's record: the one in `out` for `--resume` (taken up for `cfg`),
+/// else a new one, after the outputs of an earlier study are removed.
+fn record_for(args: &RevArgs, cfg: &RevConfig) -> Result<RevRecord> {
+    let out = &args.out;
+    let path = out.join(RECORD);
+    if !args.resume {
+        crate::clear_outputs(
+            out,
+            &[
+                "rev.json",
+                RECORD,
+                "slices.csv",
+                "slices.png",
+                "emax.csv",
+                "emax.png",
+                "cubes.csv",
+                "cubes.png",
+            ],
+            &[],
+        )?;
+        return Ok(RevRecord::new(cfg));
+    }
+    if !path.is_file() {
+        return Err(anyhow!(
+            "--resume: {} holds no study to resume (no {RECORD}); run without --resume",
+            out.display()
+        ));
+    }
+    let mut r: RevRecord = serde_json::from_value(crate::config::read_json(&path)?)
+        .with_context(|| format!("{}: not a porelab rev record", path.display()))?;
+    let note = r
+        .resume_with(cfg)
+        .map_err(|e| anyhow!("--resume {}: {e}", out.display()))?;
+    if let (Some(note), false) = (note, args.quiet) {
+        eprintln!("  --resume: {note}");
+    }
+    Ok(r)
+}
+
+pub fn run(args: RevArgs) -> Result<()> {
     let (text, file) = crate::config::text_or_default(
         args.config.as_deref(),
         crate::config::QUICK_TOML,
@@ -102,26 +145,47 @@ pub fn run(args: RevArgs) -> Result<()> {
         porelab::experiment::rev::cubes_fit(&plan, &cfg.rev).map_err(in_file(&file))?;
     }
     let out = &args.out;
+    let mut record = record_for(&args, &cfg)?;
     crate::prepare_out_dir(out)?;
+    record.command_lines.push(std::env::args().collect());
+    write_record(out, &record)?;
+    let record = &mut record;
     let pool = crate::thread_pool(args.threads)?;
+    let stopped = |e: anyhow::Error| {
+        if porelab::interrupt::requested() {
+            e.context(format!(
+                "stopped: {} keeps the finished parts ({RECORD}); --resume continues the study",
+                out.display()
+            ))
+        } else {
+            e
+        }
+    };
     pool.install(|| -> Result<()> {
         let mut summary = serde_json::json!({ "config_file": file, "config": cfg });
         crate::provenance(&mut summary);
-        if parts.contains(&Part::Slices) || parts.contains(&Part::Cubes) {
+        let pack_out = out.join("pack");
+        let reference_kept = record.reference_done && pack_out.join("summary.json").is_file();
+        if (parts.contains(&Part::Slices) || parts.contains(&Part::Cubes)) && !reference_kept {
             if !args.quiet {
                 eprintln!(
                     "porelab rev: the reference sample ({file}) → {}",
-                    out.join("pack").display()
+                    pack_out.display()
                 );
             }
-            crate::pack::execute(
-                &cfg.pack,
-                &file,
-                &out.join("pack"),
-                args.quiet,
-                false,
-                &crate::pack::Checkpoints::default(),
-            )?;
+            // A reference sample cut short continues from its checkpoint.
+            let ck = crate::pack::Checkpoints {
+                resume: args.resume && pack_out.join(crate::pack::CHECKPOINT).is_file(),
+                ..Default::default()
+            };
+            crate::pack::execute(&cfg.pack, &file, &pack_out, args.quiet, false, &ck)?;
+            record.reference_done = true;
+            write_record(out, record)?;
+        } else if reference_kept && !args.quiet {
+            eprintln!(
+                "porelab rev: the reference sample in {}: finished earlier, kept",
+                pack_out.display()
+            );
         }
         if parts.contains(&Part::Slices) {
             let s = slices(&cfg, out)?;
@@ -130,7 +194,7 @@ pub fn run(args: RevArgs) -> Result<()> {
         // What did not reach its criterion: said on the last line, exit 4.
         let mut invalid = Vec::new();
         if parts.contains(&Part::Emax) {
-            let (points, rule) = emax(&cfg, &file, out, args.quiet)?;
+            let (points, rule) = emax(&cfg, &file, out, args.quiet, record)?;
             for p in points.iter().filter(|p| p.layers_not_steady > 0) {
                 invalid.push(format!(
                     "the deposition in the {} mm mould did not come to rest ({} layers at their time limit)",
@@ -140,7 +204,7 @@ pub fn run(args: RevArgs) -> Result<()> {
             summary["e_max"] = serde_json::json!({ "points": points, "rule": rule });
         }
         if parts.contains(&Part::Cubes) {
-            let (points, rule) = cubes(&cfg, out, args.quiet)?;
+            let (points, rule) = cubes(&cfg, out, args.quiet, record)?;
             for p in points.iter().filter(|p| p.permeability_m2.is_some() && !p.converged) {
                 invalid.push(format!("the {} d50 cube did not converge", p.edge_d50));
             }
@@ -190,6 +254,7 @@ pub fn run(args: RevArgs) -> Result<()> {
         }
         Ok(())
     })
+    .map_err(stopped)
 }
 
 /// (a): slice profiles and the cumulative void ratio from the base up.
@@ -249,17 +314,40 @@ fn slices(cfg: &RevConfig, out: &Path) -> Result<Vec<SliceStudy>> {
     Ok(studies)
 }
 
-/// (b): one deposition per mould diameter.
-fn emax(cfg: &RevConfig, file: &str, out: &Path, quiet: bool) -> Result<(Vec<EmaxPoint>, RevRule)> {
+/// (b): one deposition per mould diameter (those in `record` kept).
+fn emax(
+    cfg: &RevConfig,
+    file: &str,
+    out: &Path,
+    quiet: bool,
+    record: &mut RevRecord,
+) -> Result<(Vec<EmaxPoint>, RevRule)> {
     let mut points = Vec::new();
     let mut csv =
         String::from("mould_ratio,mould_diameter_mm,spheres,void_ratio,void_ratio_interior\n");
     for &ratio in &cfg.rev.mould_ratios {
-        let p = emax_point(&cfg.pack, ratio).map_err(in_file(file))?;
+        let kept = record.e_max_point(ratio).cloned();
+        let p = match &kept {
+            Some(p) => p.clone(),
+            None => {
+                let p = emax_point(&cfg.pack, ratio).map_err(in_file(file))?;
+                record.e_max_points.push(p.clone());
+                write_record(out, record)?;
+                p
+            }
+        };
         if !quiet {
             eprintln!(
-                "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s)",
-                p.mould_diameter_mm, p.spheres, p.void_ratio, p.wall_s
+                "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s{})",
+                p.mould_diameter_mm,
+                p.spheres,
+                p.void_ratio,
+                p.wall_s,
+                if kept.is_some() {
+                    ", finished earlier, kept"
+                } else {
+                    ""
+                }
             );
         }
         writeln!(
@@ -307,8 +395,14 @@ fn emax(cfg: &RevConfig, file: &str, out: &Path, quiet: bool) -> Result<(Vec<Ema
     Ok((points, rule))
 }
 
-/// (c): the permeameter on cubes cut from the centre of the sample.
-fn cubes(cfg: &RevConfig, out: &Path, quiet: bool) -> Result<(Vec<CubePoint>, RevRule)> {
+/// (c): the permeameter on cubes cut from the centre of the sample (those
+/// in `record` kept).
+fn cubes(
+    cfg: &RevConfig,
+    out: &Path,
+    quiet: bool,
+    record: &mut RevRecord,
+) -> Result<(Vec<CubePoint>, RevRule)> {
     let state = match cfg.rev.cube_state {
         SampleState::Loose => "loose",
         SampleState::Dense => "dense",
@@ -332,15 +426,29 @@ fn cubes(cfg: &RevConfig, out: &Path, quiet: bool) -> Result<(Vec<CubePoint>, Re
     let mut csv = String::from("edge_d50,edge_mm,cells,porosity,permeability_m2,converged,note\n");
     for &edge in &cfg.rev.cube_edges_d50 {
         let l = edge * d50;
-        let p = cube_point(&src, &cfg.rev, edge)?;
+        let kept = record.cube_point(edge).cloned();
+        let p = match &kept {
+            Some(p) => p.clone(),
+            None => {
+                let p = cube_point(&src, &cfg.rev, edge)?;
+                record.cube_points.push(p.clone());
+                write_record(out, record)?;
+                p
+            }
+        };
         if !quiet {
             eprintln!(
-                "  cube {edge} d50 ({:.2} mm): {}",
+                "  cube {edge} d50 ({:.2} mm): {}{}",
                 l * 1e3,
                 p.permeability_m2.map_or(p.note.clone(), |k| format!(
                     "k = {k:.4e} m², porosity {:.4}",
                     p.porosity
-                ))
+                )),
+                if kept.is_some() {
+                    " (finished earlier, kept)"
+                } else {
+                    ""
+                }
             );
         }
         writeln!(

@@ -893,13 +893,16 @@ fn a_clay_flow_grid_too_large_is_refused() {
 
 /// Runs `cmd(out)` whole, then interrupted (SIGINT) or killed at each of
 /// `delays_ms`: every file left is whole; a rerun into the cut folder writes
-/// the same `compare` files, byte for byte, as the uninterrupted run.
+/// the same `compare` files, byte for byte, as the uninterrupted run. With
+/// `resume_record`, every run after the first that finds that record in the
+/// cut folder is a `--resume`, the last one included.
 fn interrupt_and_rerun(
     dir: &std::path::Path,
     what: &str,
     cmd: &dyn Fn(&std::path::Path) -> Vec<String>,
     delays_ms: &[u64],
     compare: &[&str],
+    resume_record: Option<&str>,
 ) {
     use std::time::Duration;
     let whole = dir.join(format!("{what}-whole"));
@@ -907,9 +910,16 @@ fn interrupt_and_rerun(
     let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{what}: {err}");
     let cut = dir.join(format!("{what}-cut"));
+    let cut_cmd = || {
+        let mut args = cmd(&cut);
+        if resume_record.is_some_and(|r| cut.join(r).is_file()) {
+            args.push("--resume".into());
+        }
+        args
+    };
     for (k, &delay) in delays_ms.iter().enumerate() {
         let mut child = common::porelab()
-            .args(cmd(&cut))
+            .args(cut_cmd())
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -927,7 +937,11 @@ fn interrupt_and_rerun(
             assert_whole_files(&cut);
         }
     }
-    let args = cmd(&cut);
+    let args = cut_cmd();
+    assert!(
+        resume_record.is_none() || args.iter().any(|a| a == "--resume"),
+        "{what}: no cut run left a record to resume from"
+    );
     let (code, _, err) = run(&args.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{what}: {err}");
     assert_whole_files(&cut);
@@ -941,7 +955,8 @@ fn interrupt_and_rerun(
 }
 
 /// `trace` and `rev` interrupted or killed at several moments leave only
-/// whole files, and a rerun gives the uninterrupted result.
+/// whole files, and a rerun (for `rev`, continued with `--resume`) gives the
+/// uninterrupted result.
 #[test]
 fn interrupted_trace_and_rev_runs_leave_whole_files() {
     let dir = scratch("exit-interrupt-trace");
@@ -980,6 +995,7 @@ fn interrupted_trace_and_rev_runs_leave_whole_files() {
         &trace,
         &[100, 400, 900],
         &["streamlines.csv", "streamlines.vtp"],
+        None,
     );
     let cfg = dir.join("rev.toml");
     std::fs::write(
@@ -1006,6 +1022,7 @@ fn interrupted_trace_and_rev_runs_leave_whole_files() {
         &rev,
         &[300, 1200, 3000],
         &["slices.csv", "emax.csv", "cubes.csv"],
+        Some("rev_record.json"),
     );
 }
 
@@ -1032,5 +1049,6 @@ fn an_interrupted_couple_run_leaves_whole_files() {
         &couple,
         &[400, 1500, 3000],
         &["particles.csv", "couple.pvd", "frames/particles_0003.vtp"],
+        None,
     );
 }

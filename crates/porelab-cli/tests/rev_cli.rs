@@ -106,3 +106,95 @@ fn rev_runs_the_three_studies() {
         );
     }
 }
+
+/// `--resume` keeps what a study finished while its inputs are the same: the
+/// reference sample, each mould by its ratio, each cube by its edge and the
+/// cube settings. Moulds and cubes added to [rev] run alone; other cube sides
+/// remake the cubes only; another sample preparation, or a folder without a
+/// study, is refused with the reason and leaves the files as they were.
+#[test]
+fn a_resumed_study_keeps_what_it_finished() {
+    let dir = scratch("rev-resume");
+    let cfg = dir.join("rev.toml");
+    let out = dir.join("out");
+    let rev = |extra: &[&str]| {
+        let mut args = vec!["rev", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        run(&args)
+    };
+    let fewer = tiny()
+        .replace(
+            "mould_ratios = [3.0, 4.0, 5.0]",
+            "mould_ratios = [3.0, 4.0]",
+        )
+        .replace(
+            "cube_edges_d50 = [1.5, 2.0, 2.5, 10.0]",
+            "cube_edges_d50 = [1.5, 2.0]",
+        );
+    std::fs::write(&cfg, &fewer).unwrap();
+    let (code, _, err) = rev(&["--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let emax_before = std::fs::read_to_string(out.join("emax.csv")).unwrap();
+    let cubes_before = std::fs::read_to_string(out.join("cubes.csv")).unwrap();
+    assert_eq!(
+        (emax_before.lines().count(), cubes_before.lines().count()),
+        (3, 3)
+    );
+
+    // One more mould and two more cubes: only they run.
+    std::fs::write(&cfg, tiny()).unwrap();
+    let (code, _, err) = rev(&["--resume"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("reference sample") && err.contains("finished earlier, kept"),
+        "{err}"
+    );
+    assert_eq!(err.matches("finished earlier, kept").count(), 5, "{err}");
+    let emax = std::fs::read_to_string(out.join("emax.csv")).unwrap();
+    let cubes = std::fs::read_to_string(out.join("cubes.csv")).unwrap();
+    assert!(
+        emax.starts_with(&emax_before) && emax.lines().count() == 4,
+        "{emax}"
+    );
+    assert!(
+        cubes.starts_with(&cubes_before) && cubes.lines().count() == 5,
+        "{cubes}"
+    );
+    let s = json(&out.join("rev.json"));
+    assert_eq!(s["e_max"]["points"].as_array().unwrap().len(), 3);
+    assert_eq!(s["cubes"]["points"].as_array().unwrap().len(), 4);
+
+    // Periodic cube sides: the cubes are made again, the moulds kept.
+    std::fs::write(&cfg, tiny() + "cube_sides = \"periodic\"\n").unwrap();
+    let (code, _, err) = rev(&["--resume", "--only", "emax,cubes"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("the 4 finished cubes are made again") && err.contains("cube_sides"),
+        "{err}"
+    );
+    assert_eq!(err.matches("finished earlier, kept").count(), 4, "{err}");
+    assert_eq!(json(&out.join("rev.json"))["cubes"]["sides"], "periodic");
+
+    // Another sample preparation: refused, nothing touched.
+    let emax = std::fs::read_to_string(out.join("emax.csv")).unwrap();
+    std::fs::write(&cfg, tiny().replace("seed = 1", "seed = 2")).unwrap();
+    let (code, _, err) = rev(&["--resume", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--resume") && err.contains("seed: 1 → 2") && err.contains("without --resume"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(out.join("emax.csv")).unwrap(), emax);
+
+    // No study to resume.
+    let empty = dir.join("empty");
+    let (code, _, err) = run(&[
+        "rev",
+        cfg.to_str().unwrap(),
+        "--out",
+        empty.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no rev_record.json"), "{err}");
+}

@@ -292,7 +292,7 @@ pub fn emax_rule(points: &[EmaxPoint], tolerance: f64) -> RevRule {
 }
 
 /// (b) One mould of the e_max study.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EmaxPoint {
     /// Mould diameter over the smallest particle diameter.
     pub mould_ratio: f64,
@@ -354,7 +354,7 @@ pub fn emax_point(pack: &PackConfig, ratio: f64) -> Result<EmaxPoint> {
 }
 
 /// (c) One cube of the permeability study.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CubePoint {
     /// Edge in d50.
     pub edge_d50: f64,
@@ -362,7 +362,8 @@ pub struct CubePoint {
     pub edge_mm: f64,
     /// Cells of the cube.
     pub cells: usize,
-    /// Porosity of the cube's cells.
+    /// Porosity of the cube's cells (NaN when the cube was not cut).
+    #[serde(deserialize_with = "nan_if_null")]
     pub porosity: f64,
     /// Permeability (m²); None when the cube was not run.
     pub permeability_m2: Option<f64>,
@@ -482,6 +483,102 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
     Ok(p)
 }
 
+/// JSON has no NaN (serde_json writes it as null): read null back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// `rev_record.json`: what a `porelab rev` folder has finished, for
+/// `--resume`. Every point is kept while the inputs it was computed from are
+/// the same: the sample preparation for all of them (another one is
+/// refused), the ratio for a mould, and the edge with the cube settings
+/// (state, sides, cells per diameter) for a cube. So a study can be
+/// continued after a stop, and extended by more moulds or cubes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RevRecord {
+    /// porelab version that wrote it.
+    pub porelab_version: String,
+    /// The sample preparation (every part of the study depends on it).
+    pub pack: Value,
+    /// The reference sample in `pack/` is finished.
+    pub reference_done: bool,
+    /// (b) The moulds finished.
+    pub e_max_points: Vec<EmaxPoint>,
+    /// (c) The cube settings the finished cubes were made with.
+    pub cube_settings: Value,
+    /// (c) The cubes finished.
+    pub cube_points: Vec<CubePoint>,
+    /// Every command line that worked on this folder.
+    pub command_lines: Vec<Vec<String>>,
+}
+
+/// What a cube's point depends on besides the sample and its edge.
+fn cube_settings(r: &RevStudy) -> Value {
+    serde_json::json!({
+        "cube_sides": r.cube_sides,
+        "cube_state": r.cube_state,
+        "cells_per_diameter": r.cells_per_diameter,
+    })
+}
+
+impl RevRecord {
+    /// The record of a study of `cfg` that has finished nothing yet.
+    pub fn new(cfg: &RevConfig) -> Self {
+        RevRecord {
+            porelab_version: env!("CARGO_PKG_VERSION").into(),
+            pack: serde_json::to_value(&cfg.pack).unwrap_or(Value::Null),
+            reference_done: false,
+            e_max_points: Vec::new(),
+            cube_settings: cube_settings(&cfg.rev),
+            cube_points: Vec::new(),
+            command_lines: Vec::new(),
+        }
+    }
+
+    /// Takes up `cfg` for a resumed study. Refuses another sample
+    /// preparation, naming the keys that differ; forgets the cubes made
+    /// with other cube settings and says so (Some(message)).
+    pub fn resume_with(&mut self, cfg: &RevConfig) -> Result<Option<String>> {
+        let pack = serde_json::to_value(&cfg.pack).unwrap_or(Value::Null);
+        if pack != self.pack {
+            let mut diffs = Vec::new();
+            super::run::diff_keys("", &self.pack, &pack, &mut diffs);
+            return Err(Error::Procedure(format!(
+                "the sample preparation changed since the finished parts were made ({}): \
+                 run without --resume to start again, or restore it",
+                diffs.join(", ")
+            )));
+        }
+        let settings = cube_settings(&cfg.rev);
+        let mut note = None;
+        if settings != self.cube_settings {
+            if !self.cube_points.is_empty() {
+                let mut diffs = Vec::new();
+                super::run::diff_keys("rev", &self.cube_settings, &settings, &mut diffs);
+                note = Some(format!(
+                    "the {} finished cubes are made again: {}",
+                    self.cube_points.len(),
+                    diffs.join(", ")
+                ));
+            }
+            self.cube_points.clear();
+            self.cube_settings = settings;
+        }
+        Ok(note)
+    }
+
+    /// The finished mould of `ratio`.
+    pub fn e_max_point(&self, ratio: f64) -> Option<&EmaxPoint> {
+        self.e_max_points.iter().find(|p| p.mould_ratio == ratio)
+    }
+
+    /// The finished cube of `edge_d50`.
+    pub fn cube_point(&self, edge_d50: f64) -> Option<&CubePoint> {
+        self.cube_points.iter().find(|p| p.edge_d50 == edge_d50)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -513,5 +610,62 @@ mod tests {
         let solid: f64 = g.solid.iter().map(|&s| s as f64).sum::<f64>() * h * h * h;
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 27e-12;
         assert!((solid / exact - 1.0).abs() < 0.01, "{}", solid / exact);
+    }
+
+    /// A record keeps its points through JSON (a cube not cut, porosity NaN,
+    /// included), refuses another sample preparation naming the key, and
+    /// forgets only the cubes when a cube setting changes.
+    #[test]
+    fn a_record_keeps_what_its_inputs_still_give() {
+        let cfg = RevConfig::from_value(serde_json::json!({
+            "mould": {"diameter_mm": 12.0},
+            "sample": {"height_mm": 8.0},
+            "psd": {"diameters_mm": [0.8, 1.6], "percent_passing": [0.0, 100.0]},
+        }))
+        .unwrap();
+        let mut r = RevRecord::new(&cfg);
+        r.e_max_points.push(EmaxPoint {
+            mould_ratio: 8.0,
+            mould_diameter_mm: 4.0,
+            spheres: 100,
+            void_ratio: 0.7,
+            void_ratio_interior: None,
+            layers_not_steady: 0,
+            wall_s: 1.0,
+        });
+        r.cube_points.push(CubePoint {
+            edge_d50: 9.0,
+            edge_mm: 9.0,
+            cells: 0,
+            porosity: f64::NAN,
+            permeability_m2: None,
+            converged: false,
+            note: "larger than the sample".into(),
+        });
+        let text = serde_json::to_string(&r).unwrap();
+        let mut back: RevRecord = serde_json::from_str(&text).unwrap();
+        assert!(back.cube_point(9.0).unwrap().porosity.is_nan());
+        assert_eq!(back.e_max_point(8.0).unwrap().spheres, 100);
+        assert!(back.e_max_point(12.0).is_none());
+
+        // More moulds and cubes: everything kept.
+        let mut more = cfg.clone();
+        more.rev.mould_ratios.push(32.0);
+        more.rev.cube_edges_d50.push(9.0);
+        assert!(back.resume_with(&more).unwrap().is_none());
+        assert_eq!((back.e_max_points.len(), back.cube_points.len()), (1, 1));
+
+        // Other cube sides: the cubes go, the moulds stay.
+        let mut sides = cfg.clone();
+        sides.rev.cube_sides = CubeSides::Periodic;
+        let note = back.resume_with(&sides).unwrap().unwrap();
+        assert!(note.contains("rev.cube_sides"), "{note}");
+        assert_eq!((back.e_max_points.len(), back.cube_points.len()), (1, 0));
+
+        // Another sample: refused, with the key.
+        let mut seed = cfg.clone();
+        seed.pack.seed += 1;
+        let e = back.resume_with(&seed).unwrap_err().to_string();
+        assert!(e.contains("seed"), "{e}");
     }
 }

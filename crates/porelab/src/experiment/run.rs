@@ -315,7 +315,8 @@ impl RunRecord {
     }
 }
 
-fn diff_keys(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
+/// The keys where `a` and `b` differ, as dotted paths (`psd.d50_mm: 1 → 2`).
+pub(crate) fn diff_keys(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
             let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
