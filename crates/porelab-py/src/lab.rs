@@ -302,3 +302,55 @@ pub fn run(
     };
     run_job(py, threads, None, job)
 }
+
+/// Runs the REV study (see `porelab.rev`); returns rev.json as JSON text
+/// and, when a mould or cube did not reach its criterion, why.
+#[pyfunction]
+#[pyo3(signature = (config, out, only=None, resume=false, threads=0))]
+pub fn rev(
+    py: Python<'_>,
+    config: Option<String>,
+    out: String,
+    only: Option<Vec<String>>,
+    resume: bool,
+    threads: usize,
+) -> PyResult<(String, Option<String>)> {
+    use porelab_cli::rev::Part;
+    let only = only
+        .map(|names| {
+            names
+                .iter()
+                .map(|n| match n.as_str() {
+                    "slices" => Ok(Part::Slices),
+                    "emax" => Ok(Part::Emax),
+                    "cubes" => Ok(Part::Cubes),
+                    _ => Err(PyValueError::new_err(format!(
+                        "only: {n:?} is not a part of the study; the parts are \"slices\", \"emax\" and \"cubes\""
+                    ))),
+                })
+                .collect::<PyResult<Vec<Part>>>()
+        })
+        .transpose()?;
+    let out_dir = PathBuf::from(&out);
+    let job = |_: &crate::convert::Progress| {
+        let args = porelab_cli::rev::RevArgs {
+            config: config.map(PathBuf::from),
+            out: out_dir.clone(),
+            only,
+            resume,
+            threads,
+            quiet: true,
+        };
+        let verdict = match porelab_cli::rev::run(args) {
+            Ok(()) => None,
+            Err(e) => match e.downcast_ref::<porelab_cli::NotConverged>() {
+                Some(n) => Some(n.0.clone()),
+                None => return Err(e),
+            },
+        };
+        let summary = std::fs::read_to_string(out_dir.join("rev.json"))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", out_dir.join("rev.json").display()))?;
+        Ok((summary, verdict))
+    };
+    run_job(py, threads, None, job)
+}

@@ -442,23 +442,62 @@ def test_run_refuses_a_resume_without_a_run(tmp_path):
         porelab.run(out=tmp_path / "empty", resume=True)
 
 
-def tiny_run_toml():
-    """examples/run_default.toml shrunk as the command line's run test does it
-    (crates/porelab-cli/tests/run_cli.rs): 7 mm mould, 4 mm of 0.8–1.0 mm beads."""
-    text = (REPO / "examples" / "run_default.toml").read_text()
-    for a, b in [
-        ("diameter_mm = 12.0", "diameter_mm = 7.0"),
-        ("height_mm = 8.0", "height_mm = 4.0"),
-        ("[0.8, 1.0, 1.25, 1.6]", "[0.8, 0.9, 1.0]"),
-        ("[0.0, 30.0, 70.0, 100.0]", "[0.0, 50.0, 100.0]"),
-        ("duration_s = 0.5", "duration_s = 0.1"),
-        ("youngs_modulus_pa = 1e9", "youngs_modulus_pa = 5e7"),
-        ("cells_per_diameter = 8.0", "cells_per_diameter = 5.0"),
-        ("seeds = 30000", "seeds = 400"),
-    ]:
+#: How the command line's tests shrink an example (crates/porelab-cli/tests/
+#: common/mod.rs): 7 mm mould, 4 mm of 0.8–1.0 mm beads, the softer beads.
+TINY_SHRINK = [
+    ("diameter_mm = 12.0", "diameter_mm = 7.0"),
+    ("height_mm = 8.0", "height_mm = 4.0"),
+    ("[0.8, 1.0, 1.25, 1.6]", "[0.8, 0.9, 1.0]"),
+    ("[0.0, 30.0, 70.0, 100.0]", "[0.0, 50.0, 100.0]"),
+    ("duration_s = 0.5", "duration_s = 0.1"),
+    ("youngs_modulus_pa = 1e9", "youngs_modulus_pa = 5e7"),
+]
+
+
+def tiny_example(name, more=()):
+    """examples/NAME shrunk by TINY_SHRINK and then by ``more``."""
+    text = (REPO / "examples" / name).read_text()
+    for a, b in [*TINY_SHRINK, *more]:
         assert a in text, a
         text = text.replace(a, b)
     return text
+
+
+def tiny_run_toml():
+    """examples/run_default.toml shrunk as the command line's run test does it
+    (crates/porelab-cli/tests/run_cli.rs)."""
+    return tiny_example("run_default.toml", [
+        ("cells_per_diameter = 8.0", "cells_per_diameter = 5.0"),
+        ("seeds = 30000", "seeds = 400"),
+    ])
+
+
+def tiny_rev_toml(mould_ratios="[3.0, 4.0]"):
+    """The tiny quick example with a [rev] section of a few moulds and cubes."""
+    return tiny_example("quick.toml") + (
+        f"\n[rev]\nslice_thicknesses_mm = [1.0]\nmould_ratios = {mould_ratios}\n"
+        "cube_edges_d50 = [1.5, 2.0]\ncells_per_diameter = 5.0\n")
+
+
+def test_rev_writes_what_the_command_line_writes_and_resumes(tmp_path):
+    cfg = tmp_path / "rev.toml"
+    cfg.write_text(tiny_rev_toml())
+    code, _, err = cli("rev", cfg, "--out", tmp_path / "cli", "--quiet")
+    assert code == 0, err
+    s = porelab.rev(cfg, out=tmp_path / "py")
+    assert s == json.loads((tmp_path / "py" / "rev.json").read_text())
+    for f in ["slices.csv", "emax.csv", "cubes.csv"]:
+        assert (tmp_path / "cli" / f).read_bytes() == (tmp_path / "py" / f).read_bytes(), f
+    assert [len(s[k]["points"]) for k in ("e_max", "cubes")] == [2, 2]
+    # One more mould: the two finished ones are kept as they were.
+    cfg.write_text(tiny_rev_toml("[3.0, 4.0, 5.0]"))
+    more = porelab.rev(cfg, out=tmp_path / "py", only=["emax"], resume=True)
+    assert more["e_max"]["points"][:2] == s["e_max"]["points"]
+    assert len(more["e_max"]["points"]) == 3 and "cubes" not in more
+    with pytest.raises(ValueError, match="not a part of the study"):
+        porelab.rev(cfg, out=tmp_path / "x", only=["bogus"])
+    with pytest.raises(ValueError, match="no study to resume"):
+        porelab.rev(cfg, out=tmp_path / "empty", resume=True)
 
 
 def test_run_writes_what_the_command_line_writes(tmp_path):

@@ -52,6 +52,7 @@ __all__ = [
     "pack",
     "packing_permeability",
     "permeability",
+    "rev",
     "run",
     "streamlines",
     "tqdm_progress",
@@ -507,6 +508,36 @@ def run(
     )
     _verdict(verdict, on_not_converged)
     return json.loads(report)
+
+
+def rev(
+    config: Union[str, os.PathLike, None] = None,
+    out: Union[str, os.PathLike] = "runs/rev",
+    *,
+    only: Optional[Sequence[str]] = None,
+    resume: bool = False,
+    threads: int = 0,
+    on_not_converged: str = "warn",
+) -> dict:
+    """The representative elementary volume (SIMSOLS §2.4), as ``porelab rev``.
+
+    (a) the void ratio per slice of the loose and the dense reference sample,
+    (b) e_max against the mould diameter over d_min (one deposition per
+    mould), (c) the permeability of central cubes against their edge; each
+    with the size its rule suggests. ``config`` is a ``pack`` TOML file with a
+    ``[rev]`` section (None: the built-in quick experiment with the [rev]
+    defaults); ``only`` a subset of ``"slices"``, ``"emax"``, ``"cubes"``.
+    ``resume`` keeps what a study in ``out`` finished (the reference sample,
+    or its checkpoint; every mould and cube whose inputs are unchanged) and
+    runs only the rest. Returns rev.json as a dict. Ctrl-C stops it; what is
+    finished stays written and can be resumed.
+    """
+    _check_policy(on_not_converged)
+    path = None if config is None else os.fspath(config)
+    parts = None if only is None else [str(p) for p in only]
+    summary, verdict = _porelab.rev(path, os.fspath(out), parts, bool(resume), _threads(threads))
+    _verdict(verdict, on_not_converged)
+    return json.loads(summary)
 
 
 def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
