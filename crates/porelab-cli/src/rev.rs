@@ -25,6 +25,24 @@ pub enum Part {
     Cubes,
 }
 
+impl Part {
+    /// The part named `name` as on the command line (`slices`, `emax`,
+    /// `cubes`), or an error that lists them.
+    pub fn named(name: &str) -> Result<Part> {
+        <Part as clap::ValueEnum>::from_str(name, false).map_err(|_| {
+            let names: Vec<String> = <Part as clap::ValueEnum>::value_variants()
+                .iter()
+                .filter_map(clap::ValueEnum::to_possible_value)
+                .map(|v| format!("\"{}\"", v.get_name()))
+                .collect();
+            anyhow!(
+                "only: {name:?} is not a part of the study; the parts are {}",
+                names.join(", ")
+            )
+        })
+    }
+}
+
 /// Arguments of `porelab rev`.
 #[derive(clap::Args)]
 pub struct RevArgs {
@@ -257,6 +275,33 @@ pub fn run(args: RevArgs) -> Result<()> {
     .map_err(stopped)
 }
 
+/// The point `kept` from the record, or a new one from `make`, added to the
+/// record's list `points` and written at once (so a stop keeps it).
+fn kept_or_made<T: Clone>(
+    out: &Path,
+    record: &mut RevRecord,
+    kept: Option<T>,
+    points: fn(&mut RevRecord) -> &mut Vec<T>,
+    make: impl FnOnce() -> Result<T>,
+) -> Result<T> {
+    if let Some(p) = kept {
+        return Ok(p);
+    }
+    let p = make()?;
+    points(record).push(p.clone());
+    write_record(out, record)?;
+    Ok(p)
+}
+
+/// What a progress line adds for a point kept from an earlier run.
+fn kept_note(kept: bool) -> &'static str {
+    if kept {
+        ", finished earlier, kept"
+    } else {
+        ""
+    }
+}
+
 /// (a): slice profiles and the cumulative void ratio from the base up.
 fn slices(cfg: &RevConfig, out: &Path) -> Result<Vec<SliceStudy>> {
     let pack = crate::config::read_json(&out.join("pack").join("summary.json"))?;
@@ -327,27 +372,18 @@ fn emax(
         String::from("mould_ratio,mould_diameter_mm,spheres,void_ratio,void_ratio_interior\n");
     for &ratio in &cfg.rev.mould_ratios {
         let kept = record.e_max_point(ratio).cloned();
-        let p = match &kept {
-            Some(p) => p.clone(),
-            None => {
-                let p = emax_point(&cfg.pack, ratio).map_err(in_file(file))?;
-                record.e_max_points.push(p.clone());
-                write_record(out, record)?;
-                p
-            }
-        };
+        let kept_note = kept_note(kept.is_some());
+        let p = kept_or_made(
+            out,
+            record,
+            kept,
+            |r| &mut r.e_max_points,
+            || emax_point(&cfg.pack, ratio).map_err(in_file(file)),
+        )?;
         if !quiet {
             eprintln!(
-                "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s{})",
-                p.mould_diameter_mm,
-                p.spheres,
-                p.void_ratio,
-                p.wall_s,
-                if kept.is_some() {
-                    ", finished earlier, kept"
-                } else {
-                    ""
-                }
+                "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s){kept_note}",
+                p.mould_diameter_mm, p.spheres, p.void_ratio, p.wall_s
             );
         }
         writeln!(
@@ -427,28 +463,22 @@ fn cubes(
     for &edge in &cfg.rev.cube_edges_d50 {
         let l = edge * d50;
         let kept = record.cube_point(edge).cloned();
-        let p = match &kept {
-            Some(p) => p.clone(),
-            None => {
-                let p = cube_point(&src, &cfg.rev, edge)?;
-                record.cube_points.push(p.clone());
-                write_record(out, record)?;
-                p
-            }
-        };
+        let kept_note = kept_note(kept.is_some());
+        let p = kept_or_made(
+            out,
+            record,
+            kept,
+            |r| &mut r.cube_points,
+            || Ok(cube_point(&src, &cfg.rev, edge)?),
+        )?;
         if !quiet {
             eprintln!(
-                "  cube {edge} d50 ({:.2} mm): {}{}",
+                "  cube {edge} d50 ({:.2} mm): {}{kept_note}",
                 l * 1e3,
                 p.permeability_m2.map_or(p.note.clone(), |k| format!(
                     "k = {k:.4e} m², porosity {:.4}",
                     p.porosity
-                )),
-                if kept.is_some() {
-                    " (finished earlier, kept)"
-                } else {
-                    ""
-                }
+                ))
             );
         }
         writeln!(

@@ -289,18 +289,28 @@ pub fn run(
             threads,
             quiet: true,
         };
-        let verdict = match porelab_cli::run::run(args) {
-            Ok(()) => None,
-            Err(e) => match e.downcast_ref::<porelab_cli::NotConverged>() {
-                Some(n) => Some(n.0.clone()),
-                None => return Err(e),
-            },
-        };
-        let report = std::fs::read_to_string(out_dir.join("report.json"))
-            .map_err(|e| anyhow::anyhow!("{}: {e}", out_dir.join("report.json").display()))?;
-        Ok((report, verdict))
+        written_with_verdict(porelab_cli::run::run(args), &out_dir.join("report.json"))
     };
     run_job(py, threads, None, job)
+}
+
+/// The JSON text a finished command wrote at `path`, and why the command
+/// fell short of its criterion (its [`porelab_cli::NotConverged`]), if it
+/// did; any other error is the call's.
+fn written_with_verdict(
+    outcome: anyhow::Result<()>,
+    path: &std::path::Path,
+) -> anyhow::Result<(String, Option<String>)> {
+    let verdict = match outcome {
+        Ok(()) => None,
+        Err(e) => match e.downcast_ref::<porelab_cli::NotConverged>() {
+            Some(n) => Some(n.0.clone()),
+            None => return Err(e),
+        },
+    };
+    let text =
+        std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok((text, verdict))
 }
 
 /// Runs the REV study (see `porelab.rev`); returns rev.json as JSON text
@@ -315,22 +325,15 @@ pub fn rev(
     resume: bool,
     threads: usize,
 ) -> PyResult<(String, Option<String>)> {
-    use porelab_cli::rev::Part;
     let only = only
         .map(|names| {
             names
                 .iter()
-                .map(|n| match n.as_str() {
-                    "slices" => Ok(Part::Slices),
-                    "emax" => Ok(Part::Emax),
-                    "cubes" => Ok(Part::Cubes),
-                    _ => Err(PyValueError::new_err(format!(
-                        "only: {n:?} is not a part of the study; the parts are \"slices\", \"emax\" and \"cubes\""
-                    ))),
-                })
-                .collect::<PyResult<Vec<Part>>>()
+                .map(|n| porelab_cli::rev::Part::named(n))
+                .collect::<anyhow::Result<Vec<_>>>()
         })
-        .transpose()?;
+        .transpose()
+        .map_err(to_py_err)?;
     let out_dir = PathBuf::from(&out);
     let job = |_: &crate::convert::Progress| {
         let args = porelab_cli::rev::RevArgs {
@@ -341,16 +344,7 @@ pub fn rev(
             threads,
             quiet: true,
         };
-        let verdict = match porelab_cli::rev::run(args) {
-            Ok(()) => None,
-            Err(e) => match e.downcast_ref::<porelab_cli::NotConverged>() {
-                Some(n) => Some(n.0.clone()),
-                None => return Err(e),
-            },
-        };
-        let summary = std::fs::read_to_string(out_dir.join("rev.json"))
-            .map_err(|e| anyhow::anyhow!("{}: {e}", out_dir.join("rev.json").display()))?;
-        Ok((summary, verdict))
+        written_with_verdict(porelab_cli::rev::run(args), &out_dir.join("rev.json"))
     };
     run_job(py, threads, None, job)
 }
