@@ -173,11 +173,14 @@ fn run_config(
             );
         }
     }
-    let bar = Progress::spinner(
+    let bar = Progress::bar(
         args.quiet,
-        "{spinner} [{elapsed_precise}] {msg}",
+        schedule.len() as u64,
+        "{spinner} [{elapsed_precise}] [{bar:20}] {pos}/{len} load steps · {msg}",
         "consolidation",
+        "load steps",
     );
+    bar.set_position(first as u64);
     let out = args.out.clone();
     // The finished records, shared by the step's writer and the checkpoints
     // taken inside a step; where the last checkpoint stands.
@@ -216,6 +219,15 @@ fn run_config(
             if r.converged { "" } else { " (not converged)" }
         );
         bar.println(line);
+        let next = match schedule.get(records.len()) {
+            Some((kpa, _)) => format!(
+                "load step {}/{} ({kpa} kPa)",
+                records.len() + 1,
+                schedule.len()
+            ),
+            None => "the last load step done".into(),
+        };
+        bar.update(records.len() as u64, next);
         Ok(())
     };
     let mut last_checkpoint = std::time::Instant::now();

@@ -246,8 +246,7 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
             "--threads {threads}: this machine has {cores} cores; give at most {most} (0 uses every core)"
         ));
     }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
+    progress::inherited(rayon::ThreadPoolBuilder::new().num_threads(threads))
         .build()
         .map_err(|e| anyhow::anyhow!("cannot start {threads} threads: {e}"))
 }

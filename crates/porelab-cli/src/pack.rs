@@ -70,18 +70,7 @@ pub fn run(args: PackArgs) -> Result<()> {
         resume: args.resume,
         interval_s: args.checkpoint_interval_s,
     };
-    pool.install(|| {
-        let outcome = execute_states(
-            &cfg,
-            &file,
-            &args.out,
-            args.quiet,
-            args.loose_only,
-            &ck,
-            &mut |_| {},
-        )?;
-        at_rest(outcome.summary).map(|_| ())
-    })
+    pool.install(|| execute(&cfg, &file, &args.out, args.quiet, args.loose_only, &ck).map(|_| ()))
 }
 
 /// The checkpoint a pack run writes in its output folder.
@@ -179,24 +168,8 @@ pub fn execute(
     loose_only: bool,
     checkpoints: &Checkpoints,
 ) -> Result<PackSummary> {
-    let outcome = execute_states(cfg, file, out, quiet, loose_only, checkpoints, &mut |_| {})?;
+    let outcome = execute_states(cfg, file, out, quiet, loose_only, checkpoints)?;
     at_rest(outcome.summary)
-}
-
-/// Where a pack run is: the stage, how far along it (`done` of `total`, in
-/// `unit`), and the progress line.
-#[derive(Clone, Debug)]
-pub struct PackProgress {
-    /// "deposition" or "vibration".
-    pub stage: &'static str,
-    /// How far the stage is.
-    pub done: f64,
-    /// Where it ends (it may grow: settling lasts until the sample is at rest).
-    pub total: f64,
-    /// Unit of `done` and `total`.
-    pub unit: &'static str,
-    /// The progress line of the command line's bar.
-    pub message: String,
 }
 
 /// A finished pack run: its summary and the prepared states.
@@ -210,7 +183,7 @@ pub struct PackOutcome {
 }
 
 /// [`execute`] without its equilibrium verdict (see [`PackSummary::not_at_rest`]),
-/// returning the states as well; `progress` sees what the bars show.
+/// returning the states as well.
 pub fn execute_states(
     cfg: &PackConfig,
     file: &str,
@@ -218,7 +191,6 @@ pub fn execute_states(
     quiet: bool,
     loose_only: bool,
     checkpoints: &Checkpoints,
-    progress: &mut dyn FnMut(&PackProgress),
 ) -> Result<PackOutcome> {
     let plan = cfg.resolve().map_err(in_file(file))?;
     let ck_path = out.join(CHECKPOINT);
@@ -302,19 +274,9 @@ pub fn execute_states(
                 "deposition",
                 "µm",
             );
-            // The bar and the caller's progress: the surface so far (m).
-            let progress = std::cell::RefCell::new(&mut *progress);
-            let report = |surface_m: f64, message: String| {
-                pb.set_position((surface_m * 1e6) as u64);
-                pb.set_message(message.clone());
-                (progress.borrow_mut())(&PackProgress {
-                    stage: "deposition",
-                    done: surface_m * 1e6,
-                    total: r.deposition.target_height_m * 1e6,
-                    unit: "µm",
-                    message,
-                });
-            };
+            // The bar: the surface so far (m).
+            let report =
+                |surface_m: f64, message: String| pb.update((surface_m * 1e6) as u64, message);
             let hooks = lab::DepositionHooks {
                 on_layer: &mut |w, l| {
                     let message = format!(
@@ -437,21 +399,13 @@ pub fn execute_states(
                 let done = (vib_start.map(|s| w.time - s).unwrap_or(0.0) * 1e3) as u64;
                 // Settling lasts until the sample is at rest, possibly past the planned time.
                 pb.set_length(pb.length().unwrap_or(0).max(done));
-                pb.set_position(done);
                 let message = format!(
                     "{:?} · height {:.4} mm · t = {:.3} s",
                     phase,
                     rec.sample_height_m * 1e3,
                     w.time - t0
                 );
-                pb.set_message(message.clone());
-                progress(&PackProgress {
-                    stage: "vibration",
-                    done: done as f64,
-                    total: pb.length().unwrap_or(0) as f64,
-                    unit: "ms",
-                    message,
-                });
+                pb.update(done, message);
                 partial.push(*rec);
                 if last_write.elapsed().as_secs() >= 30 && write_error.is_none() {
                     write_error =

@@ -185,12 +185,11 @@ pub fn run(args: RevArgs) -> Result<()> {
         let pack_out = out.join("pack");
         let reference_kept = record.reference_done && pack_out.join("summary.json").is_file();
         if (parts.contains(&Part::Slices) || parts.contains(&Part::Cubes)) && !reference_kept {
-            if !args.quiet {
-                eprintln!(
-                    "porelab rev: the reference sample ({file}) → {}",
-                    pack_out.display()
-                );
-            }
+            let said = format!(
+                "porelab rev: the reference sample ({file}) → {}",
+                pack_out.display()
+            );
+            crate::progress::line(args.quiet, "rev", &said);
             // A reference sample cut short continues from its checkpoint.
             let ck = crate::pack::Checkpoints {
                 resume: args.resume && pack_out.join(crate::pack::CHECKPOINT).is_file(),
@@ -370,12 +369,11 @@ fn emax(
             |r| &mut r.e_max_points,
             || emax_point(&cfg.pack, ratio).map_err(in_file(file)),
         )?;
-        if !quiet {
-            eprintln!(
-                "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s){kept_note}",
-                p.mould_diameter_mm, p.spheres, p.void_ratio, p.wall_s
-            );
-        }
+        let said = format!(
+            "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s){kept_note}",
+            p.mould_diameter_mm, p.spheres, p.void_ratio, p.wall_s
+        );
+        crate::progress::line(quiet, "rev", &said);
         writeln!(
             csv,
             "{ratio},{},{},{},{}",
@@ -459,16 +457,15 @@ fn cubes(
             |r| &mut r.cube_points,
             || Ok(cube_point(&src, &cfg.rev, edge)?),
         )?;
-        if !quiet {
-            eprintln!(
-                "  cube {edge} d50 ({:.2} mm): {}{kept_note}",
-                l * 1e3,
-                p.permeability_m2.map_or(p.note.clone(), |k| format!(
-                    "k = {k:.4e} m², porosity {:.4}",
-                    p.porosity
-                ))
-            );
-        }
+        let said = format!(
+            "  cube {edge} d50 ({:.2} mm): {}{kept_note}",
+            l * 1e3,
+            p.permeability_m2.map_or(p.note.clone(), |k| format!(
+                "k = {k:.4e} m², porosity {:.4}",
+                p.porosity
+            ))
+        );
+        crate::progress::line(quiet, "rev", &said);
         writeln!(
             csv,
             "{},{},{},{},{},{},\"{}\"",

@@ -143,14 +143,11 @@ fn stages(
     };
     for (k, &stage) in todo.iter().enumerate() {
         if record.done(stage) {
-            if !quiet {
-                eprintln!("[{}/{}] {stage}: finished earlier, kept", k + 1, todo.len());
-            }
+            let kept = format!("[{}/{}] {stage}: finished earlier, kept", k + 1, todo.len());
+            crate::progress::line(quiet, "run", &kept);
             continue;
         }
-        if !quiet {
-            eprintln!("[{}/{}] {stage}", k + 1, todo.len());
-        }
+        crate::progress::line(quiet, "run", &format!("[{}/{}] {stage}", k + 1, todo.len()));
         let t = Instant::now();
         match stage {
             "pack" => {
@@ -196,9 +193,8 @@ fn stages(
         }
         record.stages_completed.push(stage.to_string());
         write_record(out, record)?;
-        if !quiet {
-            eprintln!("  {stage} done in {:.1} s", t.elapsed().as_secs_f64());
-        }
+        let done = format!("  {stage} done in {:.1} s", t.elapsed().as_secs_f64());
+        crate::progress::line(quiet, "run", &done);
     }
     let report = build_report(cfg, out)?;
     write_report(cfg, file, out, &report, record)?;

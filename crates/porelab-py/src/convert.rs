@@ -6,7 +6,7 @@ use pyo3::exceptions::{
     PyKeyboardInterrupt, PyMemoryError, PyOSError, PyRuntimeError, PyValueError,
 };
 use pyo3::prelude::*;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The exception of an error of the library or of a command-line stage, with
@@ -41,20 +41,61 @@ pub fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny
     py.import("json")?.call_method1("loads", (text,))
 }
 
-/// The latest progress event of a running job, for the calling thread.
+/// The progress of a running job not yet shown by the calling thread: the
+/// lines said since (every one is shown), and the newest update (only the
+/// newest is).
 #[derive(Default)]
 pub struct Progress {
-    latest: Mutex<Option<serde_json::Value>>,
+    pending: Mutex<Pending>,
+}
+
+#[derive(Default)]
+struct Pending {
+    lines: Vec<serde_json::Value>,
+    latest: Option<serde_json::Value>,
 }
 
 impl Progress {
-    /// Replaces the event not yet shown (the caller shows the newest only).
+    /// Replaces the update not yet shown.
     pub fn report(&self, event: serde_json::Value) {
-        *self.latest.lock().unwrap_or_else(|p| p.into_inner()) = Some(event);
+        self.pending().latest = Some(event);
     }
 
-    fn take(&self) -> Option<serde_json::Value> {
-        self.latest.lock().unwrap_or_else(|p| p.into_inner()).take()
+    /// Queues a line (a finished step, a stage begun) to be shown.
+    fn report_line(&self, event: serde_json::Value) {
+        self.pending().lines.push(event);
+    }
+
+    fn pending(&self) -> std::sync::MutexGuard<'_, Pending> {
+        self.pending.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// The lines, then the newest update.
+    fn take(&self) -> Vec<serde_json::Value> {
+        let mut p = self.pending();
+        let mut events = std::mem::take(&mut p.lines);
+        events.extend(p.latest.take());
+        events
+    }
+
+    /// The command line's bars and lines as events of this job: a bar's
+    /// update as `{stage, done, total, unit, message}` (a spinner's without
+    /// `done`, `total`, `unit`), a line as `{stage, line}`.
+    fn observer(self: &Arc<Self>) -> porelab_cli::progress::Observer {
+        let me = Arc::clone(self);
+        Arc::new(move |e: &porelab_cli::progress::Event| {
+            if e.line {
+                me.report_line(serde_json::json!({ "stage": e.stage, "line": e.message }));
+                return;
+            }
+            let mut event = serde_json::json!({ "stage": e.stage, "message": e.message });
+            if let Some((done, total)) = e.position {
+                event["done"] = done.into();
+                event["total"] = total.into();
+                event["unit"] = e.unit.into();
+            }
+            me.report(event);
+        })
     }
 }
 
@@ -64,23 +105,26 @@ const POLL: Duration = Duration::from_millis(50);
 /// Runs `job` on a worker thread in a pool of `threads` (0: every core) with
 /// the GIL released. Meanwhile the calling thread checks for Ctrl-C (a
 /// request stops the library's long loops at their next check; the call then
-/// raises `KeyboardInterrupt`) and passes the newest progress event, as a
-/// dict, to `callback`; an exception in the callback stops the job the same
-/// way and is raised.
+/// raises `KeyboardInterrupt`) and passes the progress events, as dicts, to
+/// `callback`: every line, and of the updates the newest (see
+/// [`Progress::observer`]); an exception in the callback stops the job the
+/// same way and is raised.
 pub fn run_job<T: Send>(
     py: Python<'_>,
     threads: usize,
     callback: Option<&Bound<'_, PyAny>>,
     job: impl FnOnce(&Progress) -> anyhow::Result<T> + Send,
 ) -> PyResult<T> {
-    let progress = Progress::default();
+    let progress = Arc::new(Progress::default());
     porelab::interrupt::clear();
     let mut stop: Option<PyErr> = None;
     let deliver = |stop: &mut Option<PyErr>| {
+        // Drained also without a callback, so that lines do not pile up.
+        let events = progress.take();
         let (Some(cb), None) = (callback, stop.as_ref()) else {
             return;
         };
-        if let Some(event) = progress.take() {
+        for event in events {
             let shown = serde_json::to_string(&event)
                 .map_err(|e| PyRuntimeError::new_err(e.to_string()))
                 .and_then(|t| json_to_py(py, &t))
@@ -88,13 +132,15 @@ pub fn run_job<T: Send>(
             if let Err(e) = shown {
                 porelab::interrupt::request();
                 *stop = Some(e);
+                return;
             }
         }
     };
     let joined = std::thread::scope(|s| {
         let worker = s.spawn(|| -> anyhow::Result<T> {
             let pool = porelab_cli::thread_pool(threads)?;
-            pool.install(|| job(&progress))
+            let observer = progress.observer();
+            pool.install(|| porelab_cli::progress::observed(observer, || job(&progress)))
         });
         loop {
             let finished = py.detach(|| {

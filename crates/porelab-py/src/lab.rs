@@ -176,7 +176,7 @@ pub fn pack(
     progress: Option<Bound<'_, PyAny>>,
     resume: bool,
 ) -> PyResult<PackResult> {
-    let job = |p: &crate::convert::Progress| {
+    let job = |_: &crate::convert::Progress| {
         let (mut cfg, file) = pack_config(config_path, config_json)?;
         if let Some(t) = vibration_s {
             cfg.vibration.duration_s = t;
@@ -192,15 +192,6 @@ pub fn pack(
             &porelab_cli::pack::Checkpoints {
                 resume,
                 ..Default::default()
-            },
-            &mut |e| {
-                p.report(serde_json::json!({
-                    "stage": e.stage,
-                    "done": e.done,
-                    "total": e.total,
-                    "unit": e.unit,
-                    "message": e.message,
-                }))
             },
         )?;
         let radius = 0.5 * o.summary.container_diameter_m;
@@ -275,7 +266,7 @@ pub fn ddl<'py>(
 /// Runs the whole experiment (see `porelab.run`); returns the report as JSON
 /// text and, when a stage ended out of equilibrium or unconverged, why.
 #[pyfunction]
-#[pyo3(signature = (config, out, resume=false, resolution_study=false, threads=0))]
+#[pyo3(signature = (config, out, resume=false, resolution_study=false, threads=0, progress=None))]
 pub fn run(
     py: Python<'_>,
     config: Option<String>,
@@ -283,6 +274,7 @@ pub fn run(
     resume: bool,
     resolution_study: bool,
     threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
     let out_dir = PathBuf::from(&out);
     let job = |_: &crate::convert::Progress| {
@@ -296,7 +288,7 @@ pub fn run(
         };
         written_with_verdict(porelab_cli::run::run(args), &out_dir.join("report.json"))
     };
-    run_job(py, threads, None, job)
+    run_job(py, threads, progress.as_ref(), job)
 }
 
 /// The JSON text a finished command wrote at `path`, and why the command
@@ -321,7 +313,7 @@ fn written_with_verdict(
 /// Runs the REV study (see `porelab.rev`); returns rev.json as JSON text
 /// and, when a mould or cube did not reach its criterion, why.
 #[pyfunction]
-#[pyo3(signature = (config, out, only=None, resume=false, threads=0))]
+#[pyo3(signature = (config, out, only=None, resume=false, threads=0, progress=None))]
 pub fn rev(
     py: Python<'_>,
     config: Option<String>,
@@ -329,6 +321,7 @@ pub fn rev(
     only: Option<Vec<String>>,
     resume: bool,
     threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
     let only = only
         .map(|names| {
@@ -351,13 +344,13 @@ pub fn rev(
         };
         written_with_verdict(porelab_cli::rev::run(args), &out_dir.join("rev.json"))
     };
-    run_job(py, threads, None, job)
+    run_job(py, threads, progress.as_ref(), job)
 }
 
 /// `porelab clay consolidate`: the summary.json text and the verdict of a
 /// test out of equilibrium (None when every step reached it).
 #[pyfunction]
-#[pyo3(signature = (config_path, config_json, out, resume=false, threads=0))]
+#[pyo3(signature = (config_path, config_json, out, resume=false, threads=0, progress=None))]
 pub fn consolidate(
     py: Python<'_>,
     config_path: Option<String>,
@@ -365,6 +358,7 @@ pub fn consolidate(
     out: String,
     resume: bool,
     threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
     let out_dir = PathBuf::from(&out);
     let job = |_: &crate::convert::Progress| {
@@ -383,5 +377,5 @@ pub fn consolidate(
         };
         written_with_verdict(ran, &out_dir.join("summary.json"))
     };
-    run_job(py, threads, None, job)
+    run_job(py, threads, progress.as_ref(), job)
 }

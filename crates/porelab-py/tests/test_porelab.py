@@ -484,8 +484,15 @@ def test_rev_writes_what_the_command_line_writes_and_resumes(tmp_path):
     cfg.write_text(tiny_rev_toml())
     code, _, err = cli("rev", cfg, "--out", tmp_path / "cli", "--quiet")
     assert code == 0, err
-    s = porelab.rev(cfg, out=tmp_path / "py")
+    events = []
+    s = porelab.rev(cfg, out=tmp_path / "py", progress=events.append)
     assert s == json.loads((tmp_path / "py" / "rev.json").read_text())
+    # Every line the command line prints: the reference sample, each mould and cube.
+    lines = [e["line"] for e in events if "line" in e]
+    assert lines[0].startswith("porelab rev: the reference sample"), lines
+    assert [l.split(":")[0].split(" (")[0] for l in lines[1:]] == [
+        "e_max", "e_max", "cube 1.5 d50", "cube 2 d50"], lines
+    assert {e["stage"] for e in events if "line" in e} == {"rev"}
     for f in ["slices.csv", "emax.csv", "cubes.csv"]:
         assert (tmp_path / "cli" / f).read_bytes() == (tmp_path / "py" / f).read_bytes(), f
     assert [len(s[k]["points"]) for k in ("e_max", "cubes")] == [2, 2]
@@ -509,8 +516,17 @@ def test_consolidate_writes_what_the_command_line_writes_and_resumes(tmp_path):
     cfg.write_text(SMALL_CLAY)
     code, _, err = cli("clay", "consolidate", cfg, "--out", tmp_path / "cli", "--quiet")
     assert code == 0, err
-    s = porelab.consolidate(cfg, out=tmp_path / "py")
+    events = []
+    s = porelab.consolidate(cfg, out=tmp_path / "py", progress=events.append)
     assert s == json.loads((tmp_path / "py" / "summary.json").read_text())
+    # A line per finished load step, as the command line prints it, and the
+    # relaxation's progress between them.
+    lines = [e["line"] for e in events if "line" in e]
+    assert [l.split(" kPa")[0].split()[-1] for l in lines] == ["50.0", "500.0", "100.0"], lines
+    assert all(e["stage"] == "consolidation" for e in events)
+    assert any("relaxation step" in e.get("message", "") for e in events)
+    last = [e for e in events if "done" in e][-1]
+    assert (last["done"], last["total"], last["unit"]) == (3, 3, "load steps")
 
     def steps(d):  # steps.csv without its wall-time columns
         return [l.rsplit(",", 2)[0] for l in (d / "steps.csv").read_text().splitlines()]
@@ -545,8 +561,15 @@ def test_run_writes_what_the_command_line_writes(tmp_path):
     cfg.write_text(tiny_run_toml())
     code, _, err = cli("run", cfg, "--out", tmp_path / "cli", "--quiet")
     assert code == 0, err
-    report = porelab.run(cfg, out=tmp_path / "py")
+    events = []
+    report = porelab.run(cfg, out=tmp_path / "py", progress=events.append)
     assert report == json.loads((tmp_path / "py" / "report.json").read_text())
+    # A line as each stage begins and ends; the stages' own updates between.
+    lines = [e["line"] for e in events if e["stage"] == "run"]
+    begun = [l.split("] ")[1] for l in lines[0::2]]
+    assert begun[:3] == ["pack", "flow_loose", "flow_dense"], lines
+    assert [l.split(" done in")[0] for l in lines[1::2]] == begun, lines
+    assert {e["stage"] for e in events} - {"run"} <= {"deposition", "vibration", "flow", "streamlines"}
     same = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "compare_outputs.py"), tmp_path / "cli",
          tmp_path / "py", "--ignore-key", "path"],

@@ -19,7 +19,11 @@ Conventions (every function says which it uses):
 
 Long calls release the GIL, stop with Ctrl-C (``KeyboardInterrupt``) and take
 an optional ``progress`` callable that receives a dict per update (see
-:func:`tqdm_progress`). Errors are ``ValueError`` (bad input, with the
+:func:`tqdm_progress`): ``stage`` always; a solve's ``iteration`` and
+``residual``; a counted stage's ``done``, ``total`` and ``unit``; the
+command line's progress ``message``; or a ``line`` the command line prints
+(a finished load step, a stage begun), every one of which is delivered,
+where of the updates the newest is. Errors are ``ValueError`` (bad input, with the
 command line's message), ``TypeError`` (an array of a dtype that has no
 meaning here), ``MemoryError`` (a job that would not fit this machine, refused
 before it starts), ``OSError`` and ``ArithmeticError`` (a solver that failed
@@ -493,6 +497,7 @@ def run(
     resume: bool = False,
     resolution_study: bool = False,
     threads: int = 0,
+    progress: Progress = None,
     on_not_converged: str = "warn",
 ) -> dict:
     """The SIMSOLS experiment end to end, as ``porelab run``.
@@ -504,11 +509,13 @@ def run(
     ``resume`` continues a run in ``out`` from its last finished stage, and a
     pack cut short from its checkpoint. Returns report.json as a dict. Ctrl-C
     stops it; the stages already finished stay written and can be resumed.
+    ``progress`` sees a line per stage (``stage`` "run") and the updates of
+    each ("deposition", "vibration", "flow", "streamlines").
     """
     _check_policy(on_not_converged)
     path = None if config is None else os.fspath(config)
     report, verdict = _porelab.run(
-        path, os.fspath(out), bool(resume), bool(resolution_study), _threads(threads)
+        path, os.fspath(out), bool(resume), bool(resolution_study), _threads(threads), progress
     )
     _verdict(verdict, on_not_converged)
     return json.loads(report)
@@ -521,6 +528,7 @@ def rev(
     only: Optional[Sequence[str]] = None,
     resume: bool = False,
     threads: int = 0,
+    progress: Progress = None,
     on_not_converged: str = "warn",
 ) -> dict:
     """The representative elementary volume (SIMSOLS §2.4), as ``porelab rev``.
@@ -534,12 +542,15 @@ def rev(
     ``resume`` keeps what a study in ``out`` finished (the reference sample,
     or its checkpoint; every mould and cube whose inputs are unchanged) and
     runs only the rest. Returns rev.json as a dict. Ctrl-C stops it; what is
-    finished stays written and can be resumed.
+    finished stays written and can be resumed. ``progress`` sees the
+    reference sample's pack and a line per mould and cube (``stage`` "rev").
     """
     _check_policy(on_not_converged)
     path = None if config is None else os.fspath(config)
     parts = None if only is None else [str(p) for p in only]
-    summary, verdict = _porelab.rev(path, os.fspath(out), parts, bool(resume), _threads(threads))
+    summary, verdict = _porelab.rev(
+        path, os.fspath(out), parts, bool(resume), _threads(threads), progress
+    )
     _verdict(verdict, on_not_converged)
     return json.loads(summary)
 
@@ -550,6 +561,7 @@ def consolidate(
     *,
     resume: bool = False,
     threads: int = 0,
+    progress: Progress = None,
     on_not_converged: str = "warn",
 ) -> dict:
     """The DEM oedometer test of a clay platelet assembly, as ``porelab clay consolidate``.
@@ -565,11 +577,13 @@ def consolidate(
     the load step it stopped in; or with load steps added).
     Returns summary.json as a dict; the files are those of the command line.
     Ctrl-C stops it; the finished steps stay written and can be resumed.
+    ``progress`` (``stage`` "consolidation") sees the relaxation's
+    ``message`` and a ``line`` per finished load step.
     """
     _check_policy(on_not_converged)
     path, text = _config_args(config)
     summary, verdict = _porelab.consolidate(
-        path, text, os.fspath(out), bool(resume), _threads(threads))
+        path, text, os.fspath(out), bool(resume), _threads(threads), progress)
     _verdict(verdict, on_not_converged)
     return json.loads(summary)
 
@@ -578,7 +592,8 @@ def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
     """A ``progress`` callable that drives a tqdm bar (``pip install tqdm``).
 
     The bar follows streamline and pack progress by count, and the flow
-    solve by iteration, with the residual in its postfix::
+    solve by iteration, with the residual in its postfix; a stage's message
+    is its postfix, and lines are written above the bar::
 
         r = porelab.permeability(im, 1e-5, progress=porelab.tqdm_progress())
     """
@@ -587,6 +602,9 @@ def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
     state: dict = {"bar": None, "stage": None}
 
     def update(event: dict) -> None:
+        if "line" in event:
+            tqdm.write(event["line"])
+            return
         stage = event.get("stage")
         bar = state["bar"]
         if bar is None or stage != state["stage"]:
@@ -600,6 +618,8 @@ def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:
             bar.set_postfix(residual=f"{event['residual']:.2e}", refresh=False)
             bar.update(event["iteration"] - bar.n)
         else:
+            if event.get("message"):
+                bar.set_postfix_str(event["message"], refresh=False)
             if event.get("total") is not None and bar.total != event["total"]:
                 bar.total = event["total"]
             bar.update(event.get("done", bar.n) - bar.n)
