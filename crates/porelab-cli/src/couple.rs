@@ -24,23 +24,23 @@ pub const DEFAULT_TOML: &str = include_str!("../../../examples/settling_sphere.t
 pub struct CoupleArgs {
     /// Experiment file (TOML); without it the built-in default
     /// (examples/settling_sphere.toml, ten Cate et al.'s E2 at 6 cells per diameter).
-    config: Option<PathBuf>,
+    pub config: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "runs/couple")]
-    out: PathBuf,
+    pub out: PathBuf,
     /// Simulated time (s), instead of the file's run.duration_s.
     #[arg(long = "duration-s")]
-    duration_s: Option<f64>,
+    pub duration_s: Option<f64>,
     /// Continue the run in --out from its last checkpoint (written with every
     /// frame); only run.duration_s (or --duration-s) may differ.
     #[arg(long)]
-    resume: bool,
+    pub resume: bool,
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
-    threads: usize,
+    pub threads: usize,
     /// No progress display.
     #[arg(long)]
-    quiet: bool,
+    pub quiet: bool,
 }
 
 /// Parses and checks an experiment; `file` names it in errors.
@@ -51,6 +51,22 @@ pub fn parse(text: &str, file: &str) -> Result<CoupleConfig> {
 }
 
 pub fn run(args: CoupleArgs) -> Result<()> {
+    let (text, file) = crate::config::text_or_default(
+        args.config.as_deref(),
+        DEFAULT_TOML,
+        "settling_sphere.toml",
+    )?;
+    run_text(args, &text, &file)
+}
+
+/// [`run`] on the experiment `text` (TOML, named `file` in messages) instead
+/// of `args.config`.
+pub fn run_text(args: CoupleArgs, text: &str, file: &str) -> Result<()> {
+    let mut cfg = parse(text, file)?;
+    if let Some(d) = args.duration_s {
+        porelab::error::require_positive("--duration-s", d)?;
+        cfg.run.duration_s = d;
+    }
     let frames = args.out.join("frames");
     if !args.resume {
         crate::clear_outputs(
@@ -70,19 +86,9 @@ pub fn run(args: CoupleArgs) -> Result<()> {
         )?;
         crate::clear_outputs(&frames, &[], &[("particles_", ".vtp"), ("fluid_", ".vti")])?;
     }
-    let (text, file) = crate::config::text_or_default(
-        args.config.as_deref(),
-        DEFAULT_TOML,
-        "settling_sphere.toml",
-    )?;
-    let mut cfg = parse(&text, &file)?;
-    if let Some(d) = args.duration_s {
-        porelab::error::require_positive("--duration-s", d)?;
-        cfg.run.duration_s = d;
-    }
     crate::prepare_out_dir(&frames)?;
     let pool = crate::thread_pool(args.threads)?;
-    pool.install(|| run_config(&cfg, &file, &args))
+    pool.install(|| run_config(&cfg, file, &args))
 }
 
 fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
@@ -166,8 +172,7 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
             let extra = serde_json::json!({ "frames": frames, "next_frame": next_frame });
             write_atomic(&args.out.join(CHECKPOINT), &run.checkpoint(extra))?;
         }
-        bar.set_position((t * 1e3).round() as u64);
-        bar.set_message(progress_line(&now, &info));
+        bar.update((t * 1e3).round() as u64, progress_line(&now, &info));
     }
     bar.finish_and_clear();
     plots(&args.out, cfg, run.spheres().len(), &rows)?;

@@ -26,6 +26,23 @@ fn pack_config(path: Option<String>, json: Option<String>) -> anyhow::Result<(Pa
     }
 }
 
+/// A command (`run`, on its file or built-in default) or, given a
+/// configuration dict as JSON, the same command on the dict (`run_text`).
+fn on_config<A>(
+    args: A,
+    json: Option<&str>,
+    run: fn(A) -> anyhow::Result<()>,
+    run_text: fn(A, &str, &str) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    match json {
+        Some(j) => {
+            let (text, name) = dict_as_toml(j)?;
+            run_text(args, &text, &name)
+        }
+        None => run(args),
+    }
+}
+
 /// A configuration dict (given as JSON) as TOML text, and its name in messages.
 fn dict_as_toml(json: &str) -> anyhow::Result<(String, String)> {
     let value: serde_json::Value = serde_json::from_str(json)?;
@@ -370,11 +387,48 @@ pub fn consolidate(
             threads,
             quiet: true,
         };
-        let ran = match &config_json {
-            Some(j) => dict_as_toml(j)
-                .and_then(|(text, name)| porelab_cli::consolidate::run_text(args, &text, &name)),
-            None => porelab_cli::consolidate::run(args),
+        let ran = on_config(
+            args,
+            config_json.as_deref(),
+            porelab_cli::consolidate::run,
+            porelab_cli::consolidate::run_text,
+        );
+        written_with_verdict(ran, &out_dir.join("summary.json"))
+    };
+    run_job(py, threads, progress.as_ref(), job)
+}
+
+/// `porelab couple`: the summary.json text and the verdict of a bed not at
+/// rest (None when it came to rest, or has no bed).
+#[pyfunction]
+#[pyo3(signature = (config_path, config_json, out, duration_s=None, resume=false, threads=0, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn couple(
+    py: Python<'_>,
+    config_path: Option<String>,
+    config_json: Option<String>,
+    out: String,
+    duration_s: Option<f64>,
+    resume: bool,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<(String, Option<String>)> {
+    let out_dir = PathBuf::from(&out);
+    let job = |_: &crate::convert::Progress| {
+        let args = porelab_cli::couple::CoupleArgs {
+            config: config_path.map(PathBuf::from),
+            out: out_dir.clone(),
+            duration_s,
+            resume,
+            threads,
+            quiet: true,
         };
+        let ran = on_config(
+            args,
+            config_json.as_deref(),
+            porelab_cli::couple::run,
+            porelab_cli::couple::run_text,
+        );
         written_with_verdict(ran, &out_dir.join("summary.json"))
     };
     run_job(py, threads, progress.as_ref(), job)

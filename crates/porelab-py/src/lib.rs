@@ -50,6 +50,7 @@ fn _porelab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lab::run, m)?)?;
     m.add_function(wrap_pyfunction!(lab::rev, m)?)?;
     m.add_function(wrap_pyfunction!(lab::consolidate, m)?)?;
+    m.add_function(wrap_pyfunction!(lab::couple, m)?)?;
     m.add_class::<flow::FlowResult>()?;
     m.add_class::<flow::StreamlineResult>()?;
     m.add_class::<lab::PackResult>()?;

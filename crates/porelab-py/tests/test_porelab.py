@@ -556,6 +556,35 @@ def test_consolidate_writes_what_the_command_line_writes_and_resumes(tmp_path):
         porelab.consolidate(as_dict, out=tmp_path / "bad")
 
 
+def test_couple_writes_what_the_command_line_writes_and_resumes(tmp_path):
+    """The built-in ten Cate E2 sphere for 0.2 s: the command line's
+    particles.csv byte for byte, from the built-in file and from a dict;
+    the progress counts the simulated ms; a resume extends the run."""
+    code, _, err = cli("couple", "--duration-s", "0.2", "--out", tmp_path / "cli", "--quiet")
+    assert code == 0, err
+    events = []
+    s = porelab.couple(out=tmp_path / "py", duration_s=0.2, progress=events.append)
+    assert s == json.loads((tmp_path / "py" / "summary.json").read_text())
+    csv = (tmp_path / "cli" / "particles.csv").read_bytes()
+    assert (tmp_path / "py" / "particles.csv").read_bytes() == csv
+    assert abs(s["simulated_time_s"] - 0.2) < 1e-9
+    last = [e for e in events if "done" in e][-1]
+    assert (last["stage"], last["done"], last["total"], last["unit"]) == ("couple", 200, 200, "ms")
+    more = porelab.couple(out=tmp_path / "py", duration_s=0.3, resume=True)
+    assert abs(more["simulated_time_s"] - 0.3) < 1e-9
+    import tomllib
+    as_dict = tomllib.loads((REPO / "examples" / "settling_sphere.toml").read_text())
+    porelab.couple(as_dict, out=tmp_path / "dict", duration_s=0.2)
+    assert (tmp_path / "dict" / "particles.csv").read_bytes() == csv
+    as_dict["fluid"]["viscosity"] = 0.2
+    with pytest.raises(ValueError, match="the configuration dict.*unknown field `viscosity`"):
+        porelab.couple(as_dict, out=tmp_path / "bad")
+    with pytest.raises(ValueError, match="run without --resume"):
+        porelab.couple(out=tmp_path / "empty", resume=True)
+    with pytest.raises(ValueError, match="--duration-s"):
+        porelab.couple(out=tmp_path / "bad", duration_s=-1.0)
+
+
 def test_run_writes_what_the_command_line_writes(tmp_path):
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(tiny_run_toml())

@@ -53,6 +53,7 @@ __all__ = [
     "PackState",
     "StreamlineResult",
     "consolidate",
+    "couple",
     "ddl",
     "pack",
     "packing_permeability",
@@ -584,6 +585,38 @@ def consolidate(
     path, text = _config_args(config)
     summary, verdict = _porelab.consolidate(
         path, text, os.fspath(out), bool(resume), _threads(threads), progress)
+    _verdict(verdict, on_not_converged)
+    return json.loads(summary)
+
+
+def couple(
+    config: Union[str, os.PathLike, Mapping[str, Any], None] = None,
+    out: Union[str, os.PathLike] = "runs/couple",
+    *,
+    duration_s: Optional[float] = None,
+    resume: bool = False,
+    threads: int = 0,
+    progress: Progress = None,
+    on_not_converged: str = "warn",
+) -> dict:
+    """DEM spheres settling through a resolved fluid, as ``porelab couple``.
+
+    ``config`` is a ``couple`` TOML file, or a dict with the same sections and
+    keys (units in the names, unknown keys rejected with the file's message);
+    None runs the built-in ``examples/settling_sphere.toml`` (ten Cate et
+    al.'s E2 sphere). ``duration_s`` replaces the file's ``run.duration_s``.
+    ``resume`` continues the run in ``out`` from its last checkpoint (written
+    with every frame; only the duration may differ). Returns summary.json as
+    a dict; the files (particles.csv, frames for ParaView, plots) are those
+    of the command line. ``progress`` (``stage`` "couple") counts simulated
+    ms. A bed that did not come to rest warns (or raises) ``NotConverged``.
+    """
+    _check_policy(on_not_converged)
+    path, text = _config_args(config)
+    summary, verdict = _porelab.couple(
+        path, text, os.fspath(out),
+        None if duration_s is None else float(duration_s),
+        bool(resume), _threads(threads), progress)
     _verdict(verdict, on_not_converged)
     return json.loads(summary)
 
