@@ -160,17 +160,36 @@ fn run_config(cfg: &CoupleConfig, file: &str, args: &CoupleArgs) -> Result<()> {
         "couple",
         "ms",
     );
+    // The rows so far and the state to continue from, with the frames
+    // written and the time of the next.
+    let keep = |run: &CoupleRun, rows: &[Record], frames: &[(f64, String, String)], next: f64| {
+        write_csv(&args.out, rows)?;
+        let extra = serde_json::json!({ "frames": frames, "next_frame": next });
+        write_atomic(&args.out.join(CHECKPOINT), &run.checkpoint(extra))?;
+        anyhow::Ok(())
+    };
     while !run.done() {
-        // Run-time failures keep their type: a numerical one exits 3.
-        let (info, now) = run.step()?;
+        // Run-time failures keep their type: a numerical one exits 3. A stop
+        // (checked before the step changes anything) keeps the run where it
+        // stands.
+        let (info, now) = match run.step() {
+            Ok(step) => step,
+            Err(e) if porelab::interrupt::requested() => {
+                keep(&run, &rows, &frames, next_frame)?;
+                return Err(anyhow::Error::from(e).context(format!(
+                    "stopped: {} keeps the run to t = {:.4} s ({CHECKPOINT}); --resume continues it",
+                    args.out.display(),
+                    run.suspension.time()
+                )));
+            }
+            Err(e) => return Err(e.into()),
+        };
         rows.extend(now.iter().copied());
         let t = run.suspension.time();
         if t >= next_frame - 1e-9 || run.done() {
             write_frame(&args.out, &run.suspension, cfg, &mut frames)?;
-            write_csv(&args.out, &rows)?;
             next_frame += cfg.run.frame_interval_s;
-            let extra = serde_json::json!({ "frames": frames, "next_frame": next_frame });
-            write_atomic(&args.out.join(CHECKPOINT), &run.checkpoint(extra))?;
+            keep(&run, &rows, &frames, next_frame)?;
         }
         bar.update((t * 1e3).round() as u64, progress_line(&now, &info));
     }

@@ -320,3 +320,99 @@ fn couple_resumes_from_its_last_checkpoint() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("checkpoint.bin"), "{err}");
 }
+
+/// Ctrl-C between two frames (frames 0.3 s apart, the stop after 30 ms of
+/// simulated time): the run writes particles.csv and its checkpoint where
+/// the stop lands, not at the last frame, says so and exits with 130;
+/// `--resume` then ends with the uninterrupted run's files, byte for byte.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_between_frames_keeps_the_run_where_it_stands() {
+    use std::io::BufRead;
+    let dir = scratch("couple-ctrl-c");
+    let cfg = dir.join("sparse_frames.toml");
+    let text = example("settling_sphere.toml");
+    assert!(text.contains("frame_interval_s = 0.1"));
+    std::fs::write(
+        &cfg,
+        text.replace("frame_interval_s = 0.1", "frame_interval_s = 0.3"),
+    )
+    .unwrap();
+    let (whole, cut) = (dir.join("whole"), dir.join("cut"));
+    let args = |out: &std::path::Path| {
+        vec![
+            "couple".to_string(),
+            cfg.to_str().unwrap().into(),
+            "--duration-s".into(),
+            "0.4".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let run_args = |a: Vec<String>| run(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    let (code, _, err) = run_args(args(&whole));
+    assert_eq!(code, 0, "{err}");
+    let mut child = porelab()
+        .args(args(&cut))
+        .env("PORELAB_PROGRESS_INTERVAL_S", "0")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The progress lines read "  couple: 45/400 ms · …".
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        seen.push_str(&line);
+        seen.push('\n');
+        let ms = line
+            .split_once("couple: ")
+            .and_then(|(_, rest)| rest.split_once('/'))
+            .and_then(|(n, _)| n.parse::<u64>().ok());
+        if ms.is_some_and(|ms| ms >= 30) {
+            let _ = std::process::Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status();
+            break;
+        }
+    }
+    for line in lines {
+        seen.push_str(&line.unwrap());
+        seen.push('\n');
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{seen}");
+    assert!(
+        seen.contains("stopped: ") && seen.contains("--resume continues it"),
+        "{seen}"
+    );
+    // The rows end where the run stood, between the frames at 0 and 0.3 s.
+    let csv = std::fs::read_to_string(cut.join("particles.csv")).unwrap();
+    let t: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(t > 0.029 && t < 0.3 - 1e-9, "rows end at t = {t} s");
+    let mut resume = args(&cut);
+    resume.push("--resume".into());
+    let (code, _, err) = run_args(resume);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "particles.csv",
+        "couple.pvd",
+        "frames/fluid_0001.vti",
+        "frames/particles_0002.vtp",
+    ] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f} of the resumed run differs"
+        );
+    }
+}

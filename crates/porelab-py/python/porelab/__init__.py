@@ -606,7 +606,8 @@ def couple(
     None runs the built-in ``examples/settling_sphere.toml`` (ten Cate et
     al.'s E2 sphere). ``duration_s`` replaces the file's ``run.duration_s``.
     ``resume`` continues the run in ``out`` from its last checkpoint (written
-    with every frame; only the duration may differ). Returns summary.json as
+    with every frame, and where Ctrl-C stops the run; only the duration may
+    differ). Returns summary.json as
     a dict; the files (particles.csv, frames for ParaView, plots) are those
     of the command line. ``progress`` (``stage`` "couple") counts simulated
     ms. A bed that did not come to rest warns (or raises) ``NotConverged``.
