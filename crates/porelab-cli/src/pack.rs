@@ -278,17 +278,7 @@ pub fn execute_states(
             let report =
                 |surface_m: f64, message: String| pb.update((surface_m * 1e6) as u64, message);
             let hooks = lab::DepositionHooks {
-                on_layer: &mut |w, l| {
-                    let message = format!(
-                        "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
-                        l.layer,
-                        w.particles.len(),
-                        l.void_ratio,
-                        w.time,
-                        if l.settle.steady { "" } else { " (not steady)" }
-                    );
-                    report(l.surface_height_m, message);
-                },
+                on_layer: &mut |w, l| report(l.surface_height_m, layer_message(w, l)),
                 // Every layer at rest is a checkpoint; a settling layer is
                 // one every interval and where a stop lands.
                 resumable: &mut |w, check, state| {
@@ -303,14 +293,7 @@ pub fn execute_states(
                     match check {
                         None => writer.write("deposition", w.time, &bytes(st)),
                         Some(c) => {
-                            let message = format!(
-                                "layer {} settling · {} spheres · {:.3} s since release · rms speed {:.1e} m/s",
-                                st.next_layer,
-                                w.particles.len(),
-                                c.spent_s,
-                                c.rms_speed_m_s
-                            );
-                            report(st.surface_height_m, message);
+                            report(st.surface_height_m, settling_message(w, &st, c));
                             writer.offer("deposition", w.time, &|| bytes(st.clone()))
                         }
                     }
@@ -479,6 +462,33 @@ pub fn execute_states(
         loose: dep.loose,
         dense: Some(vib.dense),
     })
+}
+
+/// The progress line of a layer at rest.
+pub(crate) fn layer_message(w: &porelab::dem::World, l: &lab::LayerReport) -> String {
+    format!(
+        "layer {} · {} spheres · e = {:.3} · t = {:.3} s{}",
+        l.layer,
+        w.particles.len(),
+        l.void_ratio,
+        w.time,
+        if l.settle.steady { "" } else { " (not steady)" }
+    )
+}
+
+/// The progress line of a check of the settling layer of `st`.
+pub(crate) fn settling_message(
+    w: &porelab::dem::World,
+    st: &lab::DepositionState,
+    c: &lab::SettleCheck,
+) -> String {
+    format!(
+        "layer {} settling · {} spheres · {:.3} s since release · rms speed {:.1e} m/s",
+        st.next_layer,
+        w.particles.len(),
+        c.spent_s,
+        c.rms_speed_m_s
+    )
 }
 
 /// A finished run needs no checkpoint.

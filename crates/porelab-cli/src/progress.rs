@@ -76,14 +76,19 @@ pub fn line(quiet: bool, stage: &str, text: &str) {
         eprintln!("{text}");
     }
     if let Some(o) = observer() {
-        o(&Event {
-            stage,
-            position: None,
-            unit: "",
-            message: text.trim_start(),
-            line: true,
-        });
+        observe_line(&o, stage, text);
     }
+}
+
+/// `text` as a line of `stage` to `o`, without its indentation.
+fn observe_line(o: &Observer, stage: &str, text: &str) {
+    o(&Event {
+        stage,
+        position: None,
+        unit: "",
+        message: text.trim_start(),
+        line: true,
+    });
 }
 
 /// A progress bar or spinner, or its plain lines in a log; hidden with
@@ -204,13 +209,7 @@ impl Progress {
     /// quiet, and passes it to the observer.
     pub fn println(&self, line: String) {
         if let Some(o) = &self.observer {
-            o(&Event {
-                stage: self.label,
-                position: None,
-                unit: "",
-                message: line.trim_start(),
-                line: true,
-            });
+            observe_line(o, self.label, &line);
         }
         if self.log.is_some() {
             eprintln!("{line}");

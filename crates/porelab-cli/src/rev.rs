@@ -2,6 +2,7 @@
 
 use crate::config::in_file;
 use crate::plot::{draw, Chart, Series, Style};
+use crate::progress::Progress;
 use anyhow::{anyhow, Context, Result};
 use porelab::experiment::rev::{
     cube_point, cube_rule, emax_point, emax_rule, slice_study, CubePoint, CubeSides, CubeSource,
@@ -367,7 +368,25 @@ fn emax(
             record,
             |r| r.e_max_point(ratio),
             |r| &mut r.e_max_points,
-            || emax_point(&cfg.pack, ratio).map_err(in_file(file)),
+            || {
+                let template = "  {spinner} [{elapsed_precise}] e_max: {msg}";
+                let bar = Progress::spinner(quiet, template, "e_max");
+                let say = |m: String| {
+                    bar.set_message(format!("D/d_min = {ratio}: {m}"));
+                    bar.tick();
+                };
+                let hooks = porelab::lab::DepositionHooks {
+                    on_layer: &mut |w, l| say(crate::pack::layer_message(w, l)),
+                    resumable: &mut |w, check, state| {
+                        if let Some(c) = check {
+                            say(crate::pack::settling_message(w, &state(), c))
+                        }
+                    },
+                };
+                let p = emax_point(&cfg.pack, ratio, hooks).map_err(in_file(file));
+                bar.finish_and_clear();
+                p
+            },
         )?;
         let said = format!(
             "  e_max: mould {:.2} mm (D/d_min = {ratio}): {} spheres, e = {:.4} ({:.1} s){kept_note}",
@@ -455,7 +474,19 @@ fn cubes(
             record,
             |r| r.cube_point(edge),
             |r| &mut r.cube_points,
-            || Ok(cube_point(&src, &cfg.rev, edge)?),
+            || {
+                let template = "  {spinner} [{elapsed_precise}] cube {msg}";
+                let bar = Progress::spinner(quiet, template, "cube");
+                let p = cube_point(&src, &cfg.rev, edge, &mut |r| {
+                    bar.set_message(format!(
+                        "{edge} d50: iteration {}, residual {:.2e}",
+                        r.iteration, r.residual
+                    ));
+                    bar.tick();
+                });
+                bar.finish_and_clear();
+                Ok(p?)
+            },
         )?;
         let said = format!(
             "  cube {edge} d50 ({:.2} mm): {}{kept_note}",

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{json, run, scratch, tiny_experiment};
+use common::{json, porelab, run, scratch, tiny_experiment};
 
 fn tiny() -> String {
     tiny_experiment("quick.toml", &[])
@@ -141,14 +141,28 @@ fn a_resumed_study_keeps_what_it_finished() {
         (3, 3)
     );
 
-    // One more mould and two more cubes: only they run.
+    // One more mould and two more cubes: only they run, their progress in
+    // the log (a line at every update).
     std::fs::write(&cfg, tiny()).unwrap();
-    let (code, _, err) = rev(&["--resume"]);
-    assert_eq!(code, 0, "{err}");
+    let o = porelab()
+        .args(["rev", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .arg("--resume")
+        .env("PORELAB_PROGRESS_INTERVAL_S", "0")
+        .output()
+        .unwrap();
+    let (code, err) = (o.status.code(), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(code, Some(0), "{err}");
     assert!(
         err.contains("reference sample") && err.contains("finished earlier, kept"),
         "{err}"
     );
+    for (says, what) in [
+        ("  e_max: D/d_min = 5: layer ", "the new mould's deposition"),
+        ("  cube: 2.5 d50: iteration ", "the new cube's solve"),
+    ] {
+        assert!(err.contains(says), "no progress of {what}: {err}");
+    }
+    assert!(!err.contains("D/d_min = 3:"), "a kept mould ran: {err}");
     assert_eq!(err.matches("finished earlier, kept").count(), 5, "{err}");
     let emax = std::fs::read_to_string(out.join("emax.csv")).unwrap();
     let cubes = std::fs::read_to_string(out.join("cubes.csv")).unwrap();

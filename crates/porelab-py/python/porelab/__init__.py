@@ -544,7 +544,9 @@ def rev(
     or its checkpoint; every mould and cube whose inputs are unchanged) and
     runs only the rest. Returns rev.json as a dict. Ctrl-C stops it; what is
     finished stays written and can be resumed. ``progress`` sees the
-    reference sample's pack and a line per mould and cube (``stage`` "rev").
+    reference sample's pack, each mould's deposition (``stage`` "e_max"),
+    each cube's solve (``stage`` "cube") and a line per mould and cube
+    (``stage`` "rev").
     """
     _check_policy(on_not_converged)
     path = None if config is None else os.fspath(config)

@@ -337,10 +337,14 @@ pub fn emax_estimate(pack: &PackConfig, ratios: &[f64]) -> Result<(f64, f64)> {
 }
 
 /// Deposits the sample of `pack` into a mould of `ratio` × d_min and
-/// measures its e_max.
-pub fn emax_point(pack: &PackConfig, ratio: f64) -> Result<EmaxPoint> {
+/// measures its e_max; `hooks` see the deposition as it goes.
+pub fn emax_point(
+    pack: &PackConfig,
+    ratio: f64,
+    hooks: crate::lab::DepositionHooks,
+) -> Result<EmaxPoint> {
     let (mut packing, d) = emax_packing(pack, ratio)?;
-    let dep = packing.deposit(&mut |_, _| {})?;
+    let dep = packing.deposit_from(crate::lab::DepositionState::start(), hooks)?;
     let s = dep.loose.sample(0.5 * d);
     Ok(EmaxPoint {
         mould_ratio: ratio,
@@ -425,8 +429,13 @@ pub fn cubes_fit(plan: &super::pack::PackPlan, study: &RevStudy) -> Result<()> {
 /// The permeameter (Δp = 40 Pa, water at 20 °C, steady Stokes) on the cube of
 /// edge `edge_d50` d50 cut from the centre of `src`; a cube that does not fit
 /// in the sample is reported and not run, one without a connected pore path
-/// has k = 0.
-pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<CubePoint> {
+/// has k = 0; `on_iteration` sees the solve's iterations.
+pub fn cube_point(
+    src: &CubeSource,
+    study: &RevStudy,
+    edge_d50: f64,
+    on_iteration: &mut dyn FnMut(&crate::flow::solution::HistoryRow),
+) -> Result<CubePoint> {
     let d_min = 2.0 * src.radii.iter().cloned().fold(f64::INFINITY, f64::min);
     let h = d_min / study.cells_per_diameter;
     let l = edge_d50 * src.d50_m;
@@ -473,7 +482,7 @@ pub fn cube_point(src: &CubeSource, study: &RevStudy, edge_d50: f64) -> Result<C
         &crate::material::Fluid::water_20c(),
         super::flow::DEFAULT_PRESSURE_DROP_PA,
         &crate::flow::stokes::StokesParams::default(),
-        &mut |_| {},
+        on_iteration,
     )?;
     p.permeability_m2 = Some(m.permeability_m2);
     p.converged = info.converged;
