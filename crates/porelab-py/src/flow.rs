@@ -572,32 +572,8 @@ pub struct StreamlineResult {
     lateral: [usize; 2],
 }
 
-/// Traces `n` streamlines through `result` (see `porelab.streamlines`).
-#[pyfunction]
-#[pyo3(signature = (result, n, seeding, tolerance_cells, keep_points, threads=0, progress=None))]
-#[allow(clippy::too_many_arguments)]
-pub fn streamlines(
-    py: Python<'_>,
-    result: &Bound<'_, FlowResult>,
-    n: usize,
-    seeding: &str,
-    tolerance_cells: f64,
-    keep_points: bool,
-    threads: usize,
-    progress: Option<Bound<'_, PyAny>>,
-) -> PyResult<StreamlineResult> {
-    let r = result.get();
-    if let Some(why) = &r.impermeable {
-        return Err(PyValueError::new_err(format!(
-            "streamlines not traced: the sample is impermeable ({why})"
-        )));
-    }
-    if !r.converged {
-        return Err(PyValueError::new_err(
-            "streamlines not traced: the flow did not converge (a field that is not the steady \
-             one would give paths that look like results); solve again with more iterations",
-        ));
-    }
+/// The tracer's parameters, with the Python names in messages.
+fn trace_params(n: usize, seeding: &str, tolerance_cells: f64) -> PyResult<TraceParams> {
     let params = TraceParams {
         seeds: n,
         seeding: match seeding {
@@ -620,32 +596,123 @@ pub fn streamlines(
                 .replace("trace.tolerance_cells", "tolerance_cells"),
         )
     })?;
-    let job = |p: &crate::convert::Progress| -> anyhow::Result<StreamlineResult> {
+    Ok(params)
+}
+
+/// Why no streamlines are traced through a flow: none for a converged flow
+/// through a permeable sample.
+fn untraceable(impermeable: Option<&str>, converged: bool) -> PyResult<()> {
+    if let Some(why) = impermeable {
+        return Err(PyValueError::new_err(format!(
+            "streamlines not traced: the sample is impermeable ({why})"
+        )));
+    }
+    if !converged {
+        return Err(PyValueError::new_err(
+            "streamlines not traced: the flow did not converge (a field that is not the steady \
+             one would give paths that look like results); solve again with more iterations",
+        ));
+    }
+    Ok(())
+}
+
+/// Traces the streamlines of `params` through `view`, reporting progress to `p`.
+fn trace_lines(
+    view: &trace::FieldView,
+    passage: &trace::Passage,
+    params: &TraceParams,
+    keep_points: bool,
+    p: &crate::convert::Progress,
+) -> anyhow::Result<StreamlineResult> {
+    let seeds = trace::seeds(view, passage, params)?;
+    let est = trace::estimate(seeds.points.len(), passage.length_m / view.h, keep_points);
+    est.fits(0.0, "the trace")?;
+    let (lines, report) = trace::trace_all(
+        view,
+        passage,
+        params,
+        &seeds,
+        keep_points,
+        &mut |d, total| {
+            p.report(serde_json::json!({
+                "stage": "streamlines",
+                "done": d,
+                "total": total,
+            }))
+        },
+    )?;
+    Ok(StreamlineResult {
+        report_json: serde_json::to_string(&porelab_cli::trace::trace_document(&report))?,
+        sample_length_m: passage.length_m,
+        lateral: passage.lateral(),
+        lines,
+    })
+}
+
+/// Traces `n` streamlines through `result` (see `porelab.streamlines`).
+#[pyfunction]
+#[pyo3(signature = (result, n, seeding, tolerance_cells, keep_points, threads=0, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn streamlines(
+    py: Python<'_>,
+    result: &Bound<'_, FlowResult>,
+    n: usize,
+    seeding: &str,
+    tolerance_cells: f64,
+    keep_points: bool,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<StreamlineResult> {
+    let r = result.get();
+    untraceable(r.impermeable.as_deref(), r.converged)?;
+    let params = trace_params(n, seeding, tolerance_cells)?;
+    let job = |p: &crate::convert::Progress| {
         let (view, passage) = trace::passage_of(&r.setup, &r.field)?;
-        let seeds = trace::seeds(&view, &passage, &params)?;
-        let est = trace::estimate(seeds.points.len(), passage.length_m / view.h, keep_points);
-        est.fits(0.0, "the trace")?;
-        let (lines, report) = trace::trace_all(
-            &view,
-            &passage,
-            &params,
-            &seeds,
-            keep_points,
-            &mut |d, total| {
-                p.report(serde_json::json!({
-                    "stage": "streamlines",
-                    "done": d,
-                    "total": total,
-                }))
-            },
-        )?;
-        let lateral = passage.lateral();
-        Ok(StreamlineResult {
-            report_json: serde_json::to_string(&porelab_cli::trace::trace_document(&report))?,
-            sample_length_m: passage.length_m,
-            lateral,
-            lines,
-        })
+        trace_lines(&view, &passage, &params, keep_points, p)
+    };
+    run_job(py, threads, progress.as_ref(), job)
+}
+
+/// Traces `n` streamlines through the flow stored in the folder of a
+/// finished `porelab flow` (its flow_field.bin and summary.json), as
+/// `porelab trace` does (see `porelab.streamlines`).
+#[pyfunction]
+#[pyo3(signature = (folder, n, seeding, tolerance_cells, keep_points, threads=0, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn streamlines_of_folder(
+    py: Python<'_>,
+    folder: std::path::PathBuf,
+    n: usize,
+    seeding: &str,
+    tolerance_cells: f64,
+    keep_points: bool,
+    threads: usize,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<StreamlineResult> {
+    let summary_path = folder.join("summary.json");
+    let summary = porelab_cli::config::read_json(&summary_path).map_err(|e| {
+        PyValueError::new_err(format!(
+            "{}: not the folder of a finished porelab flow (its summary.json, written last: {e:#})",
+            folder.display()
+        ))
+    })?;
+    let reason = summary["impermeable_reason"]
+        .as_str()
+        .unwrap_or("no connected pore path");
+    untraceable(
+        (summary["impermeable"] == true).then_some(reason),
+        summary["converged"] != false,
+    )?;
+    let params = trace_params(n, seeding, tolerance_cells)?;
+    let path = folder.join("flow_field.bin");
+    let job = |p: &crate::convert::Progress| {
+        // The field and the paths must fit before the field is read.
+        porelab::io::flow_field::trace_estimate(&path, n)?;
+        let field = porelab::io::flow_field::read(&path)?;
+        let (view, passage) = field
+            .view()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        trace_lines(&view, &passage, &params, keep_points, p)
     };
     run_job(py, threads, progress.as_ref(), job)
 }

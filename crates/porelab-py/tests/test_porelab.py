@@ -48,7 +48,8 @@ def sc_array(n=24, radius_fraction=0.3):
 
 @pytest.fixture(scope="module")
 def sc_cli(tmp_path_factory):
-    """The SC array through the command line: raw file, summary and trace."""
+    """The SC array through the command line: the image, its summary and
+    trace, and the folder they are in."""
     d = tmp_path_factory.mktemp("sc")
     im = sc_array()
     raw = d / "sc.raw"
@@ -62,7 +63,7 @@ def sc_cli(tmp_path_factory):
     assert code == 0, err
     summary = json.loads((d / "out" / "summary.json").read_text())
     trace = json.loads((d / "out" / "trace.json").read_text())
-    return im, summary, trace
+    return im, summary, trace, d / "out"
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +72,7 @@ def sc_py():
 
 
 def test_sc_array_equals_the_command_line_to_the_last_bit(sc_cli, sc_py):
-    _, summary, _ = sc_cli
+    _, summary, _, _ = sc_cli
     assert sc_py.permeability_m2 == summary["permeability_m2"]
     assert sc_py.hydraulic_tortuosity == summary["hydraulic_tortuosity"]
     assert sc_py.porosity == summary["porosity"]
@@ -96,7 +97,7 @@ def test_index_order_is_z_y_x():
 
 
 def test_to_dict_has_the_keys_of_summary_json(sc_cli, sc_py):
-    _, summary, _ = sc_cli
+    _, summary, _, _ = sc_cli
     d = sc_py.to_dict()
     assert set(d) == set(summary) - {"streamlines"}  # the CLI ran with --streamlines
     assert d["permeability_m2"] == sc_py.permeability_m2
@@ -104,7 +105,7 @@ def test_to_dict_has_the_keys_of_summary_json(sc_cli, sc_py):
 
 
 def test_streamlines_equal_the_command_line(sc_cli, sc_py):
-    _, _, trace = sc_cli
+    _, _, trace, _ = sc_cli
     s = porelab.streamlines(sc_py, n=300)
     d = s.to_dict()
     assert set(d) == set(trace) and set(d["trace"]) == set(trace["trace"])
@@ -118,6 +119,36 @@ def test_streamlines_equal_the_command_line(sc_cli, sc_py):
     line = s.polylines[0]
     assert line.ndim == 2 and line.shape[1] == 3 and np.allclose(line[0], s.seeds[0])
     assert set(s.fates) <= {"outlet", "stalled", "wall", "too_long", "recirculating", "too_many_steps"}
+
+
+def test_streamlines_of_a_flow_folder_are_the_command_lines_trace(sc_cli, tmp_path):
+    """The folder the command line's flow wrote, traced from Python: its
+    trace.json; a folder without a finished flow, or with an unconverged
+    one, is refused."""
+    import shutil
+    _, _, trace, folder = sc_cli
+    s = porelab.streamlines(folder, n=300)
+
+    def statistics(t):  # without its clock
+        return {k: v for k, v in t["trace"].items() if k != "wall_time_s"}
+
+    assert statistics(s.to_dict()) == statistics(trace)
+    assert len(s) == trace["trace"]["streamlines"]
+    with pytest.raises(ValueError, match="not the folder of a finished porelab flow"):
+        porelab.streamlines(tmp_path, n=300)
+    bad = tmp_path / "unconverged"
+    shutil.copytree(folder, bad)
+    summary = json.loads((bad / "summary.json").read_text())
+    summary["converged"] = False
+    (bad / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match="did not converge"):
+        porelab.streamlines(bad, n=300)
+    summary.update(converged=True, impermeable=True, impermeable_reason="no pore path")
+    (bad / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(ValueError, match=r"impermeable \(no pore path\)"):
+        porelab.streamlines(bad, n=300)
+    with pytest.raises(TypeError, match="the folder of a porelab flow"):
+        porelab.streamlines(42, n=300)
 
 
 def test_velocity_and_pressure_arrays(sc_py):

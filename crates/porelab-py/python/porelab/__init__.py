@@ -316,7 +316,7 @@ def packing_permeability(
 
 
 def streamlines(
-    result: FlowResult,
+    result: Union[FlowResult, str, os.PathLike],
     n: int = 30_000,
     *,
     seeding: str = "uniform",
@@ -327,6 +327,10 @@ def streamlines(
 ) -> StreamlineResult:
     """Streamlines through a solved flow, and their tortuosity.
 
+    ``result`` is the :class:`FlowResult` of :func:`permeability` or
+    :func:`packing_permeability`, or the folder of a finished ``porelab
+    flow`` (its flow_field.bin and summary.json; ``porelab run`` leaves one
+    per state, ``runs/default/dense``), traced as ``porelab trace`` does.
     ``n`` seeds on the inlet plane of the sample (``seeding="uniform"``, a
     square grid as in SIMSOLS, or ``"flux_weighted"``), traced by an adaptive
     Runge–Kutta scheme (local error ``tolerance_cells`` cells per step) to the
@@ -342,13 +346,19 @@ def streamlines(
     Raises ``ValueError`` for an unconverged or impermeable flow: paths through
     a field that is not the steady one would look like results.
     """
-    if not isinstance(result, FlowResult):
+    if isinstance(result, (str, os.PathLike)):
+        trace = _porelab.streamlines_of_folder
+        result = os.fspath(result)
+    elif isinstance(result, FlowResult):
+        trace = _porelab.streamlines
+    else:
         raise TypeError(
-            f"result: a {type(result).__name__}; give the FlowResult of porelab.permeability"
+            f"result: a {type(result).__name__}; give the FlowResult of porelab.permeability, "
+            "or the folder of a porelab flow"
         )
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n = {n!r}: must be a positive integer (seeds on the inlet plane)")
-    return _porelab.streamlines(
+    return trace(
         result, int(n), seeding, float(tolerance_cells), bool(keep_points), _threads(threads), progress
     )
 
