@@ -587,6 +587,39 @@ def test_consolidate_writes_what_the_command_line_writes_and_resumes(tmp_path):
         porelab.consolidate(as_dict, out=tmp_path / "bad")
 
 
+def test_an_exception_in_progress_stops_a_consolidation_that_then_resumes(tmp_path):
+    """The callback raises at the first finished load step: the test stops
+    with that exception, keeps its checkpoint, and resume=True ends with the
+    uninterrupted test's records."""
+    cfg = tmp_path / "clay.toml"
+    # 40 platelets and six steps, about 2 s: the stop lands long before the end.
+    longer = SMALL_CLAY.replace("platelets = 16", "platelets = 40").replace(
+        "loading_kpa = [50, 500]", "loading_kpa = [50, 200, 500, 1000]").replace(
+        "unloading_kpa = [100]", "unloading_kpa = [500, 100]")
+    assert "platelets = 40" in longer and "1000]" in longer and "[500, 100]" in longer
+    cfg.write_text(longer)
+    whole = porelab.consolidate(cfg, out=tmp_path / "whole")
+
+    class Enough(Exception):
+        pass
+
+    def stop_after_a_step(event):
+        if "line" in event:
+            raise Enough(event["line"])
+
+    with pytest.raises(Enough, match="50.0 kPa"):
+        porelab.consolidate(cfg, out=tmp_path / "cut", progress=stop_after_a_step)
+    assert (tmp_path / "cut" / "consolidate_checkpoint.bin").exists()
+    assert not (tmp_path / "cut" / "summary.json").exists()
+    resumed = porelab.consolidate(cfg, out=tmp_path / "cut", resume=True)
+
+    def records(summary):
+        return [{k: v for k, v in r.items() if k not in ("relaxation_s", "flow_s")}
+                for r in summary["records"]]
+
+    assert records(resumed) == records(whole)
+
+
 def test_couple_writes_what_the_command_line_writes_and_resumes(tmp_path):
     """The built-in ten Cate E2 sphere for 0.2 s: the command line's
     particles.csv byte for byte, from the built-in file and from a dict;
