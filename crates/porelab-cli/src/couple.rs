@@ -86,6 +86,7 @@ pub fn run_text(args: CoupleArgs, text: &str, file: &str) -> Result<()> {
         )?;
         crate::clear_outputs(&frames, &[], &[("particles_", ".vtp"), ("fluid_", ".vti")])?;
     }
+    crate::prepare_out_dir(&args.out)?;
     crate::prepare_out_dir(&frames)?;
     let pool = crate::thread_pool(args.threads)?;
     pool.install(|| run_config(&cfg, file, &args))

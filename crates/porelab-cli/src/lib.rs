@@ -252,6 +252,9 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
 }
 
 /// Creates the output folder and checks it is writable, before any work starts.
+/// The temporary files of writes that a killed run (SIGKILL, a power cut)
+/// left half written are removed: the files they were to replace are whole
+/// (see [`porelab::io::write_atomic`]).
 pub fn prepare_out_dir(out: &std::path::Path) -> Result<()> {
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create the output folder {}: {e}", out.display()))?;
@@ -259,6 +262,12 @@ pub fn prepare_out_dir(out: &std::path::Path) -> Result<()> {
     std::fs::write(&probe, b"")
         .map_err(|e| anyhow::anyhow!("the output folder {} is not writable: {e}", out.display()))?;
     let _ = std::fs::remove_file(probe);
+    for e in std::fs::read_dir(out).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.starts_with('.') && name.ends_with(".partial") && e.path().is_file() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
     Ok(())
 }
 
@@ -345,4 +354,26 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
         return EXIT_NUMERICAL;
     }
     EXIT_BAD_INPUT
+}
+
+#[cfg(test)]
+mod tests {
+    /// A folder a killed run left: its half-written temporary file goes, the
+    /// whole files and anything not porelab's stay.
+    #[test]
+    fn preparing_a_folder_removes_the_part_files_of_a_killed_run() {
+        let dir = std::env::temp_dir().join(format!("porelab-partial-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for name in [".summary.json.partial", "summary.json", "notes.partial"] {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        super::prepare_out_dir(&dir).unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["notes.partial", "summary.json"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -512,15 +512,21 @@ fn a_stopped_flow_exits_with_128_plus_the_signal_and_writes_no_result() {
 }
 
 /// Every file a killed or interrupted run leaves is whole: JSON parses, CSV
-/// rows are complete, VTK files end their XML; folders are checked too.
-fn assert_whole_files(dir: &std::path::Path) {
+/// rows are complete, VTK files end their XML; folders are checked too. A
+/// run stopped by a signal it handles leaves no temporary file of a write;
+/// one `killed` (SIGKILL) may leave the one it was writing (the next run in
+/// the folder removes it).
+fn assert_whole_files_of(dir: &std::path::Path, killed: bool) {
     for e in std::fs::read_dir(dir).unwrap().flatten() {
         let p = e.path();
         if p.is_dir() {
-            assert_whole_files(&p);
+            assert_whole_files_of(&p, killed);
             continue;
         }
         let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if killed && name.ends_with(".partial") {
+            continue;
+        }
         assert!(!name.ends_with(".partial"), "{name} left behind");
         let bytes = std::fs::read(&p).unwrap();
         if name.ends_with(".json") {
@@ -534,6 +540,11 @@ fn assert_whole_files(dir: &std::path::Path) {
             assert!(bytes.ends_with(b"</VTKFile>\n"), "{name} cut short");
         }
     }
+}
+
+/// [`assert_whole_files_of`] a folder that no killed run left.
+fn assert_whole_files(dir: &std::path::Path) {
+    assert_whole_files_of(dir, false)
 }
 
 /// `pack` and `clay consolidate` interrupted (SIGINT) or killed at several
@@ -611,7 +622,7 @@ fn interrupted_pack_and_clay_runs_leave_whole_files() {
                 let _ = child.kill();
             }
             child.wait().unwrap();
-            assert_whole_files(&cut);
+            assert_whole_files_of(&cut, k % 2 == 1);
         }
         assert!(
             resumed > 0,
@@ -990,7 +1001,7 @@ fn interrupt_and_rerun(
         }
         child.wait().unwrap();
         if cut.is_dir() {
-            assert_whole_files(&cut);
+            assert_whole_files_of(&cut, k % 2 == 1);
         }
     }
     let args = cut_cmd();
