@@ -84,6 +84,7 @@ pub fn run_text(args: ConsolidateArgs, text: &str, file: &str) -> Result<()> {
             &[
                 "summary.json",
                 "steps.csv",
+                SERIES,
                 "e_log_stress.png",
                 "e_log_k.png",
                 "anisotropy.png",
@@ -132,6 +133,7 @@ fn run_config(
     // The dispersed start (a continued test wrote it when it began).
     if !args.resume {
         write_snapshot(&args.out, "start", &a, t)?;
+        write_series(&args.out, &[])?;
     }
     if !args.quiet {
         eprintln!(
@@ -192,6 +194,7 @@ fn run_config(
         records.push(r.clone());
         let io = |e: anyhow::Error| porelab::error::Error::Procedure(format!("{e:#}"));
         write_snapshot(&out, &format!("step_{:02}", r.index), a, t).map_err(io)?;
+        write_series(&out, &records).map_err(io)?;
         write_steps_csv(&out, &records).map_err(io)?;
         write_atomic(
             &out.join(CHECKPOINT),
@@ -398,6 +401,23 @@ fn write_steps_csv(out: &Path, records: &[StepRecord]) -> Result<()> {
 }
 
 /// fabric_NAME.vtp (ParaView) and fabric_NAME.png of the assembly.
+/// consolidation.pvd, the snapshots as a ParaView time series: time 0 the
+/// dispersed start, time k the assembly after the k-th load step.
+fn write_series(out: &Path, records: &[StepRecord]) -> Result<()> {
+    let names: Vec<(f64, String)> = std::iter::once((0.0, "fabric_start.vtp".to_string()))
+        .chain(records.iter().map(|r| {
+            let k = r.index + 1;
+            (k as f64, format!("fabric_step_{:02}.vtp", r.index))
+        }))
+        .collect();
+    let entries: Vec<(f64, usize, &str)> = names.iter().map(|(k, f)| (*k, 0, f.as_str())).collect();
+    write_atomic(&out.join(SERIES), vtk::collection(&entries).as_bytes())?;
+    Ok(())
+}
+
+/// The snapshots' time series for ParaView.
+const SERIES: &str = "consolidation.pvd";
+
 fn write_snapshot(out: &Path, name: &str, a: &Assembly, t: f64) -> Result<()> {
     let plates = a.platelets_si();
     write_atomic(

@@ -441,15 +441,14 @@ fn write_frame(
     let fluid_name = format!("frames/fluid_{k:04}.vti");
     write_atomic(&out.join(&fluid_name), &vti)?;
     frames.push((s.time(), particles, fluid_name));
-    let mut pvd = String::from(
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">\n<Collection>\n",
-    );
-    for (t, pa, fl) in frames.iter() {
-        writeln!(pvd, "<DataSet timestep=\"{t}\" part=\"0\" file=\"{pa}\"/>")?;
-        writeln!(pvd, "<DataSet timestep=\"{t}\" part=\"1\" file=\"{fl}\"/>")?;
-    }
-    pvd.push_str("</Collection>\n</VTKFile>\n");
-    write_atomic(&out.join("couple.pvd"), pvd.as_bytes())?;
+    let entries: Vec<(f64, usize, &str)> = frames
+        .iter()
+        .flat_map(|(t, pa, fl)| [(*t, 0, pa.as_str()), (*t, 1, fl.as_str())])
+        .collect();
+    write_atomic(
+        &out.join("couple.pvd"),
+        vtk::collection(&entries).as_bytes(),
+    )?;
     Ok(())
 }
 

@@ -148,9 +148,31 @@ fn consolidate_writes_every_output() {
         "fabric_start.vtp",
         "fabric_step_00.png",
         "fabric_step_02.vtp",
+        "consolidation.pvd",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // The snapshots as a ParaView time series: the start at 0, step k at k.
+    let pvd = std::fs::read_to_string(out.join("consolidation.pvd")).unwrap();
+    let series: Vec<(&str, &str)> = pvd
+        .lines()
+        .filter_map(|l| {
+            let t = l.split("timestep=\"").nth(1)?.split('"').next()?;
+            let f = l.split("file=\"").nth(1)?.split('"').next()?;
+            Some((t, f))
+        })
+        .collect();
+    assert_eq!(
+        series,
+        [
+            ("0", "fabric_start.vtp"),
+            ("1", "fabric_step_00.vtp"),
+            ("2", "fabric_step_01.vtp"),
+            ("3", "fabric_step_02.vtp")
+        ],
+        "{pvd}"
+    );
+    assert!(pvd.ends_with("</VTKFile>\n"), "{pvd}");
     let csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for col in [
@@ -262,6 +284,12 @@ fn a_resumed_consolidation_continues_where_it_stood() {
     };
     assert_eq!(records(&whole), records(&part));
     assert!(part.join("fabric_step_02.vtp").is_file());
+    let series = |d: &std::path::Path| std::fs::read(d.join("consolidation.pvd")).unwrap();
+    assert_eq!(
+        series(&whole),
+        series(&part),
+        "the extended test's time series"
+    );
 
     // Another sample, another finished step: refused, named.
     let (code, err) = run(&SMALL.replace("seed = 3", "seed = 4"), &part, true);

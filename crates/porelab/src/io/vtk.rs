@@ -141,6 +141,23 @@ pub fn image_data_cells(
     out
 }
 
+/// The text of a ParaView collection (`.pvd`), a time series: one entry per
+/// (time, part, file), the file named relative to the `.pvd`.
+pub fn collection(entries: &[(f64, usize, &str)]) -> String {
+    let mut pvd = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">\n<Collection>\n",
+    );
+    for (t, part, file) in entries {
+        writeln!(
+            pvd,
+            "<DataSet timestep=\"{t}\" part=\"{part}\" file=\"{file}\"/>"
+        )
+        .expect("a String takes any text");
+    }
+    pvd.push_str("</Collection>\n</VTKFile>\n");
+    pvd
+}
+
 /// The text of a `.vtp` file with one quadrilateral per 2D platelet (the
 /// rectangle of length l and thickness t in the x–y plane, z = 0, m) and cell
 /// arrays `angle_deg` (axis from x) and `length_nm`.
