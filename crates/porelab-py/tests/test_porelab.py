@@ -703,3 +703,17 @@ def test_packing_permeability_refuses_bad_spheres():
         porelab.packing_permeability((np.zeros((1, 3)), np.array([-1.0])))
     with pytest.raises(TypeError, match="PackState"):
         porelab.packing_permeability(np.zeros((4, 3)))
+
+
+def test_the_type_stubs_match_the_extension():
+    """_porelab.pyi names every function of the extension with its parameters
+    in order (editors and type checkers read the stubs, not the extension)."""
+    import ast
+    import inspect
+    stubs = ast.parse((Path(porelab.__file__).parent / "_porelab.pyi").read_text())
+    stubbed = {f.name: [a.arg for a in f.args.args]
+               for f in stubs.body if isinstance(f, ast.FunctionDef)}
+    native = {n: list(inspect.signature(f).parameters)
+              for n, f in vars(porelab._porelab).items()
+              if callable(f) and not isinstance(f, type) and not n.startswith("_")}
+    assert stubbed == native

@@ -114,10 +114,14 @@ def streamlines(
     result: FlowResult, n: int, seeding: str, tolerance_cells: float, keep_points: bool,
     threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> StreamlineResult: ...
+def streamlines_of_folder(
+    folder: str, n: int, seeding: str, tolerance_cells: float, keep_points: bool,
+    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
+) -> StreamlineResult: ...
 def pack(
     config_path: Optional[str], config_json: Optional[str], out: str, loose_only: bool = False,
     vibration_s: Optional[float] = None, threads: int = 0,
-    progress: Optional[Callable[[dict[str, Any]], Any]] = None,
+    progress: Optional[Callable[[dict[str, Any]], Any]] = None, resume: bool = False,
 ) -> PackResult: ...
 def ddl(
     salt_molar: float, valence: int, surface_charge: Optional[float],
@@ -126,15 +130,20 @@ def ddl(
 ) -> dict[str, Any]: ...
 def run(
     config: Optional[str], out: str, resume: bool = False, resolution_study: bool = False,
-    threads: int = 0,
+    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> tuple[str, Optional[str]]: ...
 def rev(
     config: Optional[str], out: str, only: Optional[list[str]] = None, resume: bool = False,
-    threads: int = 0,
+    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> tuple[str, Optional[str]]: ...
 def consolidate(
     config_path: Optional[str], config_json: Optional[str], out: str, resume: bool = False,
-    threads: int = 0,
+    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
+) -> tuple[str, Optional[str]]: ...
+def couple(
+    config_path: Optional[str], config_json: Optional[str], out: str,
+    duration_s: Optional[float] = None, resume: bool = False, threads: int = 0,
+    progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> tuple[str, Optional[str]]: ...
 def packing_permeability(
     positions: npt.NDArray[np.float64], radii: npt.NDArray[np.float64],
