@@ -225,6 +225,35 @@ impl BoxFluid {
         -s / self.field.h
     }
 
+    /// [`Self::advection_at`] at face `m` three or more faces from every
+    /// boundary, where its stencil (two faces each way) neither wraps nor
+    /// meets a wall: the same sums in the same order on direct indices, so
+    /// the same value to the last bit.
+    #[inline]
+    fn advection_inner(&self, u: &[Vec<f64>; 3], a: usize, m: usize) -> f64 {
+        let n = self.field.dims;
+        let stride = [1, n[0], n[0] * n[1]];
+        let mut s = 0.0;
+        for (b, &sb) in stride.iter().enumerate() {
+            let flux = |base: usize| {
+                let w = if b == a {
+                    0.5 * (u[a][base] + u[a][base + sb])
+                } else {
+                    let top = base + sb;
+                    0.5 * (u[b][top] + u[b][top - stride[a]])
+                };
+                let phi = if w >= 0.0 {
+                    van_leer(u[a][base - sb], u[a][base], u[a][base + sb])
+                } else {
+                    van_leer(u[a][base + 2 * sb], u[a][base + sb], u[a][base])
+                };
+                w * phi
+            };
+            s += flux(m) - flux(m - sb);
+        }
+        -s / self.field.h
+    }
+
     /// ∇²x of component `a` at face `c` (1/m² × the unit of x).
     #[inline]
     pub(crate) fn laplacian_at(&self, x: &[f64], a: usize, c: [usize; 3], m: usize) -> f64 {
@@ -292,10 +321,37 @@ impl BoxFluid {
 
     /// (I − κ∇²) x of every component into `out` (the viscous operator of
     /// the Crank–Nicolson step, κ = ½νΔt), 0 on the wall faces.
+    ///
+    /// The hot loop of the viscous CG: row by row, the interior faces of a
+    /// row (no wrap, no mirror) by the direct stencil, with the sums of
+    /// [`Self::laplacian_at`] in its order, so that the result is the same to
+    /// the last bit.
     pub(crate) fn viscous_apply(&self, kappa: f64, x: &[Vec<f64>; 3], out: &mut [Vec<f64>; 3]) {
+        let n = self.field.dims;
+        let (sy, sz) = (n[0], n[0] * n[1]);
+        let h2 = self.field.h * self.field.h;
         for (a, o) in out.iter_mut().enumerate() {
-            self.per_face_into(a, o, |c, m| {
-                x[a][m] - kappa * self.laplacian_at(&x[a], a, c, m)
+            let xa = &x[a];
+            o.par_chunks_mut(sz).enumerate().for_each(|(k, plane)| {
+                for (j, row) in plane.chunks_mut(sy).enumerate() {
+                    let base = linear_index(n, [0, j, k]);
+                    let inner = j >= 1 && j + 1 < n[1] && k >= 1 && k + 1 < n[2];
+                    for (i, v) in row.iter_mut().enumerate() {
+                        let c = [i, j, k];
+                        let m = base + i;
+                        *v = if !self.is_active(a, c) {
+                            0.0
+                        } else if inner && i >= 1 && i + 1 < n[0] {
+                            let mut s = -6.0 * xa[m];
+                            s += xa[m - 1] + xa[m + 1];
+                            s += xa[m - sy] + xa[m + sy];
+                            s += xa[m - sz] + xa[m + sz];
+                            xa[m] - kappa * (s / h2)
+                        } else {
+                            xa[m] - kappa * self.laplacian_at(xa, a, c, m)
+                        };
+                    }
+                }
             });
         }
     }
@@ -346,7 +402,13 @@ impl BoxFluid {
         let len = u[0].len();
         for (a, v) in adv.iter_mut().enumerate() {
             v.resize(len, 0.0);
-            self.per_face_into(a, v, |c, _| self.advection_at(u, a, c));
+            self.per_face_into(a, v, |c, m| {
+                if (0..3).all(|b| c[b] >= 3 && c[b] + 3 <= n[b]) {
+                    self.advection_inner(u, a, m)
+                } else {
+                    self.advection_at(u, a, c)
+                }
+            });
         }
         let (c_now, c_old) = match &self.previous {
             Some((_, dt_old)) => {
