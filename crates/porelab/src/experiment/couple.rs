@@ -308,16 +308,16 @@ impl Record {
 }
 
 /// Wall-time model of a coupled step: about this many cell updates per
-/// second on two threads (40 × 40 × 64 cells, 0.113–0.125 s per step, this
-/// machine), in proportion to the threads up to two, plus
+/// second on two threads (40 × 40 × 64 cells, 0.045–0.057 s per step, this
+/// machine, 2026-12-24), in proportion to the threads up to two, plus
 /// [`ASSUMED_SECONDS_PER_SPHERE_STEP`] per sphere.
-pub const ASSUMED_CELL_STEPS_PER_S: f64 = 8.0e5;
+pub const ASSUMED_CELL_STEPS_PER_S: f64 = 1.8e6;
 
 /// The cost of a sphere per coupled step on two threads (s): its faces in
 /// the coupled solve, its DEM sub-steps and the iterations a crowd of them
 /// adds (fitted to examples/sedimentation.toml, 300 spheres on 40 × 40 ×
-/// 110 cells, 0.6–0.85 s per step, this machine).
-pub const ASSUMED_SECONDS_PER_SPHERE_STEP: f64 = 1.5e-3;
+/// 110 cells, 0.478 s per step over the whole run, this machine, 2026-12-24).
+pub const ASSUMED_SECONDS_PER_SPHERE_STEP: f64 = 1.3e-3;
 
 /// What a run will take.
 #[derive(Clone, Copy, Debug, Serialize)]
