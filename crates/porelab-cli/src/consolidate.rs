@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 /// The default experiment (also `examples/clay_na_1e-3.toml`).
 pub const DEFAULT_TOML: &str = include_str!("../../../examples/clay_na_1e-3.toml");
 
+/// The default of `--checkpoint-interval-s` (s of wall time).
+pub const CHECKPOINT_INTERVAL_S: f64 = 60.0;
+
 #[derive(clap::Args)]
 pub struct ConsolidateArgs {
     /// Experiment file (TOML); without it the built-in default (examples/clay_na_1e-3.toml).
@@ -36,7 +39,7 @@ pub struct ConsolidateArgs {
     /// Wall-clock seconds between checkpoints inside a load step (one is
     /// written after every finished step, and at once on Ctrl-C or SIGTERM);
     /// a killed test loses at most this much.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = CHECKPOINT_INTERVAL_S)]
     pub checkpoint_interval_s: f64,
     /// No progress display.
     #[arg(long)]
@@ -193,7 +196,7 @@ fn run_config(
         let mut records = records.borrow_mut();
         records.push(r.clone());
         let io = |e: anyhow::Error| porelab::error::Error::Procedure(format!("{e:#}"));
-        write_snapshot(&out, &format!("step_{:02}", r.index), a, t).map_err(io)?;
+        write_snapshot(&out, &step_snapshot(r.index), a, t).map_err(io)?;
         write_series(&out, &records).map_err(io)?;
         write_steps_csv(&out, &records).map_err(io)?;
         write_atomic(
@@ -404,15 +407,22 @@ fn write_steps_csv(out: &Path, records: &[StepRecord]) -> Result<()> {
 /// consolidation.pvd, the snapshots as a ParaView time series: time 0 the
 /// dispersed start, time k the assembly after the k-th load step.
 fn write_series(out: &Path, records: &[StepRecord]) -> Result<()> {
-    let names: Vec<(f64, String)> = std::iter::once((0.0, "fabric_start.vtp".to_string()))
-        .chain(records.iter().map(|r| {
-            let k = r.index + 1;
-            (k as f64, format!("fabric_step_{:02}.vtp", r.index))
-        }))
+    let files: Vec<(f64, String)> = std::iter::once((0.0, "start".to_string()))
+        .chain(
+            records
+                .iter()
+                .map(|r| ((r.index + 1) as f64, step_snapshot(r.index))),
+        )
+        .map(|(k, name)| (k, format!("fabric_{name}.vtp")))
         .collect();
-    let entries: Vec<(f64, usize, &str)> = names.iter().map(|(k, f)| (*k, 0, f.as_str())).collect();
+    let entries: Vec<(f64, usize, &str)> = files.iter().map(|(k, f)| (*k, 0, f.as_str())).collect();
     write_atomic(&out.join(SERIES), vtk::collection(&entries).as_bytes())?;
     Ok(())
+}
+
+/// The snapshot name of load step `index` (0-based).
+fn step_snapshot(index: usize) -> String {
+    format!("step_{index:02}")
 }
 
 /// The snapshots' time series for ParaView.

@@ -465,26 +465,19 @@ pub fn execute(
             solved.solve_s
         );
     }
-    let traced = match trace {
-        // Streamlines through no flow, or through a field that is not the
-        // steady one, would look like results: they are not traced.
-        Some(_) if solved.impermeable.is_some() || !solved.info.converged => {
-            eprintln!(
-                "  streamlines not traced: {}",
-                if solved.impermeable.is_some() {
-                    "the sample is impermeable"
-                } else {
-                    "the flow did not converge"
-                }
-            );
+    let untraceable =
+        experiment::flow::not_traceable(solved.impermeable.as_deref(), solved.info.converged);
+    let traced = match (trace, untraceable) {
+        (Some(_), Some(why)) => {
+            eprintln!("  streamlines not traced: {why}");
             None
         }
-        Some(spec) => {
+        (Some(spec), None) => {
             let (view, passage) = porelab::trace::passage_of(setup, field)?;
             let rep = crate::trace::trace_and_write(&view, &passage, spec, out, quiet)?;
             Some(rep)
         }
-        None => None,
+        (None, _) => None,
     };
     for w in experiment::flow::regime_warnings(cfg, &solved.measurement, setup.geo.h) {
         eprintln!("warning: {w}");

@@ -276,18 +276,16 @@ fn couple_resumes_from_its_last_checkpoint() {
     resume.push("--resume".into());
     let (code, _, err) = run_args(resume);
     assert_eq!(code, 0, "{err}");
-    for f in [
-        "particles.csv",
-        "couple.pvd",
-        "frames/fluid_0004.vti",
-        "frames/particles_0004.vtp",
-    ] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
-            "{f} of the resumed run differs"
-        );
-    }
+    assert_same_files(
+        &whole,
+        &cut,
+        &[
+            "particles.csv",
+            "couple.pvd",
+            "frames/fluid_0004.vti",
+            "frames/particles_0004.vtp",
+        ],
+    );
     // A finished run extended.
     let mut longer = args(&cut, "0.5");
     longer.push("--resume".into());
@@ -403,16 +401,14 @@ fn ctrl_c_between_frames_keeps_the_run_where_it_stands() {
     resume.push("--resume".into());
     let (code, _, err) = run_args(resume);
     assert_eq!(code, 0, "{err}");
-    for f in [
-        "particles.csv",
-        "couple.pvd",
-        "frames/fluid_0001.vti",
-        "frames/particles_0002.vtp",
-    ] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
-            "{f} of the resumed run differs"
-        );
-    }
+    assert_same_files(
+        &whole,
+        &cut,
+        &[
+            "particles.csv",
+            "couple.pvd",
+            "frames/fluid_0001.vti",
+            "frames/particles_0002.vtp",
+        ],
+    );
 }

@@ -599,21 +599,15 @@ fn trace_params(n: usize, seeding: &str, tolerance_cells: f64) -> PyResult<Trace
     Ok(params)
 }
 
-/// Why no streamlines are traced through a flow: none for a converged flow
-/// through a permeable sample.
+/// The library's refusal to trace a flow (`not_traceable`), as the call's
+/// `ValueError`.
 fn untraceable(impermeable: Option<&str>, converged: bool) -> PyResult<()> {
-    if let Some(why) = impermeable {
-        return Err(PyValueError::new_err(format!(
-            "streamlines not traced: the sample is impermeable ({why})"
-        )));
+    match flow_exp::not_traceable(impermeable, converged) {
+        Some(why) => Err(PyValueError::new_err(format!(
+            "streamlines not traced: {why}"
+        ))),
+        None => Ok(()),
     }
-    if !converged {
-        return Err(PyValueError::new_err(
-            "streamlines not traced: the flow did not converge (a field that is not the steady \
-             one would give paths that look like results); solve again with more iterations",
-        ));
-    }
-    Ok(())
 }
 
 /// Traces the streamlines of `params` through `view`, reporting progress to `p`.
@@ -649,13 +643,15 @@ fn trace_lines(
     })
 }
 
-/// Traces `n` streamlines through `result` (see `porelab.streamlines`).
+/// Traces `n` streamlines (see `porelab.streamlines`) through `result`: a
+/// `FlowResult`, or the folder of a finished `porelab flow` (its
+/// flow_field.bin and summary.json), as `porelab trace` reads it.
 #[pyfunction]
 #[pyo3(signature = (result, n, seeding, tolerance_cells, keep_points, threads=0, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn streamlines(
     py: Python<'_>,
-    result: &Bound<'_, FlowResult>,
+    result: &Bound<'_, PyAny>,
     n: usize,
     seeding: &str,
     tolerance_cells: f64,
@@ -663,34 +659,22 @@ pub fn streamlines(
     threads: usize,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<StreamlineResult> {
-    let r = result.get();
-    untraceable(r.impermeable.as_deref(), r.converged)?;
-    let params = trace_params(n, seeding, tolerance_cells)?;
-    let job = |p: &crate::convert::Progress| {
-        let (view, passage) = trace::passage_of(&r.setup, &r.field)?;
-        trace_lines(&view, &passage, &params, keep_points, p)
-    };
-    run_job(py, threads, progress.as_ref(), job)
-}
-
-/// Traces `n` streamlines through the flow stored in the folder of a
-/// finished `porelab flow` (its flow_field.bin and summary.json), as
-/// `porelab trace` does (see `porelab.streamlines`).
-#[pyfunction]
-#[pyo3(signature = (folder, n, seeding, tolerance_cells, keep_points, threads=0, progress=None))]
-#[allow(clippy::too_many_arguments)]
-pub fn streamlines_of_folder(
-    py: Python<'_>,
-    folder: std::path::PathBuf,
-    n: usize,
-    seeding: &str,
-    tolerance_cells: f64,
-    keep_points: bool,
-    threads: usize,
-    progress: Option<Bound<'_, PyAny>>,
-) -> PyResult<StreamlineResult> {
-    let summary_path = folder.join("summary.json");
-    let summary = porelab_cli::config::read_json(&summary_path).map_err(|e| {
+    if let Ok(r) = result.cast::<FlowResult>() {
+        let r = r.get();
+        untraceable(r.impermeable.as_deref(), r.converged)?;
+        let params = trace_params(n, seeding, tolerance_cells)?;
+        let job = |p: &crate::convert::Progress| {
+            let (view, passage) = trace::passage_of(&r.setup, &r.field)?;
+            trace_lines(&view, &passage, &params, keep_points, p)
+        };
+        return run_job(py, threads, progress.as_ref(), job);
+    }
+    let folder: std::path::PathBuf = result.extract().map_err(|_| {
+        PyTypeError::new_err(
+            "result: give the FlowResult of porelab.permeability, or the folder of a porelab flow",
+        )
+    })?;
+    let summary = porelab_cli::config::read_json(&folder.join("summary.json")).map_err(|e| {
         PyValueError::new_err(format!(
             "{}: not the folder of a finished porelab flow (its summary.json, written last: {e:#})",
             folder.display()
@@ -699,9 +683,10 @@ pub fn streamlines_of_folder(
     let reason = summary["impermeable_reason"]
         .as_str()
         .unwrap_or("no connected pore path");
+    // Only a summary that says so is a converged flow.
     untraceable(
         (summary["impermeable"] == true).then_some(reason),
-        summary["converged"] != false,
+        summary["converged"] == true,
     )?;
     let params = trace_params(n, seeding, tolerance_cells)?;
     let path = folder.join("flow_field.bin");

@@ -8,7 +8,7 @@ use porelab::experiment::pack::{PackConfig, PackedState};
 use porelab_cli::clay::{Boundary, DdlArgs};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A pack experiment's configuration: a TOML file, or the same keys as a
 /// JSON document (a dict from Python), checked like the file.
@@ -26,20 +26,36 @@ fn pack_config(path: Option<String>, json: Option<String>) -> anyhow::Result<(Pa
     }
 }
 
-/// A command (`run`, on its file or built-in default) or, given a
-/// configuration dict as JSON, the same command on the dict (`run_text`).
-fn on_config<A>(
-    args: A,
-    json: Option<&str>,
+/// A command line's command that writes summary.json: `run` on its file
+/// (or built-in default), `run_text` on an experiment's text.
+struct Command<A> {
     run: fn(A) -> anyhow::Result<()>,
     run_text: fn(A, &str, &str) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    match json {
-        Some(j) => {
-            let (text, name) = dict_as_toml(j)?;
-            run_text(args, &text, &name)
-        }
-        None => run(args),
+}
+
+impl<A: Send> Command<A> {
+    /// Runs the command with `args` (on a configuration dict, given as
+    /// JSON, when there is one) as a job of `threads`; returns the
+    /// summary.json it wrote in `out` and its verdict.
+    fn on(
+        &self,
+        py: Python<'_>,
+        args: A,
+        json: Option<String>,
+        out: &Path,
+        threads: usize,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<(String, Option<String>)> {
+        let job = |_: &crate::convert::Progress| {
+            let ran = match &json {
+                Some(j) => {
+                    dict_as_toml(j).and_then(|(text, name)| (self.run_text)(args, &text, &name))
+                }
+                None => (self.run)(args),
+            };
+            written_with_verdict(ran, &out.join("summary.json"))
+        };
+        run_job(py, threads, progress.as_ref(), job)
     }
 }
 
@@ -377,25 +393,19 @@ pub fn consolidate(
     threads: usize,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
-    let out_dir = PathBuf::from(&out);
-    let job = |_: &crate::convert::Progress| {
-        let args = porelab_cli::consolidate::ConsolidateArgs {
-            config: config_path.map(PathBuf::from),
-            out: out_dir.clone(),
-            resume,
-            checkpoint_interval_s: 60.0,
-            threads,
-            quiet: true,
-        };
-        let ran = on_config(
-            args,
-            config_json.as_deref(),
-            porelab_cli::consolidate::run,
-            porelab_cli::consolidate::run_text,
-        );
-        written_with_verdict(ran, &out_dir.join("summary.json"))
+    let args = porelab_cli::consolidate::ConsolidateArgs {
+        config: config_path.map(PathBuf::from),
+        out: PathBuf::from(&out),
+        resume,
+        checkpoint_interval_s: porelab_cli::consolidate::CHECKPOINT_INTERVAL_S,
+        threads,
+        quiet: true,
     };
-    run_job(py, threads, progress.as_ref(), job)
+    let command = Command {
+        run: porelab_cli::consolidate::run,
+        run_text: porelab_cli::consolidate::run_text,
+    };
+    command.on(py, args, config_json, Path::new(&out), threads, progress)
 }
 
 /// `porelab couple`: the summary.json text and the verdict of a bed not at
@@ -413,23 +423,17 @@ pub fn couple(
     threads: usize,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(String, Option<String>)> {
-    let out_dir = PathBuf::from(&out);
-    let job = |_: &crate::convert::Progress| {
-        let args = porelab_cli::couple::CoupleArgs {
-            config: config_path.map(PathBuf::from),
-            out: out_dir.clone(),
-            duration_s,
-            resume,
-            threads,
-            quiet: true,
-        };
-        let ran = on_config(
-            args,
-            config_json.as_deref(),
-            porelab_cli::couple::run,
-            porelab_cli::couple::run_text,
-        );
-        written_with_verdict(ran, &out_dir.join("summary.json"))
+    let args = porelab_cli::couple::CoupleArgs {
+        config: config_path.map(PathBuf::from),
+        out: PathBuf::from(&out),
+        duration_s,
+        resume,
+        threads,
+        quiet: true,
     };
-    run_job(py, threads, progress.as_ref(), job)
+    let command = Command {
+        run: porelab_cli::couple::run,
+        run_text: porelab_cli::couple::run_text,
+    };
+    command.on(py, args, config_json, Path::new(&out), threads, progress)
 }

@@ -45,7 +45,6 @@ fn _porelab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(flow::permeability, m)?)?;
     m.add_function(wrap_pyfunction!(flow::packing_permeability, m)?)?;
     m.add_function(wrap_pyfunction!(flow::streamlines, m)?)?;
-    m.add_function(wrap_pyfunction!(flow::streamlines_of_folder, m)?)?;
     m.add_function(wrap_pyfunction!(lab::pack, m)?)?;
     m.add_function(wrap_pyfunction!(lab::ddl, m)?)?;
     m.add_function(wrap_pyfunction!(lab::run, m)?)?;

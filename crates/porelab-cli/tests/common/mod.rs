@@ -128,3 +128,15 @@ pub fn tiny_experiment(example_name: &str, more: &[(&str, &str)]) -> String {
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
+
+/// Asserts that each of `files` is the same, byte for byte, under `whole`
+/// (an uninterrupted run) and `resumed`.
+pub fn assert_same_files(whole: &Path, resumed: &Path, files: &[&str]) {
+    for f in files {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(resumed.join(f)).unwrap(),
+            "{f} of the resumed run differs"
+        );
+    }
+}

@@ -347,18 +347,15 @@ def streamlines(
     a field that is not the steady one would look like results.
     """
     if isinstance(result, (str, os.PathLike)):
-        trace = _porelab.streamlines_of_folder
         result = os.fspath(result)
-    elif isinstance(result, FlowResult):
-        trace = _porelab.streamlines
-    else:
+    elif not isinstance(result, FlowResult):
         raise TypeError(
             f"result: a {type(result).__name__}; give the FlowResult of porelab.permeability, "
             "or the folder of a porelab flow"
         )
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n = {n!r}: must be a positive integer (seeds on the inlet plane)")
-    return trace(
+    return _porelab.streamlines(
         result, int(n), seeding, float(tolerance_cells), bool(keep_points), _threads(threads), progress
     )
 
@@ -368,6 +365,16 @@ def _config_args(config: Union[str, os.PathLike, Mapping[str, Any], None]):
     if isinstance(config, Mapping):
         return None, json.dumps(config)
     return (None if config is None else os.fspath(config)), None
+
+
+def _on_config(native, config, on_not_converged: str, *args) -> dict:
+    """A command that writes summary.json, on its experiment ``config`` (file,
+    dict or None), with the verdict of a run short of its criterion."""
+    _check_policy(on_not_converged)
+    path, text = _config_args(config)
+    summary, verdict = native(path, text, *args)
+    _verdict(verdict, on_not_converged)
+    return json.loads(summary)
 
 
 def pack(
@@ -593,12 +600,8 @@ def consolidate(
     ``progress`` (``stage`` "consolidation") sees the relaxation's
     ``message`` and a ``line`` per finished load step.
     """
-    _check_policy(on_not_converged)
-    path, text = _config_args(config)
-    summary, verdict = _porelab.consolidate(
-        path, text, os.fspath(out), bool(resume), _threads(threads), progress)
-    _verdict(verdict, on_not_converged)
-    return json.loads(summary)
+    return _on_config(_porelab.consolidate, config, on_not_converged,
+                      os.fspath(out), bool(resume), _threads(threads), progress)
 
 
 def couple(
@@ -624,14 +627,9 @@ def couple(
     of the command line. ``progress`` (``stage`` "couple") counts simulated
     ms. A bed that did not come to rest warns (or raises) ``NotConverged``.
     """
-    _check_policy(on_not_converged)
-    path, text = _config_args(config)
-    summary, verdict = _porelab.couple(
-        path, text, os.fspath(out),
-        None if duration_s is None else float(duration_s),
-        bool(resume), _threads(threads), progress)
-    _verdict(verdict, on_not_converged)
-    return json.loads(summary)
+    return _on_config(_porelab.couple, config, on_not_converged, os.fspath(out),
+                      None if duration_s is None else float(duration_s),
+                      bool(resume), _threads(threads), progress)
 
 
 def tqdm_progress(**tqdm_kwargs: Any) -> Callable[[dict], None]:

@@ -1,6 +1,6 @@
 """Type stubs of the native module (see porelab/__init__.py for the API)."""
 
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -111,12 +111,9 @@ def permeability(
     progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> FlowResult: ...
 def streamlines(
-    result: FlowResult, n: int, seeding: str, tolerance_cells: float, keep_points: bool,
-    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
-) -> StreamlineResult: ...
-def streamlines_of_folder(
-    folder: str, n: int, seeding: str, tolerance_cells: float, keep_points: bool,
-    threads: int = 0, progress: Optional[Callable[[dict[str, Any]], Any]] = None,
+    result: Union[FlowResult, str], n: int, seeding: str, tolerance_cells: float,
+    keep_points: bool, threads: int = 0,
+    progress: Optional[Callable[[dict[str, Any]], Any]] = None,
 ) -> StreamlineResult: ...
 def pack(
     config_path: Optional[str], config_json: Optional[str], out: str, loose_only: bool = False,

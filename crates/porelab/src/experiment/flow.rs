@@ -846,6 +846,22 @@ pub struct FlowSummary {
     pub conventions: std::collections::BTreeMap<&'static str, &'static str>,
 }
 
+/// Why no streamlines may be traced through a flow, or `None` for a
+/// converged flow through a permeable sample: paths through no flow, or
+/// through a field that is not the steady one, would look like results.
+/// `impermeable` is the reason a sample has k = 0, when it has.
+pub fn not_traceable(impermeable: Option<&str>, converged: bool) -> Option<String> {
+    match (impermeable, converged) {
+        (Some(why), _) => Some(format!("the sample is impermeable ({why})")),
+        (None, false) => Some(
+            "the flow did not converge (a field that is not the steady one would give paths \
+             that look like results); solve again with more iterations"
+                .into(),
+        ),
+        (None, true) => None,
+    }
+}
+
 /// Warnings on a solved flow on cells of `h` (m): a Stokes result at a
 /// Reynolds number where inertia matters, a transient solve at a cell
 /// Reynolds number where central advection oscillates, a hydraulic gradient
@@ -934,6 +950,17 @@ impl FlowSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Only a converged flow through a permeable sample is traced; an
+    /// impermeable one is refused with its reason, first.
+    #[test]
+    fn only_a_converged_permeable_flow_is_traceable() {
+        assert_eq!(not_traceable(None, true), None);
+        let why = not_traceable(Some("no pore path"), false).unwrap();
+        assert!(why.contains("impermeable (no pore path)"), "{why}");
+        let why = not_traceable(None, false).unwrap();
+        assert!(why.contains("did not converge"), "{why}");
+    }
 
     /// A grid that fits with f32 work vectors but not with f64 ones is
     /// refused in f64 with the way out named, and accepted in f32; one that
